@@ -1,0 +1,69 @@
+"""attjax: batched, differentiable torque-free spacecraft attitude propagation in JAX.
+
+Conventions: scalar-last quaternions ``(q1, q2, q3, q4)``; the attitude matrix ``A``
+maps inertial to body components; Euler angles are ZXZ ``(phi, theta, psi)`` with
+``A = R3(psi) R1(theta) R3(phi)``. float64 needs ``jax.config.update("jax_enable_x64", True)``;
+attjax never changes that setting itself.
+"""
+
+from ._closed_form import axisymmetric_euler as axisymmetric_euler
+from ._closed_form import axisymmetric_omega as axisymmetric_omega
+from ._closed_form import axisymmetric_quaternion as axisymmetric_quaternion
+from ._euler_angles import MAX_STEP_ANGLE as MAX_STEP_ANGLE
+from ._euler_angles import EulerSingularityWarning as EulerSingularityWarning
+from ._euler_angles import EulerState as EulerState
+from ._euler_angles import euler_rhs as euler_rhs
+from ._euler_angles import to_euler as to_euler
+from ._euler_angles import to_quaternion as to_quaternion
+from ._inertia import Inertia as Inertia
+from ._inertia import euler_equations as euler_equations
+from ._integrate import propagate as propagate
+from ._integrate import rk4_step as rk4_step
+from ._invariants import angular_momentum_body as angular_momentum_body
+from ._invariants import angular_momentum_inertial as angular_momentum_inertial
+from ._invariants import kinetic_energy as kinetic_energy
+from ._invariants import quaternion_norm as quaternion_norm
+from ._quaternion import QuaternionState as QuaternionState
+from ._quaternion import quaternion_rhs as quaternion_rhs
+from ._rotations import matrix_to_quaternion as matrix_to_quaternion
+from ._rotations import matrix_to_zxz as matrix_to_zxz
+from ._rotations import quaternion_multiply as quaternion_multiply
+from ._rotations import quaternion_to_matrix as quaternion_to_matrix
+from ._rotations import quaternion_to_zxz as quaternion_to_zxz
+from ._rotations import zxz_to_matrix as zxz_to_matrix
+from ._rotations import zxz_to_quaternion as zxz_to_quaternion
+from ._state import attitude_matrix as attitude_matrix
+from ._state import body_rates as body_rates
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "EulerSingularityWarning",
+    "EulerState",
+    "Inertia",
+    "MAX_STEP_ANGLE",
+    "QuaternionState",
+    "angular_momentum_body",
+    "angular_momentum_inertial",
+    "attitude_matrix",
+    "axisymmetric_euler",
+    "axisymmetric_omega",
+    "axisymmetric_quaternion",
+    "body_rates",
+    "euler_equations",
+    "euler_rhs",
+    "kinetic_energy",
+    "matrix_to_quaternion",
+    "matrix_to_zxz",
+    "propagate",
+    "quaternion_multiply",
+    "quaternion_norm",
+    "quaternion_rhs",
+    "quaternion_to_matrix",
+    "quaternion_to_zxz",
+    "rk4_step",
+    "to_euler",
+    "to_quaternion",
+    "zxz_to_matrix",
+    "zxz_to_quaternion",
+]

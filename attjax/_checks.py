@@ -1,0 +1,58 @@
+"""Eager input validation on concrete values (never on tracers).
+
+Every check raises ``ValueError`` naming the field, the offending value and, for
+batched inputs, the index of the first offending element.
+"""
+
+import numpy as np
+from jax.core import Tracer
+
+
+def concrete(*values):
+    """Return the values as numpy arrays, or ``None`` if any is abstract (a tracer)."""
+    out = []
+    for v in values:
+        if isinstance(v, Tracer) or v is None:
+            return None
+        try:
+            out.append(np.asarray(v))
+        except Exception:  # objects that are not array-like (pytree placeholders)
+            return None
+        if out[-1].dtype == object:
+            return None
+    return out
+
+
+def first_bad(mask):
+    """Index (tuple) of the first True in ``mask``, for error messages."""
+    idx = np.argwhere(np.atleast_1d(mask))[0]
+    return tuple(int(i) for i in idx) if np.ndim(mask) else ()
+
+
+def where_text(index):
+    return f" at index {index}" if index else ""
+
+
+def check_finite(name, value):
+    value = np.asarray(value)
+    if not (np.issubdtype(value.dtype, np.number) or value.dtype == bool):
+        raise ValueError(f"{name} must be numeric, got dtype {value.dtype}")
+    bad = ~np.isfinite(value)
+    if bad.any():
+        i = first_bad(bad)
+        raise ValueError(f"{name} must be finite, got {value[i]}{where_text(i)}")
+
+
+def check_last_axis(name, value, size):
+    shape = np.shape(value)
+    if len(shape) == 0 or shape[-1] != size:
+        raise ValueError(f"{name} must have shape (..., {size}), got shape {shape}")
+
+
+def broadcast_batch(named_shapes):
+    """Broadcast batch shapes, raising a ValueError that lists them all on failure."""
+    try:
+        return np.broadcast_shapes(*named_shapes.values())
+    except ValueError:
+        listing = ", ".join(f"{k}: {v}" for k, v in named_shapes.items())
+        raise ValueError(f"batch shapes do not broadcast ({listing})") from None

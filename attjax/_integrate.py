@@ -1,0 +1,128 @@
+"""Fixed-step RK4 under ``lax.scan``: ``propagate`` for every state type."""
+
+import functools
+import math
+import operator
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import broadcast_batch, check_finite, concrete
+from ._euler_angles import warn_singular
+from ._inertia import validate_inertia
+from ._state import from_rows, representation_of, to_rows
+
+
+def rk4_step(derivative, y, dt, args):
+    """One classical RK4 step of ``y' = derivative(y, args)`` on any pytree ``y``."""
+    axpy = lambda a, x, y: jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)  # noqa: E731
+    k1 = derivative(y, args)
+    k2 = derivative(axpy(dt / 2, k1, y), args)
+    k3 = derivative(axpy(dt / 2, k2, y), args)
+    k4 = derivative(axpy(dt, k3, y), args)
+    return jax.tree_util.tree_map(
+        lambda yi, a, b, c, d: yi + (dt / 6) * (a + 2 * (b + c) + d), y, k1, k2, k3, k4
+    )
+
+
+def _float_dtype(*trees):
+    leaves = [x for t in trees for x in jax.tree_util.tree_leaves(t)]
+    dtype = jnp.result_type(*leaves)
+    if not jnp.issubdtype(dtype, jnp.floating):
+        if jnp.issubdtype(dtype, jnp.complexfloating):
+            raise ValueError(f"states and inertia must be real, got dtype {dtype}")
+        dtype = jnp.result_type(float)
+    return dtype
+
+
+def propagate(state0, inertia, *, dt, n_steps, save_every=1):
+    """Propagate torque-free rotation with fixed-step RK4.
+
+    ``state0`` is a ``QuaternionState`` or ``EulerState`` (the representation that is
+    integrated); its batch shape broadcasts with ``inertia``'s, so an ``Inertia`` whose
+    ``Iy`` is an array sweeps ``Iy/Ix``. Every ``save_every``-th state is saved,
+    ``t = 0`` included: ``n_saved = n_steps // save_every + 1`` (steps after the last
+    saved sample are not taken). ``save_every=n_steps`` keeps the final state only.
+
+    Returns ``(t, states)``: ``t`` of shape ``(n_saved,)`` and a state of the same type
+    with fields of shape ``(*batch, n_saved, ...)``. The float dtype is that of the
+    inputs (float64 needs ``jax_enable_x64``). Differentiable with ``jax.grad`` and
+    ``jax.jacfwd`` in ``inertia`` and ``state0``; concrete inputs are validated eagerly.
+
+    >>> import jax.numpy as jnp
+    >>> from attjax import Inertia, QuaternionState, propagate
+    >>> s0 = QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    >>> t, traj = propagate(s0, Inertia(0.39499, 0.39499, 0.10307), dt=1.0, n_steps=100, save_every=10)
+    >>> t.shape, traj.q.shape
+    ((11,), (11, 4))
+    """
+    rep = representation_of(state0)
+    n_steps = _positive_int("n_steps", n_steps)
+    save_every = _positive_int("save_every", save_every)
+    if save_every > n_steps:
+        raise ValueError(f"save_every must not exceed n_steps, got {save_every=} > {n_steps=}")
+    dt_value = concrete(dt)
+    if dt_value is not None:
+        (dt_value,) = dt_value
+        if dt_value.shape != ():
+            raise ValueError(f"dt must be a scalar, got shape {dt_value.shape}")
+        check_finite("dt", dt_value)
+        if not dt_value > 0:
+            raise ValueError(f"dt must be positive, got dt={dt_value}")
+    validate_inertia(inertia)
+    if rep.check is not None:
+        rep.check(state0, dt_value if dt_value is not None else np.nan)
+    batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
+
+    dtype = _float_dtype(state0, inertia)
+    cast = lambda x: jnp.asarray(x, dtype)  # noqa: E731
+    state0, inertia = jax.tree_util.tree_map(cast, (state0, inertia))
+    t, states, flags = _propagate(
+        rep, state0, inertia, cast(dt), n_steps=n_steps, save_every=save_every, batch=batch
+    )
+    if flags is not None and concrete(flags) is not None:
+        warn_singular(flags, t)
+    return t, states
+
+
+def _positive_int(name, value):
+    try:
+        value = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name} must be an integer, got {value!r}") from None
+    if value < 1:
+        raise ValueError(f"{name} must be at least 1, got {name}={value}")
+    return value
+
+
+@functools.partial(jax.jit, static_argnames=("rep", "n_steps", "save_every", "batch"))
+def _propagate(rep, state0, inertia, dt, *, n_steps, save_every, batch):
+    n = math.prod(batch)
+    y0 = to_rows(state0, batch, n)
+    if inertia.batch_shape != ():
+        inertia = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, batch).reshape(n), inertia)
+    coefficients = rep.coefficients(inertia)
+    flag0 = None if rep.singular is None else jnp.zeros(n, bool)
+
+    def step(_, carry):
+        y, flag = carry
+        if flag is not None:
+            flag = flag | rep.singular(y, coefficients, dt)
+        return rk4_step(rep.derivative, y, dt, coefficients), flag
+
+    def advance(carry, _):
+        carry = step(0, carry) if save_every == 1 else jax.lax.fori_loop(0, save_every, step, carry)
+        return carry, carry
+
+    n_saved = n_steps // save_every + 1
+    _, (ys, flags) = jax.lax.scan(advance, (y0, flag0), None, length=n_saved - 1)
+    ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
+    if flags is not None:
+        flags = jnp.concatenate([flag0[None], flags])
+        ys = jax.tree_util.tree_map(lambda x: jnp.where(flags, jnp.nan, x), ys)
+        flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, n_saved)
+    t = jnp.arange(n_saved, dtype=dt.dtype) * (save_every * dt)
+    return t, from_rows(ys, batch, time_axis=True), flags
+
+

@@ -1,0 +1,36 @@
+"""Invariants of torque-free motion, for any state type.
+
+Inertia broadcasts against the state's batch shape (numpy rules). A trajectory from
+``propagate`` has its time axis last among the batch axes: pass
+``inertia.expand_dims(-1)`` when the inertia is batched.
+"""
+
+import jax.numpy as jnp
+
+from ._state import attitude_matrix, body_rates
+
+
+def _moments(inertia):
+    return jnp.stack(jnp.broadcast_arrays(inertia.Ix, inertia.Iy, inertia.Iz), axis=-1)
+
+
+def kinetic_energy(state, inertia):
+    """``T = (Ix p^2 + Iy q^2 + Iz r^2) / 2``, shape ``(*batch,)``."""
+    omega = body_rates(state, inertia)
+    return 0.5 * jnp.sum(_moments(inertia) * omega**2, axis=-1)
+
+
+def angular_momentum_body(state, inertia):
+    """Body components ``G_B = (Ix p, Iy q, Iz r)``, shape ``(*batch, 3)``."""
+    return _moments(inertia) * body_rates(state, inertia)
+
+
+def angular_momentum_inertial(state, inertia):
+    """Inertial components ``G_I = A^T G_B`` (constant when torque-free), ``(*batch, 3)``."""
+    G_body = angular_momentum_body(state, inertia)
+    return jnp.einsum("...ji,...j->...i", attitude_matrix(state), G_body)
+
+
+def quaternion_norm(state):
+    """``|q|`` of a ``QuaternionState`` (1 for an exact attitude), shape ``(*batch,)``."""
+    return jnp.linalg.norm(state.q, axis=-1)

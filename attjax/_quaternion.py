@@ -1,0 +1,107 @@
+"""Quaternion + angular velocity representation (seed eqs. 1 and 11-13)."""
+
+from typing import ClassVar
+
+import numpy as np
+
+from ._checks import first_bad, where_text
+from ._inertia import euler_coefficients, euler_equations
+from ._pytree import pytree_dataclass
+from ._state import Representation, attitude_matrix, body_rates, evaluate_rhs, register, unchecked
+from ._state import batch_shape as _batch_shape
+from ._state import validate_fields
+from ._rotations import quaternion_to_matrix
+
+QUATERNION_NORM_TOLERANCE = 1e-6
+
+
+@pytree_dataclass
+class QuaternionState:
+    """Body rates and attitude quaternion of a rigid body (or an ensemble).
+
+    ``omega``: shape ``(*batch, 3)``, body angular velocity ``(p, q, r)`` in rad/s.
+    ``q``: shape ``(*batch, 4)``, scalar-last unit quaternion ``(q1, q2, q3, q4)``
+    with ``q4 = cos(Phi/2)``; ``A(q)`` maps inertial to body components.
+
+    >>> QuaternionState(omega=[0.0246, 0.01, 0.0], q=[0.0, 0.0, 0.0, 1.0]).batch_shape
+    ()
+    >>> QuaternionState(omega=[0.0, 0.0, 1.0], q=[0.0, 0.0, 0.0, 2.0])
+    Traceback (most recent call last):
+    ...
+    ValueError: QuaternionState.q must be a unit quaternion (| |q| - 1 | <= 1e-06), got |q| = 2.0
+    """
+
+    omega: object
+    q: object
+    component_sizes: ClassVar = {"omega": 3, "q": 4}
+
+    def __post_init__(self):
+        validate_quaternion_state(self)
+
+    @property
+    def batch_shape(self):
+        return _batch_shape(self)
+
+
+def validate_quaternion_state(state):
+    values = validate_fields(state)
+    if values is None:
+        return
+    norm = np.linalg.norm(values[1], axis=-1)
+    bad = np.abs(norm - 1) > QUATERNION_NORM_TOLERANCE
+    if bad.any():
+        i = first_bad(bad)
+        raise ValueError(
+            f"QuaternionState.q must be a unit quaternion (| |q| - 1 | <= "
+            f"{QUATERNION_NORM_TOLERANCE}), got |q| = {norm[i]}{where_text(i)}"
+        )
+
+
+def _derivative(state, coefficients):
+    p, q, r = state.omega
+    q1, q2, q3, q4 = state.q
+    return unchecked(
+        QuaternionState,
+        omega=euler_equations(state.omega, coefficients),
+        q=(
+            0.5 * (p * q4 - q * q3 + r * q2),
+            0.5 * (q * q4 - r * q1 + p * q3),
+            0.5 * (r * q4 - p * q2 + q * q1),
+            -0.5 * (p * q1 + q * q2 + r * q3),
+        ),
+    )
+
+
+register(
+    QuaternionState,
+    Representation(
+        coefficients=euler_coefficients,
+        derivative=_derivative,
+        check=lambda state, dt: validate_quaternion_state(state),
+    ),
+)
+
+
+def quaternion_rhs(state, inertia):
+    """Time derivative ``(omega', q')`` of a ``QuaternionState`` (Euler's equations + seed eq. 13).
+
+    Pure and written per body; leading batch axes broadcast with ``inertia``.
+
+    >>> import jax.numpy as jnp
+    >>> from attjax import Inertia
+    >>> s = QuaternionState(jnp.array([0.0, 0.0, 1.0]), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    >>> quaternion_rhs(s, Inertia(1.0, 2.0, 2.5)).q.tolist()
+    [0.0, 0.0, 0.5, 0.0]
+    """
+    return evaluate_rhs(state, inertia)
+
+
+@attitude_matrix.register
+def _(state: QuaternionState):
+    return quaternion_to_matrix(state.q)
+
+
+@body_rates.register
+def _(state: QuaternionState, inertia=None):
+    return state.omega
+

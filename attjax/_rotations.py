@@ -1,0 +1,136 @@
+"""Attitude conversions: quaternion <-> attitude matrix <-> ZXZ Euler angles.
+
+Conventions (see the README): the attitude matrix ``A`` maps inertial components to
+body components, ``v_B = A v_I``; the quaternion is scalar-last,
+``q = (sin(Phi/2) n, cos(Phi/2))``, with
+``A(q) = (q4^2 - |v|^2) I + 2 v v^T - 2 q4 [v x]``; ZXZ angles ``(phi, theta, psi)``
+give ``A = R3(psi) R1(theta) R3(phi)``. All functions act on the last axes and
+broadcast over leading (batch) axes.
+"""
+
+import jax.numpy as jnp
+
+
+def _stack_matrix(rows):
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def quaternion_to_matrix(q):
+    """Attitude matrix ``A(q)``, shape ``(..., 3, 3)``, of a unit quaternion ``(..., 4)``.
+
+    >>> import jax.numpy as jnp
+    >>> quaternion_to_matrix(jnp.array([0.0, 0.0, 0.0, 1.0])).tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    """
+    q1, q2, q3, q4 = (q[..., i] for i in range(4))
+    d = q4 * q4 - (q1 * q1 + q2 * q2 + q3 * q3)
+    return _stack_matrix(
+        [
+            [d + 2 * q1 * q1, 2 * (q1 * q2 + q4 * q3), 2 * (q1 * q3 - q4 * q2)],
+            [2 * (q2 * q1 - q4 * q3), d + 2 * q2 * q2, 2 * (q2 * q3 + q4 * q1)],
+            [2 * (q3 * q1 + q4 * q2), 2 * (q3 * q2 - q4 * q1), d + 2 * q3 * q3],
+        ]
+    )
+
+
+def matrix_to_quaternion(A):
+    """Unit quaternion (scalar-last, ``q4 >= 0``) of an attitude matrix ``(..., 3, 3)``.
+
+    Shepperd's method: of the four algebraically equal formulas, the one with the
+    largest pivot is used, so the result is accurate for every rotation.
+
+    >>> import jax.numpy as jnp
+    >>> matrix_to_quaternion(jnp.eye(3)).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
+    a = lambda i, j: A[..., i - 1, j - 1]  # noqa: E731
+    tr = a(1, 1) + a(2, 2) + a(3, 3)
+    candidates = jnp.stack(
+        [
+            jnp.stack([1 + 2 * a(1, 1) - tr, a(1, 2) + a(2, 1), a(1, 3) + a(3, 1), a(2, 3) - a(3, 2)], -1),
+            jnp.stack([a(1, 2) + a(2, 1), 1 + 2 * a(2, 2) - tr, a(2, 3) + a(3, 2), a(3, 1) - a(1, 3)], -1),
+            jnp.stack([a(1, 3) + a(3, 1), a(2, 3) + a(3, 2), 1 + 2 * a(3, 3) - tr, a(1, 2) - a(2, 1)], -1),
+            jnp.stack([a(2, 3) - a(3, 2), a(3, 1) - a(1, 3), a(1, 2) - a(2, 1), 1 + tr], -1),
+        ],
+        axis=-2,
+    )  # row i is proportional to q with pivot 4 q_i q
+    pivots = jnp.stack([1 + 2 * a(1, 1) - tr, 1 + 2 * a(2, 2) - tr, 1 + 2 * a(3, 3) - tr, 1 + tr], -1)
+    best = jnp.argmax(pivots, axis=-1)
+    q = jnp.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    q = q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+    return jnp.where(q[..., 3:] < 0, -q, q)
+
+
+def zxz_to_matrix(angles):
+    """Attitude matrix ``A = R3(psi) R1(theta) R3(phi)`` of ZXZ angles ``(..., 3)``."""
+    phi, theta, psi = (angles[..., i] for i in range(3))
+    cf, sf, ct, st, cp, sp = (jnp.cos(phi), jnp.sin(phi), jnp.cos(theta), jnp.sin(theta),
+                              jnp.cos(psi), jnp.sin(psi))
+    return _stack_matrix(
+        [
+            [cp * cf - sp * ct * sf, cp * sf + sp * ct * cf, sp * st],
+            [-sp * cf - cp * ct * sf, -sp * sf + cp * ct * cf, cp * st],
+            [st * sf, -st * cf, ct],
+        ]
+    )
+
+
+def matrix_to_zxz(A):
+    """ZXZ angles ``(phi, theta, psi)`` of an attitude matrix, ``theta`` in ``[0, pi]``.
+
+    ``phi`` and ``psi`` lie in ``(-pi, pi]``. At the singularity ``sin(theta) = 0``
+    only ``phi + psi`` (``theta = 0``) or ``psi - phi`` (``theta = pi``) is defined;
+    ``phi`` is then taken from the (ill-conditioned) formula and ``psi`` from the
+    well-conditioned sum or difference, so ``zxz_to_matrix`` of the result
+    reproduces ``A`` to rounding at, near and away from the singularity.
+
+    >>> import jax.numpy as jnp
+    >>> [round(x, 12) for x in matrix_to_zxz(zxz_to_matrix(jnp.array([0.3, 1.2, -2.0]))).tolist()]
+    [0.3, 1.2, -2.0]
+    """
+    a = lambda i, j: A[..., i - 1, j - 1]  # noqa: E731
+    sin_theta = 0.5 * (jnp.hypot(a(1, 3), a(2, 3)) + jnp.hypot(a(3, 1), a(3, 2)))
+    theta = jnp.arctan2(sin_theta, a(3, 3))
+    phi = jnp.arctan2(a(3, 1), -a(3, 2))
+    total = jnp.arctan2(a(1, 2) - a(2, 1), a(1, 1) + a(2, 2))  # phi + psi
+    difference = jnp.arctan2(-(a(1, 2) + a(2, 1)), a(1, 1) - a(2, 2))  # psi - phi
+    psi = jnp.where(a(3, 3) >= 0, total - phi, difference + phi)
+    psi = jnp.arctan2(jnp.sin(psi), jnp.cos(psi))  # wrap to (-pi, pi]
+    return jnp.stack([phi, theta, psi], axis=-1)
+
+
+def quaternion_multiply(a, b):
+    """Quaternion product with ``A(a * b) = A(a) @ A(b)`` (scalar-last).
+
+    >>> import jax.numpy as jnp
+    >>> quaternion_multiply(jnp.array([0.0, 0, 0, 1]), jnp.array([0.6, 0, 0, 0.8])).tolist()
+    [0.6, 0.0, 0.0, 0.8]
+    """
+    av, a4 = a[..., :3], a[..., 3:]
+    bv, b4 = b[..., :3], b[..., 3:]
+    v = a4 * bv + b4 * av - jnp.cross(av, bv)
+    s = a4 * b4 - jnp.sum(av * bv, axis=-1, keepdims=True)
+    return jnp.concatenate([v, s], axis=-1)
+
+
+def axis_angle_quaternion(axis, angle):
+    """Quaternion of a frame rotation by ``angle`` about the unit ``axis``: ``(sin(a/2) n, cos(a/2))``."""
+    half = 0.5 * jnp.asarray(angle)[..., None]
+    return jnp.concatenate([jnp.sin(half) * axis, jnp.cos(half)], axis=-1)
+
+
+def quaternion_to_zxz(q):
+    """ZXZ angles of a unit quaternion (via the attitude matrix)."""
+    return matrix_to_zxz(quaternion_to_matrix(q))
+
+
+def zxz_to_quaternion(angles):
+    """Unit quaternion of ZXZ angles: ``q3(psi) * q1(theta) * q3(phi)``, with ``q4 >= 0``."""
+    phi, theta, psi = (angles[..., i] for i in range(3))
+    ex = jnp.array([1.0, 0.0, 0.0], dtype=jnp.result_type(angles))
+    ez = jnp.array([0.0, 0.0, 1.0], dtype=jnp.result_type(angles))
+    q = quaternion_multiply(
+        axis_angle_quaternion(ez, psi),
+        quaternion_multiply(axis_angle_quaternion(ex, theta), axis_angle_quaternion(ez, phi)),
+    )
+    return jnp.where(q[..., 3:] < 0, -q, q)

@@ -1,0 +1,142 @@
+"""Shared machinery of the state types: shape checks and the component-row layout.
+
+A state's fields have shape ``(*batch, size)``. Right-hand sides are written once, by
+unpacking components (``p, q, r = omega``), so that the same code runs on one body
+(``(3,)`` arrays) and on the propagator's layout, where every component is its own
+``(N,)`` array ("rows"): that layout is several times faster on CPU than a vmapped
+stacked state.
+"""
+
+import dataclasses
+import functools
+from collections.abc import Callable
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import broadcast_batch, check_finite, check_last_axis, concrete
+
+
+def field_sizes(state):
+    """``{field: size of its last axis}`` of a state type."""
+    return type(state).component_sizes
+
+
+def batch_shape(state):
+    """The broadcast batch shape of a state's fields (raising on a mismatch)."""
+    sizes = field_sizes(state)
+    return broadcast_batch(
+        {f"{type(state).__name__}.{n}": np.shape(getattr(state, n))[:-1] for n in sizes}
+    )
+
+
+def validate_fields(state):
+    """Shape checks always; finiteness checks on concrete values."""
+    name = type(state).__name__
+    for field, size in field_sizes(state).items():
+        check_last_axis(f"{name}.{field}", getattr(state, field), size)
+    batch_shape(state)
+    values = concrete(*(getattr(state, f) for f in field_sizes(state)))
+    if values is not None:
+        for field, v in zip(field_sizes(state), values, strict=True):
+            check_finite(f"{name}.{field}", v)
+    return values
+
+
+def unchecked(cls, **fields):
+    """Build a state without validation (for derivatives and row layouts)."""
+    obj = object.__new__(cls)
+    for k, v in fields.items():
+        object.__setattr__(obj, k, v)
+    return obj
+
+
+def as_components(state):
+    """Split every field along its last axis into a tuple of component arrays."""
+    return unchecked(
+        type(state),
+        **{f: tuple(getattr(state, f)[..., i] for i in range(size))
+           for f, size in field_sizes(state).items()},
+    )
+
+
+def to_rows(state, batch, n):
+    """Broadcast to ``batch``, flatten to ``n`` bodies, split every component."""
+    return as_components(
+        unchecked(
+            type(state),
+            **{f: jnp.broadcast_to(getattr(state, f), (*batch, size)).reshape(n, size)
+               for f, size in field_sizes(state).items()},
+        )
+    )
+
+
+def from_rows(rows, batch, time_axis):
+    """Inverse of ``to_rows``; rows of shape ``(n_time, n)`` gain the time axis."""
+    out = {}
+    for field in field_sizes(rows):
+        x = jnp.stack(getattr(rows, field), axis=-1)  # (n_time, n, size) or (n, size)
+        if time_axis:
+            x = jnp.moveaxis(x, 0, 1)
+        out[field] = x.reshape(*batch, *x.shape[1:])
+    return unchecked(type(rows), **out)
+
+
+def stack_components(derivative):
+    """Turn a derivative with tuple-valued fields into one with array fields."""
+    return unchecked(
+        type(derivative),
+        **{f: jnp.stack(getattr(derivative, f), axis=-1) for f in field_sizes(derivative)},
+    )
+
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Representation:
+    """How ``propagate`` advances one state type.
+
+    ``coefficients(inertia)`` computes loop-invariant coefficients once, outside the
+    time loop; ``derivative(components, coefficients)`` is the right-hand side on
+    component tuples; ``check(state, dt)`` validates a concrete initial state eagerly;
+    ``singular(components, coefficients, dt)`` flags bodies whose step cannot be
+    trusted (their saved states become NaN and a warning names them).
+    """
+
+    coefficients: Callable
+    derivative: Callable
+    check: Callable | None = None
+    singular: Callable | None = None
+
+
+REPRESENTATIONS: dict[type, Representation] = {}
+
+
+def register(cls, representation):
+    REPRESENTATIONS[cls] = representation
+    return representation
+
+
+def representation_of(state):
+    try:
+        return REPRESENTATIONS[type(state)]
+    except KeyError:
+        known = ", ".join(c.__name__ for c in REPRESENTATIONS)
+        raise TypeError(f"expected one of {known}; got {type(state).__name__}") from None
+
+
+def evaluate_rhs(state, inertia):
+    """Time derivative of ``state`` (any batch shape), as a state of the same type."""
+    rep = representation_of(state)
+    return stack_components(rep.derivative(as_components(state), rep.coefficients(inertia)))
+
+
+@functools.singledispatch
+def attitude_matrix(state):
+    """Attitude matrix ``A`` (inertial to body), shape ``(*batch, 3, 3)``, of any state."""
+    raise TypeError(f"no attitude matrix for {type(state).__name__}")
+
+
+@functools.singledispatch
+def body_rates(state, inertia):
+    """Body angular velocity ``omega = (p, q, r)``, shape ``(*batch, 3)``, of any state."""
+    raise TypeError(f"no body rates for {type(state).__name__}")

@@ -1,0 +1,174 @@
+"""RK4 propagation: convergence order, independent reference, invariants, batching, gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import EPS32, SEED_IX, SEED_IZ, as_state, random_bodies, random_unit_quaternions
+from scipy.integrate import solve_ivp
+
+import attjax as aj
+
+OMEGA0 = np.array([0.0246, 0.01, 0.003])  # the seed's rates with r0 != 0 (nutation)
+Q0 = np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9])
+
+
+def reference_dop853(inertia, omega0, q0, t_eval):
+    """Independent numpy right-hand side, scipy DOP853 at rtol 1e-13."""
+    Ix, Iy, Iz = (float(x) for x in (inertia.Ix, inertia.Iy, inertia.Iz))
+
+    def f(_, y):
+        p, q, r, q1, q2, q3, q4 = y
+        return [q * r * (Iy - Iz) / Ix, p * r * (Iz - Ix) / Iy, p * q * (Ix - Iy) / Iz,
+                (p * q4 - q * q3 + r * q2) / 2, (q * q4 - r * q1 + p * q3) / 2,
+                (r * q4 - p * q2 + q * q1) / 2, -(p * q1 + q * q2 + r * q3) / 2]
+
+    sol = solve_ivp(f, (0, t_eval[-1]), np.concatenate([omega0, q0]), method="DOP853",
+                    t_eval=t_eval, rtol=1e-13, atol=1e-15)
+    return sol.y[:3].T, sol.y[3:].T
+
+
+def final_state(state0, inertia, dt, T):
+    n = round(T / dt)
+    return aj.propagate(state0, inertia, dt=dt, n_steps=n, save_every=n)[1]
+
+
+def test_rk4_is_fourth_order(seed_asymmetric):
+    T = 400.0
+    omega_ref, q_ref = reference_dop853(seed_asymmetric, OMEGA0, Q0, np.array([0.0, T]))
+    dts = np.array([4.0, 2.0, 1.0, 0.5])
+    errors = []
+    for dt in dts:
+        s = final_state(as_state(OMEGA0, Q0), seed_asymmetric, dt, T)
+        errors.append(max(np.abs(s.omega[-1] - omega_ref[-1]).max(), np.abs(s.q[-1] - q_ref[-1]).max()))
+    slope = np.polyfit(np.log(dts), np.log(errors), 1)[0]
+    # The errors (2.6e-7 ... 6e-11) sit far above the reference's 1e-13, so the fit sees
+    # only RK4's truncation error, whose order is 4.
+    assert abs(slope - 4) < 0.1, (slope, errors)
+
+
+def test_matches_scipy_dop853_on_an_asymmetric_body(rng):
+    inertia = aj.Inertia(1.0, 0.83, 0.41)
+    omega0 = np.array([0.05, -0.02, 0.03])
+    q0 = random_unit_quaternions(rng, 1)[0]
+    t, traj = aj.propagate(as_state(omega0, q0), inertia, dt=0.05, n_steps=20_000, save_every=1000)
+    omega_ref, q_ref = reference_dop853(inertia, omega0, q0, np.asarray(t))
+    # RK4's global error on this body over 1000 s, measured against DOP853: 8.9e-12 (omega)
+    # and 6.8e-10 (A) at dt = 0.2, shrinking 16x per halving of dt (order 4), hence
+    # 3.4e-14 and 2.6e-12 at dt = 0.05; DOP853 at rtol 1e-13 lies below both.
+    np.testing.assert_allclose(traj.omega, omega_ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(aj.quaternion_to_matrix(traj.q), aj.quaternion_to_matrix(q_ref), atol=1e-11)
+
+
+@pytest.mark.parametrize("dt", [1.0, 0.5])
+def test_energy_and_momentum_drift_is_rk4_truncation(seed_asymmetric, dt):
+    t, traj = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=dt, n_steps=round(4000 / dt),
+                           save_every=round(10 / dt))
+    T = aj.kinetic_energy(traj, seed_asymmetric)
+    G_I = aj.angular_momentum_inertial(traj, seed_asymmetric)
+    G_B = aj.angular_momentum_body(traj, seed_asymmetric)
+    drift_T = np.abs(T / T[0] - 1).max()
+    drift_G = np.abs(G_I - G_I[0]).max() / np.linalg.norm(G_I[0])
+    drift_norm = np.abs(aj.quaternion_norm(traj) - 1).max()
+    # |G_B| is conserved by Euler's equations alone; G_I also needs the attitude right.
+    drift_GB = np.abs(np.linalg.norm(G_B, axis=-1) / np.linalg.norm(G_B[0]) - 1).max()
+    # Measured at dt = 1: 2.4e-11 (T), 5.5e-10 (G_I), 1.8e-10 (|q|); each shrinks as dt^4.
+    scale = (dt / 1.0) ** 4
+    assert drift_T < 5e-11 * scale
+    assert drift_GB < 5e-11 * scale
+    assert drift_G < 1e-9 * scale
+    assert drift_norm < 4e-10 * scale
+
+
+def test_axisymmetric_energy_and_quaternion_component_conservation(seed_axisymmetric):
+    """The seed's case: r0 = 0, so omega is constant and q3 stays put (seed: to 1e-15)."""
+    t, traj = aj.propagate(as_state((0.0246, 0.01, 0.0), (0, 0, 0, 1.0)), seed_axisymmetric,
+                           dt=1.0, n_steps=2000, save_every=10)
+    assert np.abs(traj.q[:, 2]).max() < 1e-15
+    np.testing.assert_allclose(traj.omega, np.broadcast_to([0.0246, 0.01, 0.0], traj.omega.shape),
+                               rtol=0, atol=1e-17)
+
+
+def test_batch_equals_loop_of_single_runs(rng):
+    n = 4
+    inertia = random_bodies(rng, n)
+    omega0 = rng.normal(scale=0.05, size=(n, 3))
+    q0 = random_unit_quaternions(rng, n)
+    t, batched = aj.propagate(as_state(omega0, q0), inertia, dt=1.0, n_steps=300, save_every=100)
+    assert batched.q.shape == (n, 4, 4) and batched.omega.shape == (n, 4, 3)
+    for i in range(n):
+        body = aj.Inertia(inertia.Ix[i], inertia.Iy[i], inertia.Iz[i])
+        _, single = aj.propagate(as_state(omega0[i], q0[i]), body, dt=1.0, n_steps=300, save_every=100)
+        # Same arithmetic; only vectorisation (FMA contraction) may differ: rounding level.
+        np.testing.assert_allclose(batched.q[i], single.q, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(batched.omega[i], single.omega, rtol=0, atol=1e-16)
+
+
+def test_state_and_inertia_batches_broadcast():
+    omega0 = np.array([[0.0246, 0.01, 0.003], [0.01, 0.02, -0.01]])[:, None, :]  # (2, 1, 3)
+    inertia = aj.Inertia(SEED_IX, np.array([0.8, 0.9, 1.0]) * SEED_IX, SEED_IZ)  # (3,)
+    t, traj = aj.propagate(as_state(omega0, (0, 0, 0, 1.0)), inertia, dt=2.0, n_steps=10, save_every=5)
+    assert traj.omega.shape == (2, 3, 3, 3) and traj.q.shape == (2, 3, 3, 4)
+    assert t.shape == (3,)
+    np.testing.assert_allclose(t, [0.0, 10.0, 20.0])
+    _, one = aj.propagate(as_state(omega0[1, 0], (0, 0, 0, 1.0)), aj.Inertia(SEED_IX, 0.9 * SEED_IX, SEED_IZ),
+                          dt=2.0, n_steps=10, save_every=5)
+    np.testing.assert_allclose(traj.q[1, 1], one.q, rtol=0, atol=1e-15)
+
+
+def _final_rate(ratios, omega0):
+    inertia = aj.Inertia(1.0, ratios[0], ratios[1])
+    _, traj = aj.propagate(aj.QuaternionState(omega0, jnp.array([0.0, 0, 0, 1])), inertia,
+                           dt=1.0, n_steps=200, save_every=200)
+    return jnp.concatenate([traj.omega[-1], traj.q[-1]])
+
+
+def test_gradient_in_inertia_ratios_matches_finite_differences():
+    ratios = jnp.array([0.95, 0.10307 / 0.39499])
+    omega0 = jnp.array(OMEGA0)
+    jac_rev = jax.jacrev(_final_rate)(ratios, omega0)
+    jac_fwd = jax.jacfwd(_final_rate)(ratios, omega0)
+    h = 1e-6
+    fd = np.stack([(_final_rate(ratios + h * e, omega0) - _final_rate(ratios - h * e, omega0)) / (2 * h)
+                   for e in np.eye(2)], axis=-1)
+    np.testing.assert_allclose(jac_rev, jac_fwd, rtol=1e-12, atol=1e-16)
+    # Central differences: truncation ~h^2 |f'''| ~ 1e-12, rounding ~eps/h ~ 1e-10 (relative).
+    np.testing.assert_allclose(jac_rev, fd, rtol=1e-6, atol=1e-9)
+
+
+def test_gradient_in_initial_state_matches_finite_differences():
+    ratios = jnp.array([0.95, 0.26])
+    omega0 = jnp.array(OMEGA0)
+    jac = jax.jacfwd(_final_rate, argnums=1)(ratios, omega0)
+    h = 1e-7
+    fd = np.stack([(_final_rate(ratios, omega0 + h * e) - _final_rate(ratios, omega0 - h * e)) / (2 * h)
+                   for e in np.eye(3)], axis=-1)
+    np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-7)
+
+
+def test_propagate_works_under_jit_and_vmap():
+    f = jax.jit(jax.vmap(lambda r: _final_rate(jnp.array([r, 0.26]), jnp.array(OMEGA0))))
+    out = f(jnp.array([0.9, 0.95]))
+    np.testing.assert_allclose(out[1], _final_rate(jnp.array([0.95, 0.26]), jnp.array(OMEGA0)), atol=1e-15)
+
+
+def test_float32_keeps_its_dtype_and_accuracy(seed_asymmetric):
+    s32 = aj.QuaternionState(jnp.asarray(OMEGA0, jnp.float32), jnp.asarray(Q0, jnp.float32))
+    I32 = aj.Inertia(*(jnp.float32(x) for x in (seed_asymmetric.Ix, seed_asymmetric.Iy, seed_asymmetric.Iz)))
+    n = 1000
+    t, traj32 = aj.propagate(s32, I32, dt=1.0, n_steps=n, save_every=100)
+    assert traj32.q.dtype == jnp.float32 and traj32.omega.dtype == jnp.float32 and t.dtype == jnp.float32
+    _, traj64 = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=1.0, n_steps=n, save_every=100)
+    assert traj64.q.dtype == jnp.float64
+    # Rounding accumulates at most linearly: n steps * eps32 (the truncation error, 1e-9, is smaller).
+    np.testing.assert_allclose(traj32.q, traj64.q, rtol=0, atol=n * EPS32)
+    np.testing.assert_allclose(traj32.omega, traj64.omega, rtol=0, atol=n * EPS32 * np.abs(OMEGA0).max())
+
+
+def test_save_every_and_time_axis(seed_asymmetric):
+    t, traj = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=7, save_every=3)
+    assert t.shape == (3,) and traj.q.shape == (3, 4)
+    np.testing.assert_allclose(t, [0.0, 1.5, 3.0])
+    _, every = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=6, save_every=1)
+    np.testing.assert_allclose(traj.q, every.q[::3], rtol=0, atol=1e-16)
+    np.testing.assert_array_equal(traj.q[0], Q0)
