@@ -40,8 +40,9 @@ def _at_times(x, t, event_ndim):
 
 
 def _prepare(omega0, inertia, t):
+    omega0 = jnp.asarray(omega0)
     t = jnp.asarray(t, jnp.result_type(omega0, inertia.Ix, float))
-    omega0 = jnp.asarray(omega0, t.dtype)
+    omega0 = omega0.astype(t.dtype)
     Ix, Iz = (_at_times(I, t, 0) for I in (inertia.Ix, inertia.Iz))
     p0, q0, r0 = (_at_times(omega0[..., i], t, 0) for i in range(3))
     k = (Ix - Iz) * r0 / Ix  # seed eq. 3

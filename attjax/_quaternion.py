@@ -89,9 +89,9 @@ def quaternion_rhs(state, inertia):
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia
-    >>> s = QuaternionState(jnp.array([0.0, 0.0, 1.0]), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    >>> s = QuaternionState(jnp.array([0.0, 0.0, 1.0]), jnp.array([0.0, 0.0, 0.6, 0.8]))
     >>> quaternion_rhs(s, Inertia(1.0, 2.0, 2.5)).q.tolist()
-    [0.0, 0.0, 0.5, 0.0]
+    [0.0, 0.0, 0.4, -0.3]
     """
     return evaluate_rhs(state, inertia)
 

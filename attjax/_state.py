@@ -31,8 +31,11 @@ def batch_shape(state):
 
 
 def validate_fields(state):
-    """Shape checks always; finiteness checks on concrete values."""
+    """Lists become arrays; shape checks always; finiteness checks on concrete values."""
     name = type(state).__name__
+    for field in field_sizes(state):
+        if isinstance(getattr(state, field), list | tuple):
+            object.__setattr__(state, field, jnp.asarray(getattr(state, field)))
     for field, size in field_sizes(state).items():
         check_last_axis(f"{name}.{field}", getattr(state, field), size)
     batch_shape(state)
