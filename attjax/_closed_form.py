@@ -88,17 +88,17 @@ def axisymmetric_euler(state0, inertia, t):
     phi0, theta0, psi0 = (_at_times(angles0[..., i], t, 0) for i in range(3))
     G = jnp.sqrt((Ix * p0) ** 2 + (Ix * q0) ** 2 + (Iz * r0) ** 2)
     shape = (k * t * phi0).shape
-    angles = jnp.stack(
-        [G / Ix * t + phi0, jnp.broadcast_to(theta0, shape), k * t + psi0], axis=-1
-    )
+    angles = jnp.stack([G / Ix * t + phi0, jnp.broadcast_to(theta0, shape), k * t + psi0], axis=-1)
     return unchecked(EulerState, omega=axisymmetric_omega(omega0, inertia, t), angles=angles)
 
 
 def _broadcast_state(state, inertia):
     """The state's fields broadcast to the batch shape shared with ``inertia``."""
     batch = broadcast_batch({"state0": state.batch_shape, "inertia": inertia.batch_shape})
-    return [jnp.broadcast_to(jnp.asarray(getattr(state, f)), (*batch, n))
-            for f, n in type(state).component_sizes.items()]
+    return [
+        jnp.broadcast_to(jnp.asarray(getattr(state, f)), (*batch, n))
+        for f, n in type(state).component_sizes.items()
+    ]
 
 
 def _check_momentum_frame(state, inertia):

@@ -21,9 +21,16 @@ from ._inertia import euler_coefficients, euler_equations
 from ._pytree import pytree_dataclass
 from ._quaternion import QuaternionState
 from ._rotations import matrix_to_zxz, quaternion_to_matrix, zxz_to_matrix, zxz_to_quaternion
-from ._state import Representation, attitude_matrix, body_rates, evaluate_rhs, register, unchecked
-from ._state import batch_shape as _batch_shape
-from ._state import validate_fields
+from ._state import (
+    Representation,
+    State,
+    attitude_matrix,
+    body_rates,
+    evaluate_rhs,
+    register,
+    unchecked,
+    validate_fields,
+)
 
 MAX_STEP_ANGLE = 0.05  # rad per step; measured: at 0.05 the error before the flag is RK4's usual one
 
@@ -33,7 +40,7 @@ class EulerSingularityWarning(RuntimeWarning):
 
 
 @pytree_dataclass
-class EulerState:
+class EulerState(State):
     """Body rates and ZXZ Euler angles of a rigid body (or an ensemble).
 
     ``omega``: shape ``(*batch, 3)``, body angular velocity ``(p, q, r)`` in rad/s.
@@ -51,13 +58,6 @@ class EulerState:
     omega: object
     angles: object
     component_sizes: ClassVar = {"omega": 3, "angles": 3}
-
-    def __post_init__(self):
-        validate_fields(self)
-
-    @property
-    def batch_shape(self):
-        return _batch_shape(self)
 
 
 def _precession_rate(omega, angles):

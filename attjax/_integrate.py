@@ -164,6 +164,4 @@ def _propagate_core(rep, state0, inertia, dt, *, n_steps, save_every, batch, unr
     return t, from_rows(ys, batch, time_axis=True), flags
 
 
-
-
 _plain_core = jax.jit(_propagate_core, static_argnames=_STATIC)

@@ -7,16 +7,23 @@ import numpy as np
 from ._checks import first_bad, where_text
 from ._inertia import euler_coefficients, euler_equations
 from ._pytree import pytree_dataclass
-from ._state import Representation, attitude_matrix, body_rates, evaluate_rhs, register, unchecked
-from ._state import batch_shape as _batch_shape
-from ._state import validate_fields
 from ._rotations import quaternion_to_matrix
+from ._state import (
+    Representation,
+    State,
+    attitude_matrix,
+    body_rates,
+    evaluate_rhs,
+    register,
+    unchecked,
+    validate_fields,
+)
 
 QUATERNION_NORM_TOLERANCE = 1e-6
 
 
 @pytree_dataclass
-class QuaternionState:
+class QuaternionState(State):
     """Body rates and attitude quaternion of a rigid body (or an ensemble).
 
     ``omega``: shape ``(*batch, 3)``, body angular velocity ``(p, q, r)`` in rad/s.
@@ -35,12 +42,8 @@ class QuaternionState:
     q: object
     component_sizes: ClassVar = {"omega": 3, "q": 4}
 
-    def __post_init__(self):
+    def validate(self):
         validate_quaternion_state(self)
-
-    @property
-    def batch_shape(self):
-        return _batch_shape(self)
 
 
 def validate_quaternion_state(state):
@@ -104,4 +107,3 @@ def _(state: QuaternionState):
 @body_rates.register
 def _(state: QuaternionState, inertia=None):
     return state.omega
-

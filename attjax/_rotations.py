@@ -64,8 +64,14 @@ def matrix_to_quaternion(A):
 def zxz_to_matrix(angles):
     """Attitude matrix ``A = R3(psi) R1(theta) R3(phi)`` of ZXZ angles ``(..., 3)``."""
     phi, theta, psi = (angles[..., i] for i in range(3))
-    cf, sf, ct, st, cp, sp = (jnp.cos(phi), jnp.sin(phi), jnp.cos(theta), jnp.sin(theta),
-                              jnp.cos(psi), jnp.sin(psi))
+    cf, sf, ct, st, cp, sp = (
+        jnp.cos(phi),
+        jnp.sin(phi),
+        jnp.cos(theta),
+        jnp.sin(theta),
+        jnp.cos(psi),
+        jnp.sin(psi),
+    )
     return _stack_matrix(
         [
             [cp * cf - sp * ct * sf, cp * sf + sp * ct * cf, sp * st],

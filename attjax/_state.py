@@ -10,11 +10,31 @@ stacked state.
 import dataclasses
 import functools
 from collections.abc import Callable
+from typing import ClassVar
 
 import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_last_axis, concrete
+
+
+class State:
+    """Base of the state types: fields of shape ``(*batch, size)``, sizes in ``component_sizes``.
+
+    Construction validates concrete values (``validate``); JAX's unflattening does not.
+    """
+
+    component_sizes: ClassVar[dict] = {}
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        validate_fields(self)
+
+    @property
+    def batch_shape(self):
+        return batch_shape(self)
 
 
 def field_sizes(state):
@@ -25,9 +45,7 @@ def field_sizes(state):
 def batch_shape(state):
     """The broadcast batch shape of a state's fields (raising on a mismatch)."""
     sizes = field_sizes(state)
-    return broadcast_batch(
-        {f"{type(state).__name__}.{n}": np.shape(getattr(state, n))[:-1] for n in sizes}
-    )
+    return broadcast_batch({f"{type(state).__name__}.{n}": np.shape(getattr(state, n))[:-1] for n in sizes})
 
 
 def validate_fields(state):
@@ -58,8 +76,9 @@ def as_components(state):
     """Split every field along its last axis into a tuple of component arrays."""
     return unchecked(
         type(state),
-        **{f: tuple(getattr(state, f)[..., i] for i in range(size))
-           for f, size in field_sizes(state).items()},
+        **{
+            f: tuple(getattr(state, f)[..., i] for i in range(size)) for f, size in field_sizes(state).items()
+        },
     )
 
 
@@ -68,8 +87,10 @@ def to_rows(state, batch, n):
     return as_components(
         unchecked(
             type(state),
-            **{f: jnp.broadcast_to(getattr(state, f), (*batch, size)).reshape(n, size)
-               for f, size in field_sizes(state).items()},
+            **{
+                f: jnp.broadcast_to(getattr(state, f), (*batch, size)).reshape(n, size)
+                for f, size in field_sizes(state).items()
+            },
         )
     )
 
@@ -91,7 +112,6 @@ def stack_components(derivative):
         type(derivative),
         **{f: jnp.stack(getattr(derivative, f), axis=-1) for f in field_sizes(derivative)},
     )
-
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -8,8 +8,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 
-def plot_components(t, values, labels, *, ylabel, reference=None, reference_label="closed form",
-                    title=None, ax=None):
+def plot_components(
+    t, values, labels, *, ylabel, reference=None, reference_label="closed form", title=None, ax=None
+):
     """Each column of ``values`` (shape ``(n_t, k)``) against ``t`` in seconds."""
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
@@ -18,8 +19,14 @@ def plot_components(t, values, labels, *, ylabel, reference=None, reference_labe
     for i, label in enumerate(labels):
         ax.plot(t, values[:, i], color=colors[i % len(colors)], lw=1.6, label=f"{label} (RK4)")
         if reference is not None:
-            ax.plot(t, np.asarray(reference)[:, i], color="k", ls=(0, (3, 3)), lw=0.9,
-                    label=reference_label if i == 0 else None)
+            ax.plot(
+                t,
+                np.asarray(reference)[:, i],
+                color="k",
+                ls=(0, (3, 3)),
+                lw=0.9,
+                label=reference_label if i == 0 else None,
+            )
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
@@ -31,14 +38,28 @@ def plot_components(t, values, labels, *, ylabel, reference=None, reference_labe
 
 def plot_quaternion(t, states, *, reference=None, title=None, ax=None):
     """Quaternion components ``q1..q4`` (scalar last) of a trajectory."""
-    return plot_components(t, states.q, ["q1", "q2", "q3", "q4"], ylabel="quaternion component [-]",
-                           reference=None if reference is None else reference.q, title=title, ax=ax)
+    return plot_components(
+        t,
+        states.q,
+        ["q1", "q2", "q3", "q4"],
+        ylabel="quaternion component [-]",
+        reference=None if reference is None else reference.q,
+        title=title,
+        ax=ax,
+    )
 
 
 def plot_rates(t, states, *, reference=None, title=None, ax=None):
     """Body rates ``p, q, r`` of a trajectory, in rad/s."""
-    return plot_components(t, states.omega, ["p", "q", "r"], ylabel="spin velocity [rad/s]",
-                           reference=None if reference is None else reference.omega, title=title, ax=ax)
+    return plot_components(
+        t,
+        states.omega,
+        ["p", "q", "r"],
+        ylabel="spin velocity [rad/s]",
+        reference=None if reference is None else reference.omega,
+        title=title,
+        ax=ax,
+    )
 
 
 def plot_precession(states, *, title=None, ax=None):

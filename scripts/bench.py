@@ -61,7 +61,12 @@ def best_time(fn, repeats):
 def run_attjax(Iy, y0, steps, save_every, repeats):
     state0 = aj.QuaternionState(jnp.asarray(y0[0, :3]), jnp.asarray(y0[0, 3:]))
     inertia = aj.Inertia(IX, jnp.asarray(Iy), IZ)
-    call = lambda: jax.block_until_ready(aj.propagate(state0, inertia, dt=DT, n_steps=steps, save_every=save_every))  # noqa: E731
+
+    def call():
+        return jax.block_until_ready(
+            aj.propagate(state0, inertia, dt=DT, n_steps=steps, save_every=save_every)
+        )
+
     t0 = time.perf_counter()
     _, traj = call()
     first = time.perf_counter() - t0
@@ -73,9 +78,17 @@ def run_attjax(Iy, y0, steps, save_every, repeats):
 # --- numpy --------------------------------------------------------------------------
 def numpy_rhs(y, c1, c2, c3):
     p, q, r, q1, q2, q3, q4 = y
-    return np.stack([c1 * q * r, c2 * p * r, c3 * p * q,
-                     0.5 * (p * q4 - q * q3 + r * q2), 0.5 * (q * q4 - r * q1 + p * q3),
-                     0.5 * (r * q4 - p * q2 + q * q1), -0.5 * (p * q1 + q * q2 + r * q3)])
+    return np.stack(
+        [
+            c1 * q * r,
+            c2 * p * r,
+            c3 * p * q,
+            0.5 * (p * q4 - q * q3 + r * q2),
+            0.5 * (q * q4 - r * q1 + p * q3),
+            0.5 * (r * q4 - p * q2 + q * q1),
+            -0.5 * (p * q1 + q * q2 + r * q3),
+        ]
+    )
 
 
 def run_numpy(Iy, y0, steps, save_every):
@@ -114,9 +127,17 @@ def run_diffrax(Iy, y0, steps, save_every, repeats):
 
     def field(t, y, Iy):
         p, q, r, q1, q2, q3, q4 = y
-        return jnp.stack([q * r * (Iy - IZ) / IX, p * r * (IZ - IX) / Iy, p * q * (IX - Iy) / IZ,
-                          0.5 * (p * q4 - q * q3 + r * q2), 0.5 * (q * q4 - r * q1 + p * q3),
-                          0.5 * (r * q4 - p * q2 + q * q1), -0.5 * (p * q1 + q * q2 + r * q3)])
+        return jnp.stack(
+            [
+                q * r * (Iy - IZ) / IX,
+                p * r * (IZ - IX) / Iy,
+                p * q * (IX - Iy) / IZ,
+                0.5 * (p * q4 - q * q3 + r * q2),
+                0.5 * (q * q4 - r * q1 + p * q3),
+                0.5 * (r * q4 - p * q2 + q * q1),
+                -0.5 * (p * q1 + q * q2 + r * q3),
+            ]
+        )
 
     t1 = steps * DT
     ts = jnp.arange(0, steps + 1, save_every) * DT
@@ -125,10 +146,20 @@ def run_diffrax(Iy, y0, steps, save_every, repeats):
     @jax.jit
     def solve(y0, Iy):
         def one(y0, Iy):
-            sol = diffrax.diffeqsolve(diffrax.ODETerm(field), RK4(), 0.0, t1, DT, y0, args=Iy,
-                                      stepsize_controller=diffrax.ConstantStepSize(), saveat=saveat,
-                                      max_steps=steps + 1)
+            sol = diffrax.diffeqsolve(
+                diffrax.ODETerm(field),
+                RK4(),
+                0.0,
+                t1,
+                DT,
+                y0,
+                args=Iy,
+                stepsize_controller=diffrax.ConstantStepSize(),
+                saveat=saveat,
+                max_steps=steps + 1,
+            )
             return sol.ys[-1]
+
         return jax.vmap(one)(y0, Iy)
 
     y0, Iy = jnp.asarray(y0), jnp.asarray(Iy)
@@ -146,8 +177,15 @@ def run_scipy(Iy, y0, steps, save_every):
     t0 = time.perf_counter()
     for i in range(len(Iy)):
         c = ((Iy[i] - IZ) / IX, (IZ - IX) / Iy[i], (IX - Iy[i]) / IZ)
-        sol = solve_ivp(lambda t, y, c=c: numpy_rhs(y, *c), (0, steps * DT), y0[i], method="DOP853",
-                        t_eval=t_eval, rtol=1e-10, atol=1e-12)
+        sol = solve_ivp(
+            lambda t, y, c=c: numpy_rhs(y, *c),
+            (0, steps * DT),
+            y0[i],
+            method="DOP853",
+            t_eval=t_eval,
+            rtol=1e-10,
+            atol=1e-12,
+        )
         finals.append(sol.y[:, -1])
     return time.perf_counter() - t0, np.array(finals)
 
@@ -256,20 +294,31 @@ def main(argv=None):
     scipy_bodies = 3 if args.quick else 20
     Iy, y0 = problem(n)
 
-    results = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
-                           "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
-                           "jax": jax.__version__, "jax_devices": [str(d) for d in jax.devices()]},
-               "config": {"bodies": n, "steps": steps, "dt": DT, "dtype": "float64", "quick": args.quick},
-               "cases": {}}
+    results = {
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "cpu_count": os.cpu_count(),
+            "python": sys.version.split()[0],
+            "jax": jax.__version__,
+            "jax_devices": [str(d) for d in jax.devices()],
+        },
+        "config": {"bodies": n, "steps": steps, "dt": DT, "dtype": "float64", "quick": args.quick},
+        "cases": {},
+    }
     with tempfile.TemporaryDirectory() as tmp:
         kernel, c_note = build_c_kernel(pathlib.Path(tmp))
         if kernel is None:
             print(f"native C kernel skipped: {c_note}")
         for case, save_every in (("B1", steps), ("B2", 10)):
             rows = {}
-            print(f"\n{case}: {n} bodies x {steps} steps, save every {save_every} ({'final only' if save_every == steps else 'decimated'})")
+            print(
+                f"\n{case}: {n} bodies x {steps} steps, save every {save_every} ({'final only' if save_every == steps else 'decimated'})"
+            )
             seconds, reference, compile_s = run_attjax(Iy, y0, steps, save_every, repeats)
-            rows["attjax"] = dict(rate=n * steps / seconds, seconds=seconds, compile_seconds=compile_s, bodies=n, steps=steps)
+            rows["attjax"] = dict(
+                rate=n * steps / seconds, seconds=seconds, compile_seconds=compile_s, bodies=n, steps=steps
+            )
 
             sub_save = save_every if save_every < numpy_steps else numpy_steps
             seconds, _ = run_numpy(Iy, y0, numpy_steps, sub_save)
@@ -277,31 +326,53 @@ def main(argv=None):
 
             dsub = slice(0, n, n // diffrax_bodies)
             seconds, final = run_diffrax(Iy[dsub], y0[dsub], steps, save_every, max(1, repeats // 2))
-            rows["diffrax"] = dict(rate=len(final) * steps / seconds, seconds=seconds, bodies=len(final), steps=steps,
-                                   max_diff_vs_attjax=float(np.abs(final - reference[dsub]).max()))
+            rows["diffrax"] = dict(
+                rate=len(final) * steps / seconds,
+                seconds=seconds,
+                bodies=len(final),
+                steps=steps,
+                max_diff_vs_attjax=float(np.abs(final - reference[dsub]).max()),
+            )
 
             ssub = np.linspace(0, n - 1, scipy_bodies).astype(int)
             seconds, final = run_scipy(Iy[ssub], y0[ssub], steps, save_every)
-            rows["scipy_dop853"] = dict(rate=scipy_bodies * steps / seconds, seconds=seconds, bodies=scipy_bodies,
-                                        steps=steps, max_diff_vs_attjax=float(np.abs(final - reference[ssub]).max()))
+            rows["scipy_dop853"] = dict(
+                rate=scipy_bodies * steps / seconds,
+                seconds=seconds,
+                bodies=scipy_bodies,
+                steps=steps,
+                max_diff_vs_attjax=float(np.abs(final - reference[ssub]).max()),
+            )
 
             if kernel is not None:
                 seconds, final = run_c(kernel, Iy, y0, steps, save_every, repeats)
-                rows["native_c"] = dict(rate=n * steps / seconds, seconds=seconds, bodies=n, steps=steps,
-                                        compiler=c_note, threads=os.environ.get("OMP_NUM_THREADS", os.cpu_count()),
-                                        max_diff_vs_attjax=float(np.abs(final - reference).max()))
+                rows["native_c"] = dict(
+                    rate=n * steps / seconds,
+                    seconds=seconds,
+                    bodies=n,
+                    steps=steps,
+                    compiler=c_note,
+                    threads=os.environ.get("OMP_NUM_THREADS", os.cpu_count()),
+                    max_diff_vs_attjax=float(np.abs(final - reference).max()),
+                )
             ours = rows["attjax"]["rate"]
-            for name, row in rows.items():
+            for row in rows.values():
                 row["attjax_speedup"] = ours / row["rate"]
-            print(f"  {'implementation':14s} {'body-steps/s':>13s} {'attjax is':>10s}  {'max |diff|':>10s}  measured on")
+            print(
+                f"  {'implementation':14s} {'body-steps/s':>13s} {'attjax is':>10s}  {'max |diff|':>10s}  measured on"
+            )
             for name, row in rows.items():
                 diff = row.get("max_diff_vs_attjax")
-                print(f"  {name:14s} {row['rate']:13.3e} {row['attjax_speedup']:9.2f}x  "
-                      f"{'-' if diff is None else f'{diff:.1e}':>10s}  {row['bodies']} bodies x {row['steps']} steps")
+                print(
+                    f"  {name:14s} {row['rate']:13.3e} {row['attjax_speedup']:9.2f}x  "
+                    f"{'-' if diff is None else f'{diff:.1e}':>10s}  {row['bodies']} bodies x {row['steps']} steps"
+                )
             if "native_c" in rows:
                 rows["attjax"]["fraction_of_native_c"] = ours / rows["native_c"]["rate"]
-                print(f"  attjax reaches {rows['attjax']['fraction_of_native_c']:.1%} of the native C kernel;"
-                      f" compile time {rows['attjax']['compile_seconds']:.2f} s (excluded)")
+                print(
+                    f"  attjax reaches {rows['attjax']['fraction_of_native_c']:.1%} of the native C kernel;"
+                    f" compile time {rows['attjax']['compile_seconds']:.2f} s (excluded)"
+                )
             results["cases"][case] = rows
     args.json.write_text(json.dumps(results, indent=2))
     print(f"\nwrote {args.json}")

@@ -34,11 +34,8 @@ def run_case(asymmetric, r0, horizon, dt):
     return state0, inertia, t, traj, closed
 
 
-def save(fig, out, name):
-    path = out / name
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+def check(label, text):
+    print(f"  {label:<30s} {text}")
 
 
 def main(argv=None):
@@ -50,47 +47,66 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     written = []
 
-    # Figures 1-2: axisymmetric body, seed's initial conditions (r0 = 0).
+    def figure(ax_or_fig, name):
+        fig = getattr(ax_or_fig, "figure", ax_or_fig)
+        fig.savefig(args.out / name, dpi=130)
+        plt.close(fig)
+        written.append(args.out / name)
+
+    def norm_error(traj):
+        return f"max | |q| - 1 | = {np.abs(aj.quaternion_norm(traj) - 1).max():.2e}"
+
+    # Figures 1-2: axisymmetric body, the seed's initial conditions (r0 = 0).
     _, _, t, traj, closed = run_case(False, None, args.horizon, args.dt)
-    written.append(save(plot_quaternion(t, traj, reference=closed,
-                                        title="Fig. 1: quaternion, axisymmetric (Iy = Ix)").figure,
-                        args.out, "fig1_quaternion_axisymmetric.png"))
-    written.append(save(plot_rates(t, traj, reference=closed,
-                                   title="Fig. 2: spin velocity, axisymmetric (Iy = Ix)").figure,
-                        args.out, "fig2_rates_axisymmetric.png"))
-    print("Axisymmetric case (seed figs. 1-2), RK4 dt = %g s over %g s:" % (args.dt, args.horizon))
-    print(f"  q3 stays constant:             max |q3 - q3(0)| = {np.abs(traj.q[:, 2] - traj.q[0, 2]).max():.2e}")
-    print(f"  unit norm:                     max | |q| - 1 |   = {np.abs(aj.quaternion_norm(traj) - 1).max():.2e}")
-    print(f"  closed form vs RK4:            max |dq|          = {np.abs(closed.q - traj.q).max():.2e}")
-    print(f"                                 max |d omega|     = {np.abs(closed.omega - traj.omega).max():.2e} rad/s")
+    title = "axisymmetric (Iy = Ix)"
+    figure(
+        plot_quaternion(t, traj, reference=closed, title=f"Fig. 1: quaternion, {title}"),
+        "fig1_quaternion_axisymmetric.png",
+    )
+    figure(
+        plot_rates(t, traj, reference=closed, title=f"Fig. 2: spin velocity, {title}"),
+        "fig2_rates_axisymmetric.png",
+    )
+    print(f"Axisymmetric case (seed figs. 1-2), RK4 dt = {args.dt:g} s over {args.horizon:g} s:")
+    check("q3 stays constant:", f"max |q3 - q3(0)| = {np.abs(traj.q[:, 2] - traj.q[0, 2]).max():.2e}")
+    check("unit norm:", norm_error(traj))
+    check(
+        "closed form vs RK4:",
+        f"max |dq| = {np.abs(closed.q - traj.q).max():.2e}, "
+        f"max |d omega| = {np.abs(closed.omega - traj.omega).max():.2e} rad/s",
+    )
 
     # Figures 3-4: Iy = 0.95 Ix.
     state0, inertia, t, traj, _ = run_case(True, None, args.horizon, args.dt)
-    written.append(save(plot_quaternion(t, traj, title="Fig. 3: quaternion, asymmetric (Iy = 0.95 Ix)").figure,
-                        args.out, "fig3_quaternion_asymmetric.png"))
-    written.append(save(plot_rates(t, traj, title="Fig. 4: spin velocity, asymmetric (Iy = 0.95 Ix)").figure,
-                        args.out, "fig4_rates_asymmetric.png"))
+    title = "asymmetric (Iy = 0.95 Ix)"
+    figure(plot_quaternion(t, traj, title=f"Fig. 3: quaternion, {title}"), "fig3_quaternion_asymmetric.png")
+    figure(plot_rates(t, traj, title=f"Fig. 4: spin velocity, {title}"), "fig4_rates_asymmetric.png")
     period, amplitude = paper.period_and_amplitude(t, traj.omega[:, 2])
     exact = paper.polhode_period(inertia, state0.omega)
     energy = aj.kinetic_energy(traj, inertia)
     print("Asymmetric case (seed figs. 3-4):")
-    print(f"  unit norm:                     max | |q| - 1 |   = {np.abs(aj.quaternion_norm(traj) - 1).max():.2e}")
-    print(f"  r is periodic:                 period = {period:.6f} s (exact 4K/|lambda| = {exact:.6f} s),"
-          f" amplitude = {amplitude:.6e} rad/s")
-    print(f"  energy conserved:              max |T/T0 - 1|    = {np.abs(energy / energy[0] - 1).max():.2e}")
+    check("unit norm:", norm_error(traj))
+    check(
+        "r is periodic:",
+        f"period = {period:.6f} s (exact 4K/|lambda| = {exact:.6f} s), amplitude = {amplitude:.6e} rad/s",
+    )
+    check("energy conserved:", f"max |T/T0 - 1| = {np.abs(energy / energy[0] - 1).max():.2e}")
 
     # Beyond the seed: axisymmetric with r0 != 0, so omega precesses about the body z-axis.
     state0, inertia, t, traj, closed = run_case(False, PRECESSION_R0, args.horizon, args.dt)
-    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.2), layout="constrained",
-                                      gridspec_kw={"width_ratios": [2.3, 1]})
-    plot_rates(t, traj, reference=closed, ax=left, title=f"Precession: axisymmetric, r0 = {PRECESSION_R0} rad/s")
+    fig, (left, right) = plt.subplots(
+        1, 2, figsize=(12, 4.2), layout="constrained", gridspec_kw={"width_ratios": [2.3, 1]}
+    )
+    plot_rates(
+        t, traj, reference=closed, ax=left, title=f"Precession: axisymmetric, r0 = {PRECESSION_R0} rad/s"
+    )
     plot_precession(traj, ax=right, title="spin axis in the body xy-plane")
-    written.append(save(fig, args.out, "fig5_precession.png"))
+    figure(fig, "fig5_precession.png")
     k = (inertia.Ix - inertia.Iz) * PRECESSION_R0 / inertia.Ix
     period, _ = paper.period_and_amplitude(t, traj.omega[:, 0])
     print(f"Precession case (r0 = {PRECESSION_R0} rad/s):")
-    print(f"  precession period of (p, q):   {period:.4f} s (seed eq. 4: 2 pi / k = {2 * np.pi / k:.4f} s)")
-    print(f"  closed form vs RK4:            max |dq|          = {np.abs(closed.q - traj.q).max():.2e}")
+    check("precession period of (p, q):", f"{period:.4f} s (seed eq. 4: 2 pi / k = {2 * np.pi / k:.4f} s)")
+    check("closed form vs RK4:", f"max |dq| = {np.abs(closed.q - traj.q).max():.2e}")
 
     for path in written:
         print(f"wrote {path}")

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from conftest import SEED_IX, SEED_IZ, as_state, random_unit_quaternions
 
 import attjax as aj
+from conftest import SEED_IX, SEED_IZ, as_state, random_unit_quaternions
 
 # RK4's error at dt = 0.1 over 2000 s on these bodies: 6.5e-9 measured at dt = 1, shrinking
 # as dt^4, so ~7e-13; the closed forms are exact, so 1e-11 (relative) tests them with margin.
@@ -44,7 +44,9 @@ def test_zxz_angles_match_rk4_in_the_momentum_frame(seed_axisymmetric):
     np.testing.assert_allclose(closed.omega, traj.omega, rtol=0, atol=RELATIVE * 0.0246)
     # eqs. 9-10: phi' = G/Ix, psi' = k, theta constant
     np.testing.assert_allclose(np.diff(closed.angles[:, 0]) / np.diff(t), G / Ix, rtol=1e-12)
-    np.testing.assert_allclose(np.diff(closed.angles[:, 2]) / np.diff(t), (Ix - Iz) * omega0[2] / Ix, rtol=1e-9)
+    np.testing.assert_allclose(
+        np.diff(closed.angles[:, 2]) / np.diff(t), (Ix - Iz) * omega0[2] / Ix, rtol=1e-9
+    )
     np.testing.assert_allclose(closed.angles[:, 1], angles0[1], rtol=0, atol=0)
 
 
@@ -67,7 +69,9 @@ def test_batched_over_inertia_and_any_time_shape():
 
 
 def test_spherical_and_zero_rate_bodies_stay_finite():
-    out = aj.axisymmetric_quaternion(as_state((0.0, 0.0, 0.0), (0, 0, 0, 1.0)), aj.Inertia(1.0, 1.0, 1.0), [1.0, 2.0])
+    out = aj.axisymmetric_quaternion(
+        as_state((0.0, 0.0, 0.0), (0, 0, 0, 1.0)), aj.Inertia(1.0, 1.0, 1.0), [1.0, 2.0]
+    )
     np.testing.assert_array_equal(out.q, [[0, 0, 0, 1.0]] * 2)
 
 

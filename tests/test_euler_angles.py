@@ -5,9 +5,9 @@ import warnings
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import as_state, random_bodies, random_unit_quaternions
 
 import attjax as aj
+from conftest import as_state, random_bodies, random_unit_quaternions
 
 
 def cross_matrix(w):
@@ -40,9 +40,11 @@ def test_zxz_rates_invert_the_omega_relation(rng):
         angles = np.array([rng.uniform(-3, 3), rng.uniform(0.2, 2.9), rng.uniform(-3, 3)])
         d = aj.euler_rhs(aj.EulerState(omega, angles), aj.Inertia(1.0, 0.8, 0.5)).angles
         _, th, ps = angles
-        rebuilt = [d[0] * np.sin(th) * np.sin(ps) + d[1] * np.cos(ps),
-                   d[0] * np.sin(th) * np.cos(ps) - d[1] * np.sin(ps),
-                   d[0] * np.cos(th) + d[2]]
+        rebuilt = [
+            d[0] * np.sin(th) * np.sin(ps) + d[1] * np.cos(ps),
+            d[0] * np.sin(th) * np.cos(ps) - d[1] * np.sin(ps),
+            d[0] * np.cos(th) + d[2],
+        ]
         np.testing.assert_allclose(rebuilt, omega, atol=1e-14)
 
 
@@ -81,9 +83,11 @@ def test_singular_passage_is_flagged_not_silent():
     # RK4's truncation at this dt (6.4e-7 for ZXZ against a dt = 0.01 reference): the
     # threshold MAX_STEP_ANGLE flags the passage before the singularity degrades it.
     _, quat = aj.propagate(aj.to_quaternion(state0), inertia, dt=0.5, n_steps=100)
-    np.testing.assert_allclose(aj.attitude_matrix(aj.EulerState(traj.omega[:first], traj.angles[:first])),
-                               aj.attitude_matrix(aj.QuaternionState(quat.omega[:first], quat.q[:first])),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        aj.attitude_matrix(aj.EulerState(traj.omega[:first], traj.angles[:first])),
+        aj.attitude_matrix(aj.QuaternionState(quat.omega[:first], quat.q[:first])),
+        atol=1e-6,
+    )
     # The quaternion run passes the same instant without trouble: its norm drifts only by
     # RK4's truncation at h*|omega| = 0.15 (1.3e-9 per step measured, 100 steps).
     assert np.isfinite(quat.q).all() and np.abs(aj.quaternion_norm(quat) - 1).max() < 3e-7
@@ -93,8 +97,12 @@ def test_singular_passage_is_flagged_not_silent():
 
 def test_only_the_singular_body_of_a_batch_is_flagged():
     state0, inertia = _through_the_singularity()
-    regular = aj.EulerState(jnp.array([0.01, 0.0, 0.3]), jnp.array([0.0, 1.2, 0.0]))  # spin near z, far from Z
-    batch = aj.EulerState(jnp.stack([state0.omega, regular.omega]), jnp.stack([state0.angles, regular.angles]))
+    regular = aj.EulerState(
+        jnp.array([0.01, 0.0, 0.3]), jnp.array([0.0, 1.2, 0.0])
+    )  # spin near z, far from Z
+    batch = aj.EulerState(
+        jnp.stack([state0.omega, regular.omega]), jnp.stack([state0.angles, regular.angles])
+    )
     with pytest.warns(aj.EulerSingularityWarning, match="1 of 2 bodies"):
         _, traj = aj.propagate(batch, inertia, dt=0.5, n_steps=100)
     with warnings.catch_warnings():
@@ -106,5 +114,6 @@ def test_only_the_singular_body_of_a_batch_is_flagged():
 
 def test_singular_initial_angles_raise():
     with pytest.raises(ValueError, match=r"ZXZ singularity: theta=0\.0"):
-        aj.propagate(aj.EulerState([0.3, 0.0, 0.05], [0.0, 0.0, 0.0]), aj.Inertia(1.0, 0.8, 0.5),
-                     dt=0.5, n_steps=10)
+        aj.propagate(
+            aj.EulerState([0.3, 0.0, 0.05], [0.0, 0.0, 0.0]), aj.Inertia(1.0, 0.8, 0.5), dt=0.5, n_steps=10
+        )

@@ -4,10 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import EPS32, SEED_IX, SEED_IZ, as_state, random_bodies, random_unit_quaternions
 from scipy.integrate import solve_ivp
 
 import attjax as aj
+from conftest import EPS32, SEED_IX, SEED_IZ, as_state, random_bodies, random_unit_quaternions
 
 OMEGA0 = np.array([0.0246, 0.01, 0.003])  # the seed's rates with r0 != 0 (nutation)
 Q0 = np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9])
@@ -19,12 +19,25 @@ def reference_dop853(inertia, omega0, q0, t_eval):
 
     def f(_, y):
         p, q, r, q1, q2, q3, q4 = y
-        return [q * r * (Iy - Iz) / Ix, p * r * (Iz - Ix) / Iy, p * q * (Ix - Iy) / Iz,
-                (p * q4 - q * q3 + r * q2) / 2, (q * q4 - r * q1 + p * q3) / 2,
-                (r * q4 - p * q2 + q * q1) / 2, -(p * q1 + q * q2 + r * q3) / 2]
+        return [
+            q * r * (Iy - Iz) / Ix,
+            p * r * (Iz - Ix) / Iy,
+            p * q * (Ix - Iy) / Iz,
+            (p * q4 - q * q3 + r * q2) / 2,
+            (q * q4 - r * q1 + p * q3) / 2,
+            (r * q4 - p * q2 + q * q1) / 2,
+            -(p * q1 + q * q2 + r * q3) / 2,
+        ]
 
-    sol = solve_ivp(f, (0, t_eval[-1]), np.concatenate([omega0, q0]), method="DOP853",
-                    t_eval=t_eval, rtol=1e-13, atol=1e-15)
+    sol = solve_ivp(
+        f,
+        (0, t_eval[-1]),
+        np.concatenate([omega0, q0]),
+        method="DOP853",
+        t_eval=t_eval,
+        rtol=1e-13,
+        atol=1e-15,
+    )
     return sol.y[:3].T, sol.y[3:].T
 
 
@@ -62,8 +75,9 @@ def test_matches_scipy_dop853_on_an_asymmetric_body(rng):
 
 @pytest.mark.parametrize("dt", [1.0, 0.5])
 def test_energy_and_momentum_drift_is_rk4_truncation(seed_asymmetric, dt):
-    t, traj = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=dt, n_steps=round(4000 / dt),
-                           save_every=round(10 / dt))
+    t, traj = aj.propagate(
+        as_state(OMEGA0, Q0), seed_asymmetric, dt=dt, n_steps=round(4000 / dt), save_every=round(10 / dt)
+    )
     T = aj.kinetic_energy(traj, seed_asymmetric)
     G_I = aj.angular_momentum_inertial(traj, seed_asymmetric)
     G_B = aj.angular_momentum_body(traj, seed_asymmetric)
@@ -82,11 +96,13 @@ def test_energy_and_momentum_drift_is_rk4_truncation(seed_asymmetric, dt):
 
 def test_axisymmetric_energy_and_quaternion_component_conservation(seed_axisymmetric):
     """The seed's case: r0 = 0, so omega is constant and q3 stays put (seed: to 1e-15)."""
-    t, traj = aj.propagate(as_state((0.0246, 0.01, 0.0), (0, 0, 0, 1.0)), seed_axisymmetric,
-                           dt=1.0, n_steps=2000, save_every=10)
+    t, traj = aj.propagate(
+        as_state((0.0246, 0.01, 0.0), (0, 0, 0, 1.0)), seed_axisymmetric, dt=1.0, n_steps=2000, save_every=10
+    )
     assert np.abs(traj.q[:, 2]).max() < 1e-15
-    np.testing.assert_allclose(traj.omega, np.broadcast_to([0.0246, 0.01, 0.0], traj.omega.shape),
-                               rtol=0, atol=1e-17)
+    np.testing.assert_allclose(
+        traj.omega, np.broadcast_to([0.0246, 0.01, 0.0], traj.omega.shape), rtol=0, atol=1e-17
+    )
 
 
 def test_batch_equals_loop_of_single_runs(rng):
@@ -111,15 +127,21 @@ def test_state_and_inertia_batches_broadcast():
     assert traj.omega.shape == (2, 3, 3, 3) and traj.q.shape == (2, 3, 3, 4)
     assert t.shape == (3,)
     np.testing.assert_allclose(t, [0.0, 10.0, 20.0])
-    _, one = aj.propagate(as_state(omega0[1, 0], (0, 0, 0, 1.0)), aj.Inertia(SEED_IX, 0.9 * SEED_IX, SEED_IZ),
-                          dt=2.0, n_steps=10, save_every=5)
+    _, one = aj.propagate(
+        as_state(omega0[1, 0], (0, 0, 0, 1.0)),
+        aj.Inertia(SEED_IX, 0.9 * SEED_IX, SEED_IZ),
+        dt=2.0,
+        n_steps=10,
+        save_every=5,
+    )
     np.testing.assert_allclose(traj.q[1, 1], one.q, rtol=0, atol=1e-15)
 
 
 def _final_rate(ratios, omega0):
     inertia = aj.Inertia(1.0, ratios[0], ratios[1])
-    _, traj = aj.propagate(aj.QuaternionState(omega0, jnp.array([0.0, 0, 0, 1])), inertia,
-                           dt=1.0, n_steps=200, save_every=200)
+    _, traj = aj.propagate(
+        aj.QuaternionState(omega0, jnp.array([0.0, 0, 0, 1])), inertia, dt=1.0, n_steps=200, save_every=200
+    )
     return jnp.concatenate([traj.omega[-1], traj.q[-1]])
 
 
@@ -129,8 +151,13 @@ def test_gradient_in_inertia_ratios_matches_finite_differences():
     jac_rev = jax.jacrev(_final_rate)(ratios, omega0)
     jac_fwd = jax.jacfwd(_final_rate)(ratios, omega0)
     h = 1e-6
-    fd = np.stack([(_final_rate(ratios + h * e, omega0) - _final_rate(ratios - h * e, omega0)) / (2 * h)
-                   for e in np.eye(2)], axis=-1)
+    fd = np.stack(
+        [
+            (_final_rate(ratios + h * e, omega0) - _final_rate(ratios - h * e, omega0)) / (2 * h)
+            for e in np.eye(2)
+        ],
+        axis=-1,
+    )
     np.testing.assert_allclose(jac_rev, jac_fwd, rtol=1e-12, atol=1e-16)
     # Central differences: truncation ~h^2 |f'''| ~ 1e-12, rounding ~eps/h ~ 1e-10 (relative).
     np.testing.assert_allclose(jac_rev, fd, rtol=1e-6, atol=1e-9)
@@ -141,8 +168,13 @@ def test_gradient_in_initial_state_matches_finite_differences():
     omega0 = jnp.array(OMEGA0)
     jac = jax.jacfwd(_final_rate, argnums=1)(ratios, omega0)
     h = 1e-7
-    fd = np.stack([(_final_rate(ratios, omega0 + h * e) - _final_rate(ratios, omega0 - h * e)) / (2 * h)
-                   for e in np.eye(3)], axis=-1)
+    fd = np.stack(
+        [
+            (_final_rate(ratios, omega0 + h * e) - _final_rate(ratios, omega0 - h * e)) / (2 * h)
+            for e in np.eye(3)
+        ],
+        axis=-1,
+    )
     np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-7)
 
 

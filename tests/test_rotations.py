@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from conftest import random_unit_quaternions
 
 import attjax as aj
+from conftest import random_unit_quaternions
 
 ROUNDING = 1e-14  # a handful of float64 roundings on entries of size <= 1
 
@@ -44,7 +44,9 @@ def test_rotation_about_z_is_R3():
 def test_matrix_maps_inertial_to_body():
     # A body rotated by +90 deg about Z sees the inertial X axis along its -y axis.
     q = np.array([0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
-    np.testing.assert_allclose(aj.quaternion_to_matrix(q) @ np.array([1.0, 0, 0]), [0, -1.0, 0], atol=ROUNDING)
+    np.testing.assert_allclose(
+        aj.quaternion_to_matrix(q) @ np.array([1.0, 0, 0]), [0, -1.0, 0], atol=ROUNDING
+    )
 
 
 def test_quaternion_matrix_round_trip(rng):
@@ -77,8 +79,9 @@ def test_zxz_round_trip_at_the_singularity(theta):
 def test_zxz_quaternion_round_trip(rng):
     q = random_unit_quaternions(rng, 500)
     angles = aj.quaternion_to_zxz(q)
-    np.testing.assert_allclose(aj.quaternion_to_matrix(aj.zxz_to_quaternion(angles)),
-                               aj.quaternion_to_matrix(q), atol=ROUNDING)
+    np.testing.assert_allclose(
+        aj.quaternion_to_matrix(aj.zxz_to_quaternion(angles)), aj.quaternion_to_matrix(q), atol=ROUNDING
+    )
 
 
 def test_quaternion_product_composes_matrices(rng):

@@ -13,14 +13,23 @@ def test_reproduce_paper_writes_figures_and_checks(tmp_path, capsys):
     reproduce_paper.main(["--out", str(tmp_path), "--horizon", "1500"])
     out = capsys.readouterr().out
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert pngs == ["fig1_quaternion_axisymmetric.png", "fig2_rates_axisymmetric.png",
-                    "fig3_quaternion_asymmetric.png", "fig4_rates_asymmetric.png", "fig5_precession.png"]
+    assert pngs == [
+        "fig1_quaternion_axisymmetric.png",
+        "fig2_rates_axisymmetric.png",
+        "fig3_quaternion_asymmetric.png",
+        "fig4_rates_asymmetric.png",
+        "fig5_precession.png",
+    ]
     assert all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
     value = lambda pattern: float(re.search(pattern, out).group(1))  # noqa: E731
     assert value(r"max \|q3 - q3\(0\)\| = (\S+)") < 1e-14  # the seed reports 1e-15
-    assert value(r"max \| \|q\| - 1 \|   = (\S+)") < 1e-9
-    assert value(r"max \|dq\|          = (\S+)") < 1e-7  # RK4 at dt = 1 s: 1e-8 measured
-    measured, exact = (float(x) for x in re.search(r"period = (\S+) s \(exact 4K/\|lambda\| = (\S+) s\)", out).groups())
+    assert value(r"max \| \|q\| - 1 \| = ([^,\s]+)") < 1e-9
+    assert value(r"max \|dq\| = ([^,\s]+)") < 1e-7  # RK4 at dt = 1 s: 1e-8 measured
+    measured, exact = (
+        float(x) for x in re.search(r"period = (\S+) s \(exact 4K/\|lambda\| = (\S+) s\)", out).groups()
+    )
     assert abs(measured - exact) < 1e-3 * exact
-    measured, expected = (float(x) for x in re.search(r"\(p, q\):\s+(\S+) s \(seed eq. 4: 2 pi / k = (\S+) s\)", out).groups())
+    measured, expected = (
+        float(x) for x in re.search(r"\(p, q\):\s+(\S+) s \(seed eq. 4: 2 pi / k = (\S+) s\)", out).groups()
+    )
     assert abs(measured - expected) < 1e-6 * expected

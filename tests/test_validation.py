@@ -7,10 +7,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import as_state
 
 import attjax as aj
 import attjax._integrate
+from conftest import as_state
 
 GOOD = dict(omega=(0.0246, 0.01, 0.0), q=(0.0, 0.0, 0.0, 1.0))
 SEED = aj.Inertia(0.39499, 0.39499, 0.10307)
@@ -19,8 +19,10 @@ SEED = aj.Inertia(0.39499, 0.39499, 0.10307)
 @pytest.fixture
 def no_tracing(monkeypatch):
     """Fail the test if propagate reaches its jitted core."""
+
     def traced(*args, **kwargs):
         raise AssertionError("the jitted core was reached")
+
     monkeypatch.setattr(attjax._integrate, "_propagate", traced)
 
 
@@ -58,9 +60,17 @@ def test_inertia_fields_must_broadcast():
         ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1 + 2e-6), r"\|q\| = 1.000002"),
         ((0.0, 0.0, 1.0), [[0, 0, 0, 1.0], [0, 0, 0, 0.5]], r"\|q\| = 0.5 at index \(1,\)"),
         ((0.0, np.nan, 1.0), (0.0, 0.0, 0.0, 1.0), r"QuaternionState.omega must be finite, got nan"),
-        ((0.0, 1.0), (0.0, 0.0, 0.0, 1.0), r"QuaternionState.omega must have shape \(\.\.\., 3\), got shape \(2,\)"),
+        (
+            (0.0, 1.0),
+            (0.0, 0.0, 0.0, 1.0),
+            r"QuaternionState.omega must have shape \(\.\.\., 3\), got shape \(2,\)",
+        ),
         ((0.0, 0.0, 1.0), (0.0, 0.0, 1.0), r"QuaternionState.q must have shape \(\.\.\., 4\)"),
-        (np.zeros((2, 3)), np.tile([0, 0, 0, 1.0], (3, 1)), r"batch shapes do not broadcast .*omega: \(2,\).*q: \(3,\)"),
+        (
+            np.zeros((2, 3)),
+            np.tile([0, 0, 0, 1.0], (3, 1)),
+            r"batch shapes do not broadcast .*omega: \(2,\).*q: \(3,\)",
+        ),
     ],
 )
 def test_bad_quaternion_states(omega, q, message):
@@ -122,6 +132,7 @@ def test_wrong_state_type(no_tracing):
 
 def test_traced_values_are_not_checked():
     """Validation is eager only: under jit and grad, constructors accept tracers."""
+
     def final_r(ratio):
         state = aj.QuaternionState(jnp.array(GOOD["omega"]) + ratio * 0, jnp.array(GOOD["q"]))
         _, traj = aj.propagate(state, aj.Inertia(1.0, ratio, 0.26), dt=1.0, n_steps=10, save_every=10)
