@@ -22,10 +22,15 @@ def pytree_dataclass(cls):
         return tuple((jax.tree_util.GetAttrKey(n), getattr(obj, n)) for n in names), None
 
     def unflatten(_, children):
-        obj = object.__new__(cls)
-        for n, c in zip(names, children, strict=True):
-            object.__setattr__(obj, n, c)
-        return obj
+        return unchecked(cls, **dict(zip(names, children, strict=True)))
 
     jax.tree_util.register_pytree_with_keys(cls, flatten_with_keys, unflatten, flatten)
     return cls
+
+
+def unchecked(cls, **fields):
+    """An instance of ``cls`` with the given fields, built without ``__post_init__``."""
+    obj = object.__new__(cls)
+    for name, value in fields.items():
+        object.__setattr__(obj, name, value)
+    return obj

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_last_axis, concrete
+from ._pytree import unchecked
 
 
 class State:
@@ -62,14 +63,6 @@ def validate_fields(state):
         for field, v in zip(field_sizes(state), values, strict=True):
             check_finite(f"{name}.{field}", v)
     return values
-
-
-def unchecked(cls, **fields):
-    """Build a state without validation (for derivatives and row layouts)."""
-    obj = object.__new__(cls)
-    for k, v in fields.items():
-        object.__setattr__(obj, k, v)
-    return obj
 
 
 def as_components(state):
