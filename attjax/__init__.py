@@ -1,20 +1,27 @@
 """attjax: batched, differentiable torque-free spacecraft attitude propagation in JAX.
 
+Representations: ``QuaternionState``, ``EulerState`` (ZXZ) and ``AndoyerState``, all
+propagated by ``propagate`` and converted into one another by ``to_quaternion``,
+``to_euler`` and ``to_andoyer``.
+
 Conventions: scalar-last quaternions ``(q1, q2, q3, q4)``; the attitude matrix ``A``
 maps inertial to body components; Euler angles are ZXZ ``(phi, theta, psi)`` with
 ``A = R3(psi) R1(theta) R3(phi)``. float64 needs ``jax.config.update("jax_enable_x64", True)``;
 attjax never changes that setting itself.
 """
 
+from ._andoyer import AndoyerState as AndoyerState
+from ._andoyer import andoyer_hamiltonian as andoyer_hamiltonian
+from ._andoyer import andoyer_rhs as andoyer_rhs
+from ._closed_form import axisymmetric_andoyer as axisymmetric_andoyer
 from ._closed_form import axisymmetric_euler as axisymmetric_euler
 from ._closed_form import axisymmetric_omega as axisymmetric_omega
 from ._closed_form import axisymmetric_quaternion as axisymmetric_quaternion
 from ._euler_angles import MAX_STEP_ANGLE as MAX_STEP_ANGLE
+from ._euler_angles import SINGULAR_AMPLIFICATION as SINGULAR_AMPLIFICATION
 from ._euler_angles import EulerSingularityWarning as EulerSingularityWarning
 from ._euler_angles import EulerState as EulerState
 from ._euler_angles import euler_rhs as euler_rhs
-from ._euler_angles import to_euler as to_euler
-from ._euler_angles import to_quaternion as to_quaternion
 from ._inertia import Inertia as Inertia
 from ._inertia import euler_equations as euler_equations
 from ._integrate import propagate as propagate
@@ -34,18 +41,26 @@ from ._rotations import zxz_to_matrix as zxz_to_matrix
 from ._rotations import zxz_to_quaternion as zxz_to_quaternion
 from ._state import attitude_matrix as attitude_matrix
 from ._state import body_rates as body_rates
+from ._state import to_andoyer as to_andoyer
+from ._state import to_euler as to_euler
+from ._state import to_quaternion as to_quaternion
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AndoyerState",
     "EulerSingularityWarning",
     "EulerState",
     "Inertia",
     "MAX_STEP_ANGLE",
     "QuaternionState",
+    "SINGULAR_AMPLIFICATION",
+    "andoyer_hamiltonian",
+    "andoyer_rhs",
     "angular_momentum_body",
     "angular_momentum_inertial",
     "attitude_matrix",
+    "axisymmetric_andoyer",
     "axisymmetric_euler",
     "axisymmetric_omega",
     "axisymmetric_quaternion",
@@ -62,6 +77,7 @@ __all__ = [
     "quaternion_to_matrix",
     "quaternion_to_zxz",
     "rk4_step",
+    "to_andoyer",
     "to_euler",
     "to_quaternion",
     "zxz_to_matrix",

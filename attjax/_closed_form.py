@@ -8,6 +8,8 @@ at each time, with ``t`` measured from the initial state.
 import jax.numpy as jnp
 import numpy as np
 
+from ._andoyer import FIELDS as ANDOYER_FIELDS
+from ._andoyer import AndoyerState
 from ._checks import broadcast_batch, concrete, first_bad, where_text
 from ._euler_angles import EulerState
 from ._inertia import validate_inertia
@@ -148,3 +150,23 @@ def axisymmetric_quaternion(state0, inertia, t):
     precession = axis_angle_quaternion(g, G / Ix * t)
     q = quaternion_multiply(spin, quaternion_multiply(quat0, precession))
     return unchecked(QuaternionState, omega=omega, q=q)
+
+
+def axisymmetric_andoyer(state0, inertia, t):
+    """Andoyer variables of an axisymmetric body (seed eqs. 16-17).
+
+    ``G, L, H, h`` are constant; ``g = n_g t + g0`` and ``l = n_l t + l0`` with
+    ``n_g = G/Ix`` and ``n_l = L (1/Iz - 1/Ix)``.
+    """
+    _check_axisymmetric(inertia)
+    if not isinstance(state0, AndoyerState):
+        raise TypeError(f"expected an AndoyerState, got {type(state0).__name__}")
+    batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
+    t = jnp.asarray(t, jnp.result_type(state0.G, inertia.Ix, float))
+    fields = {f: _at_times(jnp.broadcast_to(getattr(state0, f), batch), t, 0) for f in ANDOYER_FIELDS}
+    Ix, Iz = (_at_times(jnp.broadcast_to(I, batch), t, 0) for I in (inertia.Ix, inertia.Iz))
+    shape = (*batch, *t.shape)
+    out = {f: jnp.broadcast_to(fields[f], shape) for f in ("G", "L", "H", "h")}
+    out["g"] = fields["G"] / Ix * t + fields["g"]
+    out["l"] = fields["L"] * (1 / Iz - 1 / Ix) * t + fields["l"]
+    return unchecked(AndoyerState, **out)

@@ -1,10 +1,14 @@
 """ZXZ Euler angles + angular velocity representation (seed eqs. 1-2, eq. 2 corrected).
 
 The kinematics divide by ``sin(theta)``: the representation is singular when the body
-z-axis lies along the inertial Z-axis. ``propagate`` therefore *flags* it: a step is
-singular when ``dt * |phi'|`` exceeds ``MAX_STEP_ANGLE`` (the angle rates diverge as
-``sin(theta) -> 0``, and RK4 no longer resolves the motion), or when the rates are not
-finite. An initial state that is already singular raises ``ValueError``; a body that
+z-axis lies along the inertial Z-axis. ``propagate`` therefore *flags* it. With ``w`` the
+larger of ``|phi'|`` at the start of a step and ``|delta phi| / dt`` over it, a step is
+singular when ``w`` is both fast for the step, ``dt * w > MAX_STEP_ANGLE``, and amplified
+by the singularity, ``w > SINGULAR_AMPLIFICATION * |omega|`` (possible only where
+``|sin(theta)| < 1/2``), or when the angles are not finite. (RK4's local error on ZXZ angles
+grows like ``(dt |phi'|)^5`` against ``(dt |omega|)^5`` for quaternions: an amplification
+of 2 is 32 times the error.) Away from the singularity a coarse step is the user's choice
+and is not flagged. An initial state that is already singular raises ``ValueError``; a body that
 becomes singular during propagation gets NaN from the first saved sample after the
 singular step onwards, and an ``EulerSingularityWarning`` names it. Use a
 ``QuaternionState`` for such motions.
@@ -28,11 +32,15 @@ from ._state import (
     body_rates,
     evaluate_rhs,
     register,
+    to_andoyer,
+    to_euler,
+    to_quaternion,
     unchecked,
     validate_fields,
 )
 
 MAX_STEP_ANGLE = 0.05  # rad per step; measured: at 0.05 the error before the flag is RK4's usual one
+SINGULAR_AMPLIFICATION = 2.0  # |phi'| / |omega| beyond which the rates are the singularity's doing
 
 
 class EulerSingularityWarning(RuntimeWarning):
@@ -60,10 +68,19 @@ class EulerState(State):
     component_sizes: ClassVar = {"omega": 3, "angles": 3}
 
 
-def _precession_rate(omega, angles):
+def _precession_rate(omega, angles, xp=jnp):
     p, q, _ = omega
     _, theta, psi = angles
-    return (p * jnp.sin(psi) + q * jnp.cos(psi)) / jnp.sin(theta)
+    return (p * xp.sin(psi) + q * xp.cos(psi)) / xp.sin(theta)
+
+
+def _singular_step(omega, angles, dt, phi_after=None, xp=jnp):
+    """True where the step is singular (see the module notes); works on jnp and numpy arrays."""
+    rate = xp.abs(_precession_rate(omega, angles, xp))
+    if phi_after is not None:
+        rate = xp.maximum(rate, xp.abs(phi_after - angles[0]) / dt)
+    speed = xp.sqrt(omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2)
+    return ~((rate * dt <= MAX_STEP_ANGLE) | (rate <= SINGULAR_AMPLIFICATION * speed))
 
 
 def _derivative(state, coefficients):
@@ -77,22 +94,22 @@ def _derivative(state, coefficients):
     )
 
 
-def _singular(state, coefficients, dt):
-    return ~(jnp.abs(_precession_rate(state.omega, state.angles)) * dt <= MAX_STEP_ANGLE)
+def _singular(before, after, dt):
+    return _singular_step(before.omega, before.angles, dt, phi_after=after.angles[0])
 
 
 def _check(state, dt):
     validate_fields(state)
     omega, angles = (np.moveaxis(np.asarray(x, dtype=float), -1, 0) for x in (state.omega, state.angles))
     with np.errstate(divide="ignore", invalid="ignore"):
-        step = np.abs((omega[0] * np.sin(angles[2]) + omega[1] * np.cos(angles[2])) / np.sin(angles[1])) * dt
-    bad = ~(step <= MAX_STEP_ANGLE)
+        bad = _singular_step(omega, angles, dt, xp=np)
+        step = np.abs(_precession_rate(omega, angles, xp=np)) * dt
     if bad.any():
         i = first_bad(bad)
         raise ValueError(
             f"EulerState is at the ZXZ singularity: theta={angles[1][i]} (sin(theta)="
-            f"{np.sin(angles[1][i]):.3g}) turns phi by dt*|phi'|={step[i]:.3g} rad per step, more "
-            f"than {MAX_STEP_ANGLE}{where_text(i)}; propagate a QuaternionState instead"
+            f"{np.sin(angles[1][i]):.3g}) turns phi by dt*|phi'|={step[i]:.3g} rad per step{where_text(i)}; "
+            "propagate a QuaternionState instead"
         )
 
 
@@ -136,14 +153,29 @@ def warn_singular(flags, times):
         )
 
 
-def to_euler(state):
-    """``EulerState`` of a ``QuaternionState`` (same rates, ZXZ angles of the same attitude)."""
+@to_euler.register
+def _(state: QuaternionState, inertia=None):
     return EulerState(state.omega, matrix_to_zxz(quaternion_to_matrix(state.q)))
 
 
-def to_quaternion(state):
-    """``QuaternionState`` of an ``EulerState`` (same rates, quaternion with ``q4 >= 0``)."""
+@to_euler.register
+def _(state: EulerState, inertia=None):
+    return state
+
+
+@to_quaternion.register
+def _(state: EulerState, inertia=None):
     return QuaternionState(state.omega, zxz_to_quaternion(state.angles))
+
+
+@to_quaternion.register
+def _(state: QuaternionState, inertia=None):
+    return state
+
+
+@to_andoyer.register
+def _(state: EulerState, inertia):
+    return to_andoyer(to_quaternion(state), inertia)
 
 
 @attitude_matrix.register

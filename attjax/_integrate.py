@@ -142,9 +142,10 @@ def _propagate_core(rep, state0, inertia, dt, *, n_steps, save_every, batch, unr
 
     def step(_, carry):
         y, flag = carry
+        y_next = rk4_step(rep.derivative, y, dt, coefficients)
         if flag is not None:
-            flag = flag | rep.singular(y, coefficients, dt)
-        return rk4_step(rep.derivative, y, dt, coefficients), flag
+            flag = flag | rep.singular(y, y_next, dt)
+        return y_next, flag
 
     def advance(carry, _):
         if save_every > 1:

@@ -1,6 +1,7 @@
 """Shared machinery of the state types: shape checks and the component-row layout.
 
-A state's fields have shape ``(*batch, size)``. Right-hand sides are written once, by
+A state's fields have shape ``(*batch, size)``, or ``(*batch,)`` where the size is
+``None`` (one number per body, as the Andoyer variables). Right-hand sides are written once, by
 unpacking components (``p, q, r = omega``), so that the same code runs on one body
 (``(3,)`` arrays) and on the propagator's layout, where every component is its own
 ``(N,)`` array ("rows"): that layout is several times faster on CPU than a vmapped
@@ -20,7 +21,8 @@ from ._pytree import unchecked
 
 
 class State:
-    """Base of the state types: fields of shape ``(*batch, size)``, sizes in ``component_sizes``.
+    """Base of the state types: fields of shape ``(*batch, size)`` (``(*batch,)`` for size
+    ``None``), sizes in ``component_sizes``.
 
     Construction validates concrete values (``validate``); JAX's unflattening does not.
     """
@@ -45,8 +47,13 @@ def field_sizes(state):
 
 def batch_shape(state):
     """The broadcast batch shape of a state's fields (raising on a mismatch)."""
-    sizes = field_sizes(state)
-    return broadcast_batch({f"{type(state).__name__}.{n}": np.shape(getattr(state, n))[:-1] for n in sizes})
+    name = type(state).__name__
+    return broadcast_batch(
+        {
+            f"{name}.{f}": np.shape(getattr(state, f))[: None if size is None else -1]
+            for f, size in field_sizes(state).items()
+        }
+    )
 
 
 def validate_fields(state):
@@ -56,7 +63,8 @@ def validate_fields(state):
         if isinstance(getattr(state, field), list | tuple):
             object.__setattr__(state, field, jnp.asarray(getattr(state, field)))
     for field, size in field_sizes(state).items():
-        check_last_axis(f"{name}.{field}", getattr(state, field), size)
+        if size is not None:
+            check_last_axis(f"{name}.{field}", getattr(state, field), size)
     batch_shape(state)
     values = concrete(*(getattr(state, f) for f in field_sizes(state)))
     if values is not None:
@@ -65,14 +73,17 @@ def validate_fields(state):
     return values
 
 
+def _split(x, size):
+    return x if size is None else tuple(x[..., i] for i in range(size))
+
+
+def _event(size):
+    return () if size is None else (size,)
+
+
 def as_components(state):
     """Split every field along its last axis into a tuple of component arrays."""
-    return unchecked(
-        type(state),
-        **{
-            f: tuple(getattr(state, f)[..., i] for i in range(size)) for f, size in field_sizes(state).items()
-        },
-    )
+    return unchecked(type(state), **{f: _split(getattr(state, f), n) for f, n in field_sizes(state).items()})
 
 
 def to_rows(state, batch, n):
@@ -81,7 +92,7 @@ def to_rows(state, batch, n):
         unchecked(
             type(state),
             **{
-                f: jnp.broadcast_to(getattr(state, f), (*batch, size)).reshape(n, size)
+                f: jnp.broadcast_to(getattr(state, f), (*batch, *_event(size))).reshape(n, *_event(size))
                 for f, size in field_sizes(state).items()
             },
         )
@@ -91,8 +102,9 @@ def to_rows(state, batch, n):
 def from_rows(rows, batch, time_axis):
     """Inverse of ``to_rows``; rows of shape ``(n_time, n)`` gain the time axis."""
     out = {}
-    for field in field_sizes(rows):
-        x = jnp.stack(getattr(rows, field), axis=-1)  # (n_time, n, size) or (n, size)
+    for field, size in field_sizes(rows).items():
+        x = getattr(rows, field)
+        x = x if size is None else jnp.stack(x, axis=-1)  # (n_time, n, ...) or (n, ...)
         if time_axis:
             x = jnp.moveaxis(x, 0, 1)
         out[field] = x.reshape(*batch, *x.shape[1:])
@@ -103,7 +115,10 @@ def stack_components(derivative):
     """Turn a derivative with tuple-valued fields into one with array fields."""
     return unchecked(
         type(derivative),
-        **{f: jnp.stack(getattr(derivative, f), axis=-1) for f in field_sizes(derivative)},
+        **{
+            f: getattr(derivative, f) if size is None else jnp.stack(getattr(derivative, f), axis=-1)
+            for f, size in field_sizes(derivative).items()
+        },
     )
 
 
@@ -114,8 +129,8 @@ class Representation:
     ``coefficients(inertia)`` computes loop-invariant coefficients once, outside the
     time loop; ``derivative(components, coefficients)`` is the right-hand side on
     component tuples; ``check(state, dt)`` validates a concrete initial state eagerly;
-    ``singular(components, coefficients, dt)`` flags bodies whose step cannot be
-    trusted (their saved states become NaN and a warning names them).
+    ``singular(before, after, dt)`` flags bodies whose step (from ``before`` to ``after``,
+    component tuples) cannot be trusted: their saved states become NaN and a warning names them.
     """
 
     coefficients: Callable
@@ -156,3 +171,27 @@ def attitude_matrix(state):
 def body_rates(state, inertia):
     """Body angular velocity ``omega = (p, q, r)``, shape ``(*batch, 3)``, of any state."""
     raise TypeError(f"no body rates for {type(state).__name__}")
+
+
+@functools.singledispatch
+def to_quaternion(state, inertia=None):
+    """``QuaternionState`` of any state (``inertia`` is needed from Andoyer variables).
+
+    >>> import attjax as aj
+    >>> s = aj.to_quaternion(aj.EulerState([0.0, 0.0, 0.1], [0.0, 0.5, 0.0]))
+    >>> [round(x, 6) for x in s.q.tolist()]
+    [0.247404, 0.0, 0.0, 0.968912]
+    """
+    raise TypeError(f"cannot convert {type(state).__name__} to a QuaternionState")
+
+
+@functools.singledispatch
+def to_euler(state, inertia=None):
+    """``EulerState`` (ZXZ) of any state (``inertia`` is needed from Andoyer variables)."""
+    raise TypeError(f"cannot convert {type(state).__name__} to an EulerState")
+
+
+@functools.singledispatch
+def to_andoyer(state, inertia):
+    """``AndoyerState`` of any state, given the inertia."""
+    raise TypeError(f"cannot convert {type(state).__name__} to an AndoyerState")

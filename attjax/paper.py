@@ -40,6 +40,18 @@ def period_and_amplitude(t, x):
     return period, 0.5 * (x.max() - x.min())
 
 
+def linear_plus_periodic(t, x, period):
+    """Split ``x(t)`` into a secular rate and a periodic part: ``(rate, (period, amplitude))``.
+
+    The rate is measured over the whole number of ``period`` in the record (so the periodic
+    part does not bias it, as a least-squares line would); the periodic part is what is left.
+    """
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    span = np.floor((t[-1] - t[0]) / period) * period
+    rate = (np.interp(t[0] + span, t, x) - x[0]) / span
+    return rate, period_and_amplitude(t, x - x[0] - rate * (t - t[0]))
+
+
 def polhode_period(inertia, omega0):
     """Exact period of ``omega(t)`` for an asymmetric body: ``4 K(k^2) / |lambda|``.
 

@@ -77,3 +77,28 @@ def plot_precession(states, *, title=None, ax=None):
     if title:
         ax.set_title(title)
     return ax
+
+
+def plot_andoyer(t, states, *, reference=None, title=None):
+    """Andoyer variables of a trajectory: metric ``G, L, H`` above, angles ``g, l, h`` below."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True, layout="constrained")
+    pick = lambda s, names: None if s is None else np.stack([np.asarray(getattr(s, n)) for n in names], -1)  # noqa: E731
+    plot_components(
+        t,
+        pick(states, "GLH"),
+        ["G", "L", "H"],
+        ylabel="momentum [kg km^2 rad/s]",
+        reference=pick(reference, "GLH"),
+        title=title,
+        ax=top,
+    )
+    plot_components(
+        t,
+        pick(states, "glh"),
+        ["g", "l", "h"],
+        ylabel="angle [rad]",
+        reference=pick(reference, "glh"),
+        ax=bottom,
+    )
+    top.set_xlabel("")
+    return fig

@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 
 import attjax as aj  # noqa: E402
 from attjax import paper  # noqa: E402
-from attjax.plotting import plot_precession, plot_quaternion, plot_rates  # noqa: E402
+from attjax.plotting import plot_andoyer, plot_precession, plot_quaternion, plot_rates  # noqa: E402
 
 PRECESSION_R0 = 0.02  # rad/s: r0 != 0 makes the spin axis precess about the symmetry axis
 
@@ -107,6 +107,42 @@ def main(argv=None):
     print(f"Precession case (r0 = {PRECESSION_R0} rad/s):")
     check("precession period of (p, q):", f"{period:.4f} s (seed eq. 4: 2 pi / k = {2 * np.pi / k:.4f} s)")
     check("closed form vs RK4:", f"max |dq| = {np.abs(closed.q - traj.q).max():.2e}")
+
+    # Andoyer variables for the seed's two cases (seed summary, third item).
+    for asymmetric, name in ((False, "axisymmetric"), (True, "asymmetric")):
+        state0, inertia = paper.seed_case(asymmetric=asymmetric)
+        andoyer0 = aj.to_andoyer(state0, inertia)
+        t, traj = aj.propagate(andoyer0, inertia, dt=args.dt, n_steps=round(args.horizon / args.dt))
+        closed = None if asymmetric else aj.axisymmetric_andoyer(andoyer0, inertia, t)
+        number = 7 if asymmetric else 6
+        label = "Iy = 0.95 Ix" if asymmetric else "Iy = Ix"
+        figure(
+            plot_andoyer(t, traj, reference=closed, title=f"Andoyer variables, {name} ({label})"),
+            f"fig{number}_andoyer_{name}.png",
+        )
+        print(f"Andoyer variables, {name} case:")
+        constants = ("G", "H", "h") if asymmetric else ("G", "H", "L", "h")
+        check("constant:", ", ".join(f"spread of {f} = {np.ptp(getattr(traj, f)):.2e}" for f in constants))
+        if asymmetric:
+            period, amplitude = paper.period_and_amplitude(t, traj.L)
+            check(
+                "L is periodic:",
+                f"period = {period:.6f} s (r: {paper.polhode_period(inertia, state0.omega):.6f}"
+                f" s), amplitude = {amplitude:.4e}",
+            )
+            for f in ("l", "g"):
+                rate, periodic = paper.linear_plus_periodic(t, getattr(traj, f), period)
+                check(
+                    f"{f} = linear + periodic:",
+                    f"secular rate = {rate:.6e} rad/s, periodic part: amplitude"
+                    f" = {periodic[1]:.4e} rad, period = {periodic[0]:.4f} s",
+                )
+        else:
+            check(
+                "closed form vs RK4:",
+                f"max |dg| = {np.abs(closed.g - traj.g).max():.2e}, "
+                f"max |dl| = {np.abs(closed.l - traj.l).max():.2e} rad",
+            )
 
     for path in written:
         print(f"wrote {path}")

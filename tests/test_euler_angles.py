@@ -79,20 +79,30 @@ def test_singular_passage_is_flagged_not_silent():
     bad = np.isnan(traj.angles).any(axis=-1)
     first = np.argmax(bad)
     assert bad.any() and bad[first:].all() and not bad[:first].any()
-    # Up to the flag, the ZXZ run agrees with the quaternion run of the same motion to
-    # RK4's truncation at this dt (6.4e-7 for ZXZ against a dt = 0.01 reference): the
-    # threshold MAX_STEP_ANGLE flags the passage before the singularity degrades it.
     _, quat = aj.propagate(aj.to_quaternion(state0), inertia, dt=0.5, n_steps=100)
-    np.testing.assert_allclose(
-        aj.attitude_matrix(aj.EulerState(traj.omega[:first], traj.angles[:first])),
-        aj.attitude_matrix(aj.QuaternionState(quat.omega[:first], quat.q[:first])),
-        atol=1e-6,
-    )
+    _, fine = aj.propagate(aj.to_quaternion(state0), inertia, dt=0.01, n_steps=5000, save_every=50)
+    A_fine = np.asarray(aj.attitude_matrix(fine))[:first]
+    zxz_error = np.abs(aj.zxz_to_matrix(traj.angles[:first]) - A_fine).max()
+    quat_error = np.abs(aj.attitude_matrix(quat)[:first] - A_fine).max()
+    # Up to the flag a ZXZ step is at most SINGULAR_AMPLIFICATION^5 = 32 times worse than the
+    # quaternion step (local errors ~ (dt |phi'|)^5 vs (dt |omega|)^5); measured: 15 times.
+    assert zxz_error <= aj.SINGULAR_AMPLIFICATION**5 * quat_error, (zxz_error, quat_error)
     # The quaternion run passes the same instant without trouble: its norm drifts only by
     # RK4's truncation at h*|omega| = 0.15 (1.3e-9 per step measured, 100 steps).
     assert np.isfinite(quat.q).all() and np.abs(aj.quaternion_norm(quat) - 1).max() < 3e-7
-    sin_theta = np.hypot(*np.asarray(aj.attitude_matrix(quat))[:, 2, :2].T)
+    sin_theta = np.hypot(*np.asarray(aj.attitude_matrix(fine))[:, 2, :2].T)
     assert sin_theta.min() < 0.03  # it really passed close to it (0.021 at the saved samples)
+
+
+def test_coarse_steps_away_from_the_singularity_are_not_flagged():
+    """dt * |phi'| above MAX_STEP_ANGLE alone is the user's choice of step, not a singularity."""
+    inertia = aj.Inertia(1.0, 1.3, 1.8)
+    state0 = aj.to_euler(aj.AndoyerState(G=0.05, L=0.04, H=0.005, g=0.3, l=1.0, h=-0.5), inertia)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, traj = aj.propagate(state0, inertia, dt=1.0, n_steps=3000, save_every=100)
+    assert np.isfinite(traj.angles).all()
+    assert np.abs(np.sin(traj.angles[:, 1])).min() > 0.5
 
 
 def test_only_the_singular_body_of_a_batch_is_flagged():

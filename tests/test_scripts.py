@@ -19,6 +19,8 @@ def test_reproduce_paper_writes_figures_and_checks(tmp_path, capsys):
         "fig3_quaternion_asymmetric.png",
         "fig4_rates_asymmetric.png",
         "fig5_precession.png",
+        "fig6_andoyer_axisymmetric.png",
+        "fig7_andoyer_asymmetric.png",
     ]
     assert all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
     value = lambda pattern: float(re.search(pattern, out).group(1))  # noqa: E731
@@ -33,3 +35,8 @@ def test_reproduce_paper_writes_figures_and_checks(tmp_path, capsys):
         float(x) for x in re.search(r"\(p, q\):\s+(\S+) s \(seed eq. 4: 2 pi / k = (\S+) s\)", out).groups()
     )
     assert abs(measured - expected) < 1e-6 * expected
+    # Andoyer: G, H, h (and L when axisymmetric) constant to rounding; l librates, g drifts.
+    spreads = [float(x) for x in re.findall(r"spread of \w = (\S+?)[,\n]", out)]
+    assert len(spreads) == 7 and max(spreads) < 1e-15
+    secular = dict(re.findall(r"(\w) = linear \+ periodic:\s+secular rate = (\S+) rad/s", out))
+    assert abs(float(secular["l"])) < 1e-6 and float(secular["g"]) > 1e-2
