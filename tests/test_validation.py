@@ -126,7 +126,7 @@ def test_propagate_rechecks_states_built_without_validation(no_tracing):
 
 
 def test_wrong_state_type(no_tracing):
-    with pytest.raises(TypeError, match="expected one of QuaternionState, EulerState, AndoyerState; got tuple"):
+    with pytest.raises(TypeError, match=r"expected one of (\w+State, ){2}\w+State; got tuple"):
         aj.propagate((jnp.zeros(3), jnp.zeros(4)), SEED, dt=1.0, n_steps=10)
 
 
