@@ -145,7 +145,8 @@ def warn_singular(flags, times):
         first = float(times[np.argmax(flags[i])])
         warnings.warn(
             f"{int(flags.any(axis=-1).sum())} of {flags[..., 0].size} bodies passed the ZXZ "
-            f"singularity sin(theta) ~ 0 (dt*|phi'| > {MAX_STEP_ANGLE} rad); their states are NaN "
+            f"singularity sin(theta) ~ 0 (Euler-angle rates above {MAX_STEP_ANGLE} rad per step and "
+            f"{SINGULAR_AMPLIFICATION:g} times |omega|); their states are NaN "
             f"from the first flagged sample on (first body{where_text(i)}, at t = {first}). "
             "Propagate a QuaternionState instead.",
             EulerSingularityWarning,

@@ -155,3 +155,16 @@ def test_andoyer_rates_need_the_inertia():
     state = aj.AndoyerState(1.0, 0.5, 0.2, 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="needs the inertia"):
         aj.to_quaternion(state)
+
+
+def test_axisymmetric_closed_form_is_batched_at_any_time_shape():
+    inertia = aj.Inertia(np.array([1.0, 2.0]), np.array([1.0, 2.0]), np.array([0.5, 1.5]))
+    state0 = aj.AndoyerState(G=np.array([0.1, 0.2]), L=0.05, H=0.02, g=0.0, l=0.3, h=1.0)
+    t = np.linspace(0, 50, 6).reshape(3, 2)
+    out = aj.axisymmetric_andoyer(state0, inertia, t)
+    assert out.g.shape == out.G.shape == (2, 3, 2)
+    one = aj.axisymmetric_andoyer(
+        aj.AndoyerState(0.2, 0.05, 0.02, 0.0, 0.3, 1.0), aj.Inertia(2.0, 2.0, 1.5), t
+    )
+    for f in ("G", "L", "H", "g", "l", "h"):
+        np.testing.assert_allclose(getattr(out, f)[1], getattr(one, f), rtol=1e-15)
