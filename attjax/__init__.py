@@ -24,6 +24,7 @@ from ._euler_angles import EulerState as EulerState
 from ._euler_angles import euler_rhs as euler_rhs
 from ._inertia import Inertia as Inertia
 from ._inertia import euler_equations as euler_equations
+from ._exact import exact as exact
 from ._integrate import propagate as propagate
 from ._integrate import rk4_step as rk4_step
 from ._invariants import angular_momentum_body as angular_momentum_body
@@ -67,6 +68,7 @@ __all__ = [
     "body_rates",
     "euler_equations",
     "euler_rhs",
+    "exact",
     "kinetic_energy",
     "matrix_to_quaternion",
     "matrix_to_zxz",

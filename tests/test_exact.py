@@ -1,0 +1,217 @@
+"""The exact solution against RK4, DOP853, the closed forms, its own flow property, and FD gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import as_state, random_unit_quaternions
+from scipy.integrate import solve_ivp
+
+import attjax as aj
+
+# Bodies in both regimes, unsorted moments, negative rate components.
+MOMENTS = np.array(
+    [
+        (1.0, 0.8, 0.5),
+        (0.5, 1.0, 0.8),
+        (0.39499, 0.37524, 0.10307),
+        (1.0, 1.2, 1.9),
+        (0.7, 0.45, 1.0),
+        (1.3, 1.0, 0.6),
+    ]
+)
+RATES = np.array(
+    [
+        (0.02, -0.01, 0.015),
+        (-0.01, 0.02, 0.01),
+        (0.0246, 0.01, 0.0),
+        (0.01, 0.01, -0.02),
+        (-0.015, -0.02, 0.01),
+        (0.001, -0.03, 0.02),
+    ]
+)
+
+
+def bodies(rng):
+    return as_state(RATES, random_unit_quaternions(rng, len(RATES))), aj.Inertia(*MOMENTS.T)
+
+
+def regimes(state, inertia):
+    moments = np.stack([inertia.Ix, inertia.Iy, inertia.Iz], -1)
+    m = moments * np.asarray(state.omega)
+    G2, twoE = (m * m).sum(-1), (m * np.asarray(state.omega)).sum(-1)
+    return G2 > twoE * np.sort(moments, -1)[:, 1]
+
+
+def test_both_regimes_are_covered(rng):
+    major = regimes(*bodies(rng))
+    assert major.any() and not major.all()
+
+
+def test_matches_rk4_over_10000_seconds(rng):
+    state, inertia = bodies(rng)
+    t, traj = aj.propagate(state, inertia, dt=0.05, n_steps=200_000, save_every=20_000)
+    ex = aj.exact(state, inertia, t)
+    # RK4 at dt = 0.05 s over 1e4 s: truncation ~5e-12 (x10 the 5e-13 measured over 1e3 s),
+    # rounding of 2e5 steps below it; so a correct exact solution is within 1e-11.
+    np.testing.assert_allclose(ex.omega, traj.omega, rtol=0, atol=1e-11 * np.abs(RATES).max())
+    np.testing.assert_allclose(aj.attitude_matrix(ex), aj.attitude_matrix(traj), rtol=0, atol=1e-11)
+
+
+def test_rates_match_dop853_over_1e5_seconds(rng):
+    state, inertia = bodies(rng)
+    t_eval = np.linspace(0, 1e5, 6)
+    ex = aj.exact(state, inertia, t_eval)
+    for i, ((Ix, Iy, Iz), w) in enumerate(zip(MOMENTS, RATES, strict=True)):
+
+        def f(_, y, Ix=Ix, Iy=Iy, Iz=Iz):
+            p, q, r = y
+            return [q * r * (Iy - Iz) / Ix, p * r * (Iz - Ix) / Iy, p * q * (Ix - Iy) / Iz]
+
+        sol = solve_ivp(f, (0, 1e5), w, method="DOP853", t_eval=t_eval, rtol=3e-14, atol=1e-18)
+        # The design's bound, 1e-11 rad/s. At rtol 1e-13 DOP853 itself drifts by up to 2.4e-11
+        # over 1e5 s (its gap to exact shrinks 3.2e-10 -> 2.4e-11 -> 6.3e-12 for rtol 1e-12,
+        # 1e-13, 3e-14), so the reference runs at rtol 3e-14, near scipy's floor.
+        np.testing.assert_allclose(ex.omega[i], sol.y.T, rtol=0, atol=1e-11)
+
+
+def test_flow_property_holds_at_long_times(rng):
+    """exact(exact(s0, t1), t2) = exact(s0, t1 + t2): accuracy at 1e5 s needs no reference."""
+    state, inertia = bodies(rng)
+    half = aj.exact(state, inertia, 5e4)
+    again = aj.exact(aj.QuaternionState(half.omega, half.q), inertia, 5e4)
+    full = aj.exact(state, inertia, 1e5)
+    # Phases at 1e5 s are ~2e3 rad, so double-precision conditioning is ~2e3 eps ~ 5e-13.
+    np.testing.assert_allclose(again.omega, full.omega, rtol=0, atol=1e-11 * np.abs(RATES).max())
+    np.testing.assert_allclose(aj.attitude_matrix(again), aj.attitude_matrix(full), rtol=0, atol=1e-11)
+
+
+def test_invariants_are_exact_at_1e9_seconds(rng):
+    state, inertia = bodies(rng)
+    ex = aj.exact(state, inertia, jnp.array([0.0, 1e9]))
+    per_time = inertia.expand_dims(-1)
+    T = aj.kinetic_energy(ex, per_time)
+    G_I = aj.angular_momentum_inertial(ex, per_time)
+    np.testing.assert_allclose(T[:, 1], T[:, 0], rtol=1e-13)
+    np.testing.assert_allclose(np.linalg.norm(ex.q, axis=-1), 1, rtol=1e-14)
+    # G_I needs the attitude right at 1e9 s, where phases are ~2e7 rad: conditioning 2e7 eps ~ 5e-9
+    np.testing.assert_allclose(G_I[:, 1], G_I[:, 0], rtol=0, atol=1e-8 * np.abs(G_I).max())
+
+
+def test_agrees_with_the_axisymmetric_closed_forms(rng):
+    inertia = aj.Inertia(0.39499, 0.39499, 0.10307)
+    omega0 = np.array([[0.0246, 0.01, 0.0], [0.0246, 0.01, 0.004], [-0.01, 0.02, -0.03]])
+    state = as_state(omega0, random_unit_quaternions(rng, 3))
+    t = np.linspace(0, 1e4, 21)
+    ex, closed = aj.exact(state, inertia, t), aj.axisymmetric_quaternion(state, inertia, t)
+    # phases k t up to 74 rad: rounding ~74 eps |omega| ~ 5e-16 (1.1e-15 measured)
+    np.testing.assert_allclose(ex.omega, closed.omega, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(aj.attitude_matrix(ex), aj.attitude_matrix(closed), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "omega0", [(0.0, 0.0, 0.03), (0.02, 0.0, 0.0), (0.0, 0.02, 0.0), (0.01, -0.02, 0.015)]
+)
+def test_uniform_rotations(omega0):
+    """A sphere, and pure spin about each principal axis (the intermediate one included)."""
+    for inertia in (aj.Inertia(1.0, 1.0, 1.0), aj.Inertia(1.0, 0.8, 0.5)):
+        if inertia.Iy != 1.0 and np.count_nonzero(omega0) > 1:
+            continue
+        state = as_state(omega0, (0.1, 0.2, 0.3, np.sqrt(1 - 0.14)))
+        t, traj = aj.propagate(state, inertia, dt=0.1, n_steps=5000, save_every=500)
+        ex = aj.exact(state, inertia, t)
+        np.testing.assert_allclose(ex.omega, traj.omega, atol=1e-16)
+        np.testing.assert_allclose(aj.attitude_matrix(ex), aj.attitude_matrix(traj), atol=1e-12)
+
+
+@pytest.mark.parametrize("gap", [1e-4, 1e-7, 1e-10])
+@pytest.mark.parametrize("side", [1, -1])
+def test_near_the_separatrix(gap, side):
+    """1 - k^2 down to 1e-10 on both sides: G^2 = 2E I_mid (1 + side * gap)."""
+    Ix, Iy, Iz = 1.0, 0.8, 0.5
+    # p, r chosen so that (Ix^2 p^2 + Iz^2 r^2 - Iy (Ix p^2 + Iz r^2)) = side*gap*scale
+    p = 0.02
+    base = Ix * p * p * (Ix - Iy)  # > 0
+    r = np.sqrt((base - side * gap * base) / (Iz * (Iy - Iz)))
+    state = as_state((p, 1e-3, r), (0.0, 0.0, 0.0, 1.0))
+    inertia = aj.Inertia(Ix, Iy, Iz)
+    t, traj = aj.propagate(state, inertia, dt=0.02, n_steps=50_000, save_every=5_000)
+    _, finer = aj.propagate(state, inertia, dt=0.01, n_steps=100_000, save_every=10_000)
+    ex = aj.exact(state, inertia, t)
+    assert np.isfinite(ex.q).all()
+    # Near the hyperbolic point rounding is amplified: RK4's gap to exact does not converge
+    # with dt (6.7e-12, 3.2e-11, 4.5e-12, 4.2e-11 in A at dt = 0.04 ... 0.005 for gap 1e-4).
+    # So exact must agree to the design's 1e-11, or to twice the reference's own spread.
+    A, A_ref, A_finer = (np.asarray(aj.attitude_matrix(x)) for x in (ex, traj, finer))
+    spread_A = np.abs(A_ref - A_finer).max()
+    spread_w = np.abs(np.asarray(traj.omega) - finer.omega).max()
+    assert np.abs(A - A_ref).max() <= max(1e-11, 2 * spread_A), (np.abs(A - A_ref).max(), spread_A)
+    assert np.abs(ex.omega - traj.omega).max() <= max(1e-11, 2 * spread_w)
+
+
+def test_batched_over_bodies_and_any_time_shape(rng):
+    state, inertia = bodies(rng)
+    t = np.linspace(0, 500, 6).reshape(2, 3)
+    ex = aj.exact(state, inertia, t)
+    assert ex.omega.shape == (6, 2, 3, 3) and ex.q.shape == (6, 2, 3, 4)
+    one = aj.exact(aj.QuaternionState(state.omega[2], state.q[2]), aj.Inertia(*MOMENTS[2]), t)
+    np.testing.assert_allclose(ex.q[2], one.q, atol=1e-15)
+
+
+def _final(ratios, omega0, solver):
+    inertia = aj.Inertia(1.0, ratios[0], ratios[1])
+    state = aj.QuaternionState(omega0, jnp.array([0.1, -0.2, 0.3, jnp.sqrt(1 - 0.14)]))
+    if solver == "exact":
+        out = aj.exact(state, inertia, 300.0)
+        A = aj.quaternion_to_matrix(out.q)
+    else:
+        _, traj = aj.propagate(state, inertia, dt=0.1, n_steps=3000, save_every=3000)
+        out = aj.QuaternionState(traj.omega[-1], traj.q[-1])
+        A = aj.quaternion_to_matrix(out.q)
+    return jnp.concatenate([out.omega, A.ravel()])
+
+
+@pytest.mark.parametrize(
+    "ratios, omega0",
+    [
+        ((0.8, 0.5), (0.02, -0.01, 0.015)),
+        ((1.2, 1.9), (0.01, 0.01, -0.02)),
+        ((0.95, 0.26), (0.0246, 0.01, 0.003)),
+    ],
+)
+def test_gradients_match_finite_differences_and_rk4(ratios, omega0):
+    ratios, omega0 = jnp.array(ratios), jnp.array(omega0)
+    jac = jax.jacfwd(_final, argnums=(0, 1))(ratios, omega0, "exact")
+    jac_rev = jax.jacrev(_final, argnums=(0, 1))(ratios, omega0, "exact")
+    for fwd, rev in zip(jac, jac_rev, strict=True):
+        np.testing.assert_allclose(fwd, rev, rtol=1e-10, atol=1e-13)
+    h = 1e-6
+    fd_ratio = np.stack(
+        [
+            (_final(ratios + h * e, omega0, "exact") - _final(ratios - h * e, omega0, "exact")) / (2 * h)
+            for e in np.eye(2)
+        ],
+        -1,
+    )
+    hw = 1e-7
+    fd_rate = np.stack(
+        [
+            (_final(ratios, omega0 + hw * e, "exact") - _final(ratios, omega0 - hw * e, "exact")) / (2 * hw)
+            for e in np.eye(3)
+        ],
+        -1,
+    )
+    # central differences: truncation ~h^2 f''' and rounding ~eps/h, both below 1e-7 relative
+    scale = lambda x: 1e-6 * np.abs(x).max()  # noqa: E731
+    np.testing.assert_allclose(jac[0], fd_ratio, rtol=1e-6, atol=scale(fd_ratio))
+    np.testing.assert_allclose(jac[1], fd_rate, rtol=1e-6, atol=scale(fd_rate))
+    rk4 = jax.jacfwd(_final, argnums=(0, 1))(ratios, omega0, "rk4")
+    # RK4 at dt = 0.1 over 300 s differentiates its own (1e-12-accurate) solution
+    np.testing.assert_allclose(jac[0], rk4[0], rtol=0, atol=1e-8 * np.abs(rk4[0]).max())
+    np.testing.assert_allclose(jac[1], rk4[1], rtol=0, atol=1e-8 * np.abs(rk4[1]).max())
+
+
+def test_gradients_are_finite_for_axisymmetric_and_pure_spin_bodies():
+    for ratios, omega0 in [((1.0, 0.26), (0.0246, 0.01, 0.003)), ((0.8, 0.5), (0.0, 0.0, 0.02))]:
+        jac = jax.jacfwd(_final, argnums=(0, 1))(jnp.array(ratios), jnp.array(omega0), "exact")
+        assert all(np.isfinite(j).all() for j in jac)
