@@ -10,6 +10,7 @@ maps inertial to body components; Euler angles are ZXZ ``(phi, theta, psi)`` wit
 attjax never changes that setting itself.
 """
 
+from . import elliptic as elliptic
 from ._andoyer import AndoyerState as AndoyerState
 from ._andoyer import andoyer_hamiltonian as andoyer_hamiltonian
 from ._andoyer import andoyer_rhs as andoyer_rhs
@@ -22,9 +23,9 @@ from ._euler_angles import SINGULAR_AMPLIFICATION as SINGULAR_AMPLIFICATION
 from ._euler_angles import EulerSingularityWarning as EulerSingularityWarning
 from ._euler_angles import EulerState as EulerState
 from ._euler_angles import euler_rhs as euler_rhs
+from ._exact import exact as exact
 from ._inertia import Inertia as Inertia
 from ._inertia import euler_equations as euler_equations
-from ._exact import exact as exact
 from ._integrate import propagate as propagate
 from ._integrate import rk4_step as rk4_step
 from ._invariants import angular_momentum_body as angular_momentum_body
@@ -57,6 +58,7 @@ __all__ = [
     "QuaternionState",
     "SINGULAR_AMPLIFICATION",
     "andoyer_hamiltonian",
+    "elliptic",
     "andoyer_rhs",
     "angular_momentum_body",
     "angular_momentum_inertial",

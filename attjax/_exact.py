@@ -34,7 +34,6 @@ import jax
 import jax.numpy as jnp
 
 from ._checks import broadcast_batch
-from ._elliptic import ellipj, legendre_f_pi
 from ._inertia import validate_inertia
 from ._quaternion import QuaternionState, validate_quaternion_state
 from ._rotations import (
@@ -45,6 +44,7 @@ from ._rotations import (
     zxz_to_matrix,
 )
 from ._state import unchecked
+from .elliptic import ellipj, ellipk, ellippi, legendre_f_pi
 
 SPHERICAL_TOLERANCE = 1e-12  # relative spread of the moments treated as a sphere
 
@@ -59,12 +59,11 @@ def _safe_sqrt(x):
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, x, 1)), 0)
 
 
-def _relabel(moments, m0, omega0):
+def _relabel(moments, m0):
     """Permutation ``P`` (proper), relabelled moments ``J`` and momentum ``ms``."""
     order = jnp.argsort(moments, axis=-1)
     sorted_moments = jnp.take_along_axis(moments, order, -1)
     sorted_m = jnp.take_along_axis(m0, order, -1)
-    G2 = jnp.sum(m0 * m0, -1)
     # G^2 - 2E I_mid without cancellation (D2 of the sorted labels)
     d_mid = sum(
         sorted_m[..., i] ** 2 * (sorted_moments[..., i] - sorted_moments[..., 1]) / sorted_moments[..., i]
@@ -127,7 +126,7 @@ def exact(state0, inertia, t):
 @jax.jit
 def _exact(omega0, q0, moments, t):
     m0 = moments * omega0
-    P, J, ms = _relabel(moments, m0, omega0)
+    P, J, ms = _relabel(moments, m0)
     J1, J2, J3 = J[..., 0], J[..., 1], J[..., 2]
     m1, m2, m3 = ms[..., 0], ms[..., 1], ms[..., 2]
     D1 = m2**2 * (J2 - J1) / J2 + m3**2 * (J3 - J1) / J3
@@ -151,15 +150,16 @@ def _exact(omega0, q0, moments, t):
     spin = (a == 0) | (b == 0)  # pure spin about the major or minor axis
     phi0 = jnp.where(spin, 0.0, jnp.arctan2(_safe_div(m2, b), _safe_div(m1, a)))
     n = J3 * (J2 - J1) / (J1 * J32)
-    u0, Pi_0 = legendre_f_pi(phi0, -n, k2, kp2)
+    K, Pi_complete = ellipk(k2, kp2), ellippi(-n, k2, kp2)  # once per body
+    u0, Pi_0 = legendre_f_pi(phi0, -n, k2, kp2, K, Pi_complete)
     tau = lam * t + u0
-    sn, cn, dn, am = ellipj(tau, k2, kp2)
+    sn, cn, dn, am = ellipj(tau, k2, kp2, K)
     ms_t = jnp.stack([a * cn, b * sn, c * dn], -1)
     omega_relabelled = ms_t / J
     # attitude of the relabelled body in the invariable frame
     theta = jnp.arctan2(jnp.hypot(ms_t[..., 0], ms_t[..., 1]), ms_t[..., 2])
     psi = jnp.arctan2(jnp.sqrt(J1 / jnp.abs(J31)) * cn, jnp.sqrt(J2 / jnp.abs(J32)) * sn)
-    _, Pi_t = legendre_f_pi(am, -n, k2, kp2)
+    _, Pi_t = legendre_f_pi(am, -n, k2, kp2, K, Pi_complete)
     # (Pi_t - Pi_0) / lambda, whose limit at lambda = 0 is t dPi/du(u0) = t / (1 + n sn(u0)^2)
     sn0 = jnp.sin(phi0)
     per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), _safe_div(Pi_t - Pi_0, lam))

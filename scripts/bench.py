@@ -276,6 +276,41 @@ def run_c(kernel, Iy, y0, steps, save_every, repeats):
     return seconds, state["y"].T
 
 
+# --- B4: the exact solution ---------------------------------------------------------
+def run_b4(n, n_times, repeats):
+    """States per second of ``exact`` at ``n_times`` times for ``n`` bodies, against RK4
+    producing the same samples (dt = 1 s, every 10th step), and the gradient's cost."""
+    Iy = jnp.linspace(0.8, 1.0, n) * IX
+    state0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    t = jnp.arange(n_times) * 10.0
+    forward = jax.jit(lambda Iy: aj.exact(state0, aj.Inertia(IX, Iy, IZ), t))
+    gradient = jax.jit(jax.grad(lambda Iy: jnp.sum(aj.exact(state0, aj.Inertia(IX, Iy, IZ), t).omega ** 2)))
+    rows = {}
+    t0 = time.perf_counter()
+    exact = jax.block_until_ready(forward(Iy))
+    compile_s = time.perf_counter() - t0
+    seconds = best_time(lambda: jax.block_until_ready(forward(Iy)), repeats)
+    rows["attjax exact"] = dict(
+        rate=n * n_times / seconds, seconds=seconds, compile_seconds=compile_s - seconds
+    )
+    grad_seconds = best_time(lambda: jax.block_until_ready(gradient(Iy)), repeats)
+    rows["attjax exact"]["gradient_cost_vs_forward"] = grad_seconds / seconds
+    n_steps = 10 * (n_times - 1)
+
+    def rk4():
+        return jax.block_until_ready(
+            aj.propagate(state0, aj.Inertia(IX, Iy, IZ), dt=1.0, n_steps=n_steps, save_every=10)
+        )
+
+    seconds = best_time(rk4, repeats)
+    _, traj = rk4()
+    diff = float(jnp.abs(aj.attitude_matrix(traj) - aj.attitude_matrix(exact)).max())
+    rows["attjax RK4 (dt = 1 s)"] = dict(
+        rate=n * n_times / seconds, seconds=seconds, max_attitude_diff_vs_exact=diff
+    )
+    return rows
+
+
 # --- driver -------------------------------------------------------------------------
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -374,6 +409,20 @@ def main(argv=None):
                     f" compile time {rows['attjax']['compile_seconds']:.2f} s (excluded)"
                 )
             results["cases"][case] = rows
+    b4_bodies, b4_times = (1_000, 1_000) if args.quick else (10_000, 1_000)
+    print(f"\nB4: exact solution, {b4_bodies} bodies x {b4_times} times (t = 0, 10, ... s), float64")
+    rows = run_b4(b4_bodies, b4_times, max(1, repeats // 2))
+    for name, row in rows.items():
+        extra = row.get("max_attitude_diff_vs_exact")
+        print(
+            f"  {name:22s} {row['rate']:11.3e} states/s"
+            + ("" if extra is None else f"   max |dA| vs exact {extra:.1e}")
+        )
+    print(
+        f"  gradient (d/dIy of a loss over all states) costs {rows['attjax exact']['gradient_cost_vs_forward']:.2f}x"
+        " the forward evaluation; target 1e7 states/s"
+    )
+    results["cases"]["B4"] = rows
     args.json.write_text(json.dumps(results, indent=2))
     print(f"\nwrote {args.json}")
 

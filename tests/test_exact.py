@@ -4,10 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import as_state, random_unit_quaternions
 from scipy.integrate import solve_ivp
 
 import attjax as aj
+from conftest import as_state, random_unit_quaternions
 
 # Bodies in both regimes, unsorted moments, negative rate components.
 MOMENTS = np.array(

@@ -4,8 +4,9 @@ Carlson's symmetric forms ``RF``, ``RD``, ``RJ`` by duplication with a fixed num
 steps, the Legendre forms built on them, and ``sn, cn, dn, am`` by the AGM (descending
 Landen). Loops are ``lax.scan`` with fixed trip counts (never ``while_loop``), so forward-
 and reverse-mode derivatives work and compilation stays fast (Python-unrolled loops took
-XLA minutes to compile once differentiated), and every routine takes the complementary parameter ``m1 = 1 - m`` explicitly,
-which keeps full accuracy near ``m -> 1`` (the separatrix of torque-free motion).
+XLA minutes to compile once differentiated), and every routine takes the complementary
+parameter ``m1 = 1 - m`` explicitly, which keeps full accuracy near ``m -> 1`` (the
+separatrix of torque-free motion).
 Iteration counts were checked against scipy.special in float64 (tests/test_elliptic.py).
 
 References: B. C. Carlson, "Numerical computation of real or complex elliptic integrals",
@@ -129,13 +130,20 @@ def ellippi(n, m, m1=None):
     return carlson_rf(0.0, m1, 1.0) + n / 3 * carlson_rj(0.0, m1, 1.0, 1 - n)
 
 
-def legendre_f_pi(phi, n, m, m1):
-    """``(F(phi|m), Pi(n; phi|m))`` together, sharing their ``RF``; any real ``phi``, ``n < 1``."""
-    return _legendre(phi, m, m1, n)
+def legendre_f_pi(phi, n, m, m1, K=None, Pi_complete=None):
+    """``(F(phi|m), Pi(n; phi|m))`` together, sharing their ``RF``; any real ``phi``, ``n < 1``.
+
+    ``K`` and ``Pi_complete`` (the complete integrals) may be passed in when they are known,
+    e.g. computed once per body for many amplitudes.
+    """
+    return _legendre(phi, m, m1, n, K, Pi_complete)
 
 
-def _legendre(phi, m, m1, n=None):
+def _legendre(phi, m, m1, n=None, K=None, Pi_complete=None):
     """``F(phi|m)`` (and ``Pi(n; phi|m)`` when ``n`` is given) for any real ``phi``."""
+    K = ellipk(m, m1) if K is None else K
+    if n is not None and Pi_complete is None:
+        Pi_complete = ellippi(n, m, m1)
     phi, m, m1 = _as_arrays(phi, m, m1)
     j = jnp.round(phi / jnp.pi)
     reduced = phi - j * jnp.pi  # in [-pi/2, pi/2]
@@ -143,10 +151,10 @@ def _legendre(phi, m, m1, n=None):
     c2 = c * c
     d2 = c2 + m1 * s * s  # 1 - m s^2 without cancellation
     rf = carlson_rf(c2, d2, 1.0)
-    F = s * rf + 2 * j * ellipk(m, m1)
+    F = s * rf + 2 * j * K
     if n is None:
         return F
-    Pi = s * rf + n / 3 * s**3 * carlson_rj(c2, d2, 1.0, 1 - n * s * s) + 2 * j * ellippi(n, m, m1)
+    Pi = s * rf + n / 3 * s**3 * carlson_rj(c2, d2, 1.0, 1 - n * s * s) + 2 * j * Pi_complete
     return F, Pi
 
 
@@ -156,24 +164,27 @@ def ellipf(phi, m, m1=None):
 
 
 def ellippi_inc(n, phi, m, m1=None):
-    """Incomplete integral of the third kind ``Pi(n; phi|m) = int_0^phi dt / ((1 - n sin^2 t) sqrt(1 - m sin^2 t))``.
+    """Incomplete integral of the third kind ``Pi(n; phi|m)``.
 
-    Any real amplitude; ``n < 1`` (attjax uses ``n <= 0``, with no principal value).
+    ``Pi = int_0^phi dt / ((1 - n sin^2 t) sqrt(1 - m sin^2 t))``, any real amplitude,
+    ``n < 1`` (attjax uses ``n <= 0``, with no principal value).
     """
     return _legendre(phi, m, 1 - jnp.asarray(m) if m1 is None else m1, n)[1]
 
 
-def ellipj(u, m, m1=None):
+def ellipj(u, m, m1=None, K=None):
     """Jacobi elliptic functions ``(sn, cn, dn, am)`` of ``u`` and parameter ``m`` in ``[0, 1)``.
 
     ``am`` is continuous in ``u`` (``am(u + 2K) = am(u) + pi``). Pass ``m1 = 1 - m`` near
-    ``m = 1``: accuracy then holds down to ``m1 ~ 1e-10`` and beyond.
+    ``m = 1``: accuracy then holds down to ``m1 ~ 1e-10`` and beyond. ``K(m)`` may be passed
+    in when known.
 
     >>> [round(float(x), 12) for x in ellipj(0.7, 0.0)]
     [0.644217687238, 0.764842187284, 1.0, 0.7]
     """
-    u, m, m1 = _as_arrays(u, m, m1 if m1 is not None else 1 - jnp.asarray(m))
-    K = ellipk(m, m1)
+    m1 = 1 - jnp.asarray(m) if m1 is None else m1
+    K = ellipk(m, m1) if K is None else K
+    u, m, m1 = _as_arrays(u, m, m1)
     j = jnp.round(u / (2 * K))
     reduced = u - 2 * K * j  # in [-K, K], where am is in [-pi/2, pi/2]
 

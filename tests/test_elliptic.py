@@ -1,0 +1,107 @@
+"""attjax's elliptic routines against scipy.special and mpmath (30 digits), with derivatives."""
+
+import jax
+import mpmath as mp
+import numpy as np
+import pytest
+import scipy.special as sp
+
+from attjax import elliptic as E
+
+mp.mp.dps = 30
+REL = 1e-13  # the design's accuracy target for these routines
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(7)
+
+
+def test_carlson_forms_match_scipy(rng):
+    x, y, z = rng.uniform(0, 3, (3, 3000))
+    x[:500] = 0.0  # complete integrals have a zero argument
+    p = np.concatenate([rng.uniform(0.01, 3, 2000), 10 ** rng.uniform(0, 6, 1000)])
+    np.testing.assert_allclose(E.carlson_rf(x, y, z), sp.elliprf(x, y, z), rtol=REL)
+    np.testing.assert_allclose(E.carlson_rd(x, y, z + 0.01), sp.elliprd(x, y, z + 0.01), rtol=REL)
+    np.testing.assert_allclose(E.carlson_rj(x, y, z, p), sp.elliprj(x, y, z, p), rtol=REL)
+
+
+def test_complete_and_incomplete_first_kind(rng):
+    m = np.concatenate([rng.uniform(0, 1, 2000), 1 - 10 ** rng.uniform(-14, -1, 500)])
+    np.testing.assert_allclose(E.ellipk(m, 1 - m), sp.ellipk(m), rtol=REL)
+    m1 = 10 ** rng.uniform(-14, 0, 1000)
+    np.testing.assert_allclose(E.ellipk(1 - m1, m1), sp.ellipkm1(m1), rtol=REL)
+    phi = rng.uniform(-10, 10, 2500)
+    np.testing.assert_allclose(E.ellipf(phi, m, 1 - m), sp.ellipkinc(phi, m), rtol=REL)
+
+
+def test_third_kind_matches_mpmath(rng):
+    count = 80
+    n = -(10 ** rng.uniform(-3, 5, count))
+    m1 = np.where(rng.uniform(size=count) < 0.5, rng.uniform(0, 1, count), 10 ** rng.uniform(-10, -1, count))
+    phi = rng.uniform(-5, 5, count)
+    values = np.asarray(E.ellippi_inc(n, phi, 1 - m1, m1))
+    # For n <= 0, Pi = F + (n/3) s^3 RJ (+ 2 j Pi(n|m) beyond |phi| = pi/2) is a difference
+    # of terms of size |F(phi|m)| >= |Pi|, which nearly cancel for large |n|: rounding is
+    # relative to |F|.
+    scale = np.abs(np.asarray(E.ellipf(phi, 1 - m1, m1)))
+    for k in range(count):
+        reference = float(mp.ellippi(n[k], phi[k], 1 - mp.mpf(m1[k])))
+        assert abs(values[k] - reference) <= REL * scale[k], (n[k], phi[k], m1[k], values[k], reference)
+
+
+def test_jacobi_functions_match_scipy(rng):
+    u = rng.uniform(-40, 40, 3000)
+    m = np.concatenate([rng.uniform(0, 1, 2500), 1 - 10 ** rng.uniform(-9, -1, 500)])
+    sn, cn, dn, am = E.ellipj(u, m, 1 - m)
+    ref = sp.ellipj(u, m)
+    for mine, theirs in zip((sn, cn, dn, am), ref, strict=True):
+        np.testing.assert_allclose(mine, theirs, rtol=0, atol=REL * max(1, np.abs(theirs).max()) * 1.5)
+
+
+def test_jacobi_functions_near_m_1_match_mpmath(rng):
+    """scipy's ellipj is poor within 1e-9 of m = 1; mpmath at 30 digits is the reference there."""
+    m1, u = 10 ** rng.uniform(-14, -9, 40), rng.uniform(-40, 40, 40)
+    mine = np.stack(E.ellipj(u, 1 - m1, m1)[:3], -1)
+    ref = [[float(mp.ellipfun(k, u[i], m=1 - mp.mpf(m1[i]))) for k in ("sn", "cn", "dn")] for i in range(40)]
+    np.testing.assert_allclose(mine, ref, rtol=0, atol=REL)
+
+
+def test_amplitude_is_continuous(rng):
+    m = rng.uniform(0, 0.999, 50)
+    K = sp.ellipk(m)
+    u = rng.uniform(-3, 3, 50)
+    np.testing.assert_allclose(E.ellipj(u + 2 * K, m)[3], E.ellipj(u, m)[3] + np.pi, rtol=0, atol=1e-13)
+
+
+def test_derivatives_in_u_and_m():
+    sn_u = jax.vmap(jax.grad(lambda u, m: E.ellipj(u, m)[0]))
+    u, m = np.linspace(-5, 5, 21), np.linspace(0.0, 0.99, 21)
+    sn, cn, dn, _ = E.ellipj(u, m)
+    np.testing.assert_allclose(sn_u(u, m), cn * dn, rtol=0, atol=1e-13)
+
+    def am_mp(uu, mm):
+        return mp.atan2(mp.ellipfun("sn", uu, m=mm), mp.ellipfun("cn", uu, m=mm))
+
+    grad_m = jax.grad(lambda m: E.ellipj(0.9, m)[3])
+    for mm in (0.0, 0.3, 0.9, 1 - 1e-6):
+        h = mp.mpf("1e-12")
+        x = mp.mpf(mm)
+        ref = (
+            (am_mp(mp.mpf("0.9"), x + h) - am_mp(mp.mpf("0.9"), x - h)) / (2 * h)
+            if mm > 0
+            else (am_mp(mp.mpf("0.9"), x + h) - am_mp(mp.mpf("0.9"), x)) / h
+        )
+        np.testing.assert_allclose(grad_m(mm), float(ref), rtol=1e-10)  # 30-digit differences
+    dK = jax.grad(lambda m: E.ellipk(m))
+    for mm in (0.0, 0.5, 0.99):
+        ref = float(mp.diff(mp.ellipk, mm)) if mm > 0 else float(mp.pi / 8)
+        np.testing.assert_allclose(dK(mm), ref, rtol=1e-12)
+
+
+def test_derivatives_stay_finite_at_the_edges():
+    for m, m1 in ((0.0, 1.0), (1 - 1e-10, 1e-10)):
+        grads = jax.grad(
+            lambda m, m1: sum(E.ellipj(0.7, m, m1)) + E.ellipf(np.pi / 2, m, m1), argnums=(0, 1)
+        )(m, m1)
+        assert np.isfinite(grads).all()
