@@ -29,7 +29,6 @@ from ._state import (
     Representation,
     State,
     attitude_matrix,
-    body_rates,
     evaluate_rhs,
     register,
     to_andoyer,
@@ -182,8 +181,3 @@ def _(state: EulerState, inertia):
 @attitude_matrix.register
 def _(state: EulerState):
     return zxz_to_matrix(state.angles)
-
-
-@body_rates.register
-def _(state: EulerState, inertia=None):
-    return state.omega

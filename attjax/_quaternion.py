@@ -12,7 +12,6 @@ from ._state import (
     Representation,
     State,
     attitude_matrix,
-    body_rates,
     evaluate_rhs,
     register,
     unchecked,
@@ -102,8 +101,3 @@ def quaternion_rhs(state, inertia):
 @attitude_matrix.register
 def _(state: QuaternionState):
     return quaternion_to_matrix(state.q)
-
-
-@body_rates.register
-def _(state: QuaternionState, inertia=None):
-    return state.omega

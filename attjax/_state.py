@@ -168,8 +168,10 @@ def attitude_matrix(state):
 
 
 @functools.singledispatch
-def body_rates(state, inertia):
+def body_rates(state, inertia=None):
     """Body angular velocity ``omega = (p, q, r)``, shape ``(*batch, 3)``, of any state."""
+    if isinstance(getattr(state, "omega", None), jnp.ndarray | np.ndarray):
+        return state.omega  # the states that carry their rates
     raise TypeError(f"no body rates for {type(state).__name__}")
 
 

@@ -81,24 +81,12 @@ def plot_precession(states, *, title=None, ax=None):
 
 def plot_andoyer(t, states, *, reference=None, title=None):
     """Andoyer variables of a trajectory: metric ``G, L, H`` above, angles ``g, l, h`` below."""
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True, layout="constrained")
-    pick = lambda s, names: None if s is None else np.stack([np.asarray(getattr(s, n)) for n in names], -1)  # noqa: E731
-    plot_components(
-        t,
-        pick(states, "GLH"),
-        ["G", "L", "H"],
-        ylabel="momentum [kg km^2 rad/s]",
-        reference=pick(reference, "GLH"),
-        title=title,
-        ax=top,
-    )
-    plot_components(
-        t,
-        pick(states, "glh"),
-        ["g", "l", "h"],
-        ylabel="angle [rad]",
-        reference=pick(reference, "glh"),
-        ax=bottom,
-    )
-    top.set_xlabel("")
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True, layout="constrained")
+    panels = (("GLH", "momentum [kg km^2 rad/s]", title), ("glh", "angle [rad]", None))
+    for ax, (names, ylabel, heading) in zip(axes, panels, strict=True):
+        pick = lambda s: None if s is None else np.stack([np.asarray(getattr(s, n)) for n in names], -1)  # noqa: B023, E731
+        plot_components(
+            t, pick(states), list(names), ylabel=ylabel, reference=pick(reference), title=heading, ax=ax
+        )
+    axes[0].set_xlabel("")
     return fig
