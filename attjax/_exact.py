@@ -108,17 +108,10 @@ def exact(state0, inertia, t):
     expand = lambda x: x.reshape(*x.shape[: len(batch)], *(1,) * t.ndim, *x.shape[len(batch) :])  # noqa: E731
     omega0 = expand(jnp.broadcast_to(jnp.asarray(state0.omega, dtype), (*batch, 3)))
     q0 = expand(jnp.broadcast_to(jnp.asarray(state0.q, dtype), (*batch, 4)))
-    moments = expand(
-        jnp.stack(
-            jnp.broadcast_arrays(
-                *(
-                    jnp.broadcast_to(jnp.asarray(x, dtype), batch)
-                    for x in (inertia.Ix, inertia.Iy, inertia.Iz)
-                )
-            ),
-            -1,
-        )
+    moments = jnp.stack(
+        jnp.broadcast_arrays(*(jnp.asarray(x, dtype) for x in (inertia.Ix, inertia.Iy, inertia.Iz))), -1
     )
+    moments = expand(jnp.broadcast_to(moments, (*batch, 3)))
     omega, q = _exact(omega0, q0, moments, t)
     return unchecked(QuaternionState, omega=omega, q=q)
 
