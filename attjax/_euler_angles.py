@@ -112,17 +112,6 @@ def _check(state, dt):
         )
 
 
-register(
-    EulerState,
-    Representation(
-        coefficients=euler_coefficients,
-        derivative=_derivative,
-        check=lambda state, dt: _check(state, dt) if np.ndim(dt) == 0 else None,
-        singular=_singular,
-    ),
-)
-
-
 def euler_rhs(state, inertia):
     """Time derivative ``(omega', angles')`` of an ``EulerState`` (seed eqs. 1-2, corrected).
 
@@ -151,6 +140,18 @@ def warn_singular(flags, times):
             EulerSingularityWarning,
             stacklevel=3,
         )
+
+
+register(
+    EulerState,
+    Representation(
+        coefficients=euler_coefficients,
+        derivative=_derivative,
+        check=lambda state, dt: _check(state, dt) if np.ndim(dt) == 0 else None,
+        singular=_singular,
+        warn=warn_singular,
+    ),
+)
 
 
 @to_euler.register

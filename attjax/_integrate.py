@@ -9,7 +9,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, concrete
-from ._euler_angles import warn_singular
 from ._inertia import validate_inertia
 from ._state import from_rows, representation_of, to_rows
 
@@ -39,8 +38,8 @@ def _float_dtype(*trees):
 def propagate(state0, inertia, *, dt, n_steps, save_every=1):
     """Propagate torque-free rotation with fixed-step RK4.
 
-    ``state0`` is a ``QuaternionState`` or ``EulerState`` (the representation that is
-    integrated); its batch shape broadcasts with ``inertia``'s, so an ``Inertia`` whose
+    ``state0`` is a ``QuaternionState``, ``EulerState`` or ``AndoyerState`` (the
+    representation that is integrated); its batch shape broadcasts with ``inertia``'s, so an ``Inertia`` whose
     ``Iy`` is an array sweeps ``Iy/Ix``. Every ``save_every``-th state is saved,
     ``t = 0`` included: ``n_saved = n_steps // save_every + 1`` (steps after the last
     saved sample are not taken). ``save_every=n_steps`` keeps the final state only.
@@ -82,7 +81,7 @@ def propagate(state0, inertia, *, dt, n_steps, save_every=1):
         rep, state0, inertia, cast(dt), n_steps=n_steps, save_every=save_every, batch=batch
     )
     if flags is not None and concrete(flags) is not None:
-        warn_singular(flags, t)
+        rep.warn(flags, t)
     return t, states
 
 

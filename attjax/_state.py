@@ -130,13 +130,15 @@ class Representation:
     time loop; ``derivative(components, coefficients)`` is the right-hand side on
     component tuples; ``check(state, dt)`` validates a concrete initial state eagerly;
     ``singular(before, after, dt)`` flags bodies whose step (from ``before`` to ``after``,
-    component tuples) cannot be trusted: their saved states become NaN and a warning names them.
+    component tuples) cannot be trusted: their saved states become NaN, and
+    ``warn(flags, t)`` reports them (eagerly, on concrete flags).
     """
 
     coefficients: Callable
     derivative: Callable
     check: Callable | None = None
     singular: Callable | None = None
+    warn: Callable | None = None
 
 
 REPRESENTATIONS: dict[type, Representation] = {}
