@@ -24,7 +24,7 @@ from ._checks import first_bad, where_text
 from ._inertia import validate_inertia
 from ._pytree import pytree_dataclass
 from ._quaternion import QuaternionState
-from ._rotations import axis_angle_quaternion, quaternion_multiply, quaternion_to_matrix
+from ._rotations import quaternion_to_matrix, rotation_chain
 from ._state import (
     Representation,
     State,
@@ -72,10 +72,6 @@ class AndoyerState(State):
 
 
 def validate_andoyer_state(state):
-    for field in FIELDS:  # numbers and lists become arrays
-        value = getattr(state, field)
-        if isinstance(value, list | tuple | int | float):
-            object.__setattr__(state, field, jnp.asarray(value))
     values = validate_fields(state)
     if values is None:
         return
@@ -152,13 +148,7 @@ def _angles_J_I(state):
 
 def _quaternion_of(state):
     J, I, _ = _angles_J_I(state)
-    dtype = jnp.result_type(state.G)
-    ex, ez = jnp.eye(3, dtype=dtype)[0], jnp.eye(3, dtype=dtype)[2]
-    chain = [(ez, state.l), (ex, J), (ez, state.g), (ex, I), (ez, state.h)]
-    q = axis_angle_quaternion(*chain[-1])
-    for axis, angle in reversed(chain[:-1]):
-        q = quaternion_multiply(axis_angle_quaternion(axis, angle), q)
-    return q
+    return rotation_chain(("z", state.l), ("x", J), ("z", state.g), ("x", I), ("z", state.h))
 
 
 def _rates_of(state, inertia):
@@ -187,22 +177,11 @@ def _(state: AndoyerState, inertia=None):
     return to_euler(to_quaternion(state, inertia))
 
 
-def _R1(a):
-    c, s, o, z = jnp.cos(a), jnp.sin(a), jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.stack([jnp.stack([o, z, z], -1), jnp.stack([z, c, s], -1), jnp.stack([z, -s, c], -1)], -2)
-
-
-def _R3(a):
-    c, s, o, z = jnp.cos(a), jnp.sin(a), jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.stack([jnp.stack([c, s, z], -1), jnp.stack([-s, c, z], -1), jnp.stack([z, z, o], -1)], -2)
-
-
 def andoyer_from_quaternion(state, inertia):
     """Andoyer variables of a ``QuaternionState`` (see the module notes for the singular cases)."""
     validate_inertia(inertia)
     omega = jnp.asarray(state.omega)
-    moments = jnp.stack(jnp.broadcast_arrays(inertia.Ix, inertia.Iy, inertia.Iz), -1)
-    G_body = moments * omega
+    G_body = inertia.moments * omega
     A = quaternion_to_matrix(jnp.asarray(state.q))
     G_inertial = jnp.einsum("...ji,...j->...i", A, G_body)  # A^T G_B
     G = jnp.linalg.norm(G_body, axis=-1)
@@ -211,8 +190,9 @@ def andoyer_from_quaternion(state, inertia):
     I = jnp.arctan2(jnp.hypot(G_inertial[..., 0], G_inertial[..., 1]), H)
     l = jnp.arctan2(G_body[..., 0], G_body[..., 1])  # 0 at sin J = 0
     h = jnp.arctan2(G_inertial[..., 0], -G_inertial[..., 1])  # finite at sin I = 0
-    T = lambda M: jnp.swapaxes(M, -1, -2)  # noqa: E731
-    residual = T(_R1(J)) @ T(_R3(l)) @ A @ T(_R3(h)) @ T(_R1(I))  # = R3(g)
+    before = quaternion_to_matrix(rotation_chain(("x", -J), ("z", -l)))  # R1(J)^T R3(l)^T
+    after = quaternion_to_matrix(rotation_chain(("z", -h), ("x", -I)))  # R3(h)^T R1(I)^T
+    residual = before @ A @ after  # = R3(g)
     g = jnp.arctan2(residual[..., 0, 1], residual[..., 0, 0])
     return AndoyerState(G, L, H, g, l, h)
 

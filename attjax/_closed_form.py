@@ -15,7 +15,7 @@ from ._euler_angles import EulerState
 from ._inertia import validate_inertia
 from ._quaternion import QuaternionState
 from ._rotations import axis_angle_quaternion, quaternion_multiply, quaternion_to_matrix
-from ._state import unchecked
+from ._state import broadcast_fields, insert_time_axes, unchecked
 
 AXISYMMETRY_TOLERANCE = 1e-12  # relative |Ix - Iy| / Ix accepted as axisymmetric
 
@@ -34,19 +34,12 @@ def _check_axisymmetric(inertia):
             )
 
 
-def _at_times(x, t, event_ndim):
-    """Insert ``t.ndim`` axes before the last ``event_ndim`` axes of ``x``."""
-    x = jnp.asarray(x)
-    axis = x.ndim - event_ndim
-    return x.reshape(x.shape[:axis] + (1,) * t.ndim + x.shape[axis:])
-
-
 def _prepare(omega0, inertia, t):
     omega0 = jnp.asarray(omega0)
     t = jnp.asarray(t, jnp.result_type(omega0, inertia.Ix, float))
     omega0 = omega0.astype(t.dtype)
-    Ix, Iz = (_at_times(I, t, 0) for I in (inertia.Ix, inertia.Iz))
-    p0, q0, r0 = (_at_times(omega0[..., i], t, 0) for i in range(3))
+    Ix, Iz = (insert_time_axes(I, t, 0) for I in (inertia.Ix, inertia.Iz))
+    p0, q0, r0 = (insert_time_axes(omega0[..., i], t, 0) for i in range(3))
     k = (Ix - Iz) * r0 / Ix  # seed eq. 3
     return t, Ix, Iz, p0, q0, r0, k
 
@@ -87,7 +80,7 @@ def axisymmetric_euler(state0, inertia, t):
     _check_momentum_frame(state0, inertia)
     omega0, angles0 = _broadcast_state(state0, inertia)
     t, Ix, Iz, p0, q0, r0, k = _prepare(omega0, inertia, t)
-    phi0, theta0, psi0 = (_at_times(angles0[..., i], t, 0) for i in range(3))
+    phi0, theta0, psi0 = (insert_time_axes(angles0[..., i], t, 0) for i in range(3))
     G = jnp.sqrt((Ix * p0) ** 2 + (Ix * q0) ** 2 + (Iz * r0) ** 2)
     shape = (k * t * phi0).shape
     angles = jnp.stack([G / Ix * t + phi0, jnp.broadcast_to(theta0, shape), k * t + psi0], axis=-1)
@@ -96,11 +89,9 @@ def axisymmetric_euler(state0, inertia, t):
 
 def _broadcast_state(state, inertia):
     """The state's fields broadcast to the batch shape shared with ``inertia``."""
-    batch = broadcast_batch({"state0": state.batch_shape, "inertia": inertia.batch_shape})
-    return [
-        jnp.broadcast_to(jnp.asarray(getattr(state, f)), (*batch, n))
-        for f, n in type(state).component_sizes.items()
-    ]
+    return broadcast_fields(
+        state, broadcast_batch({"state0": state.batch_shape, "inertia": inertia.batch_shape})
+    )
 
 
 def _check_momentum_frame(state, inertia):
@@ -139,7 +130,7 @@ def axisymmetric_quaternion(state0, inertia, t):
     omega0, quat0 = _broadcast_state(state0, inertia)
     omega = axisymmetric_omega(omega0, inertia, t)
     t, Ix, Iz, p0, q0, r0, k = _prepare(omega0, inertia, t)
-    quat0 = _at_times(quat0.astype(t.dtype), t, 1)
+    quat0 = insert_time_axes(quat0.astype(t.dtype), t, 1)
     G_body = jnp.stack(jnp.broadcast_arrays(Ix * p0, Ix * q0, Iz * r0), -1)
     G_inertial = jnp.einsum("...ji,...j->...i", quaternion_to_matrix(quat0), G_body)  # A0^T G_B
     G = jnp.linalg.norm(G_inertial, axis=-1)
@@ -163,8 +154,11 @@ def axisymmetric_andoyer(state0, inertia, t):
         raise TypeError(f"expected an AndoyerState, got {type(state0).__name__}")
     batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
     t = jnp.asarray(t, jnp.result_type(state0.G, inertia.Ix, float))
-    fields = {f: _at_times(jnp.broadcast_to(getattr(state0, f), batch), t, 0) for f in ANDOYER_FIELDS}
-    Ix, Iz = (_at_times(jnp.broadcast_to(I, batch), t, 0) for I in (inertia.Ix, inertia.Iz))
+    fields = {
+        f: insert_time_axes(x, t)
+        for f, x in zip(ANDOYER_FIELDS, broadcast_fields(state0, batch), strict=True)
+    }
+    Ix, Iz = (insert_time_axes(jnp.broadcast_to(I, batch), t) for I in (inertia.Ix, inertia.Iz))
     shape = (*batch, *t.shape)
     out = {f: jnp.broadcast_to(fields[f], shape) for f in ("G", "L", "H", "h")}
     out["g"] = fields["G"] / Ix * t + fields["g"]

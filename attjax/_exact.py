@@ -35,6 +35,7 @@ import jax.numpy as jnp
 
 from ._checks import broadcast_batch
 from ._inertia import validate_inertia
+from ._numerics import safe_div, safe_sqrt
 from ._quaternion import QuaternionState, validate_quaternion_state
 from ._rotations import (
     axis_angle_quaternion,
@@ -43,20 +44,10 @@ from ._rotations import (
     quaternion_to_matrix,
     zxz_to_matrix,
 )
-from ._state import unchecked
+from ._state import broadcast_fields, insert_time_axes, unchecked
 from .elliptic import ellipj, ellipk, ellippi, legendre_f_pi
 
 SPHERICAL_TOLERANCE = 1e-12  # relative spread of the moments treated as a sphere
-
-
-def _safe_div(num, den):
-    ok = den != 0
-    return jnp.where(ok, num / jnp.where(ok, den, 1), 0)
-
-
-def _safe_sqrt(x):
-    ok = x > 0
-    return jnp.where(ok, jnp.sqrt(jnp.where(ok, x, 1)), 0)
 
 
 def _relabel(moments, m0):
@@ -105,13 +96,8 @@ def exact(state0, inertia, t):
     batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
     dtype = jnp.result_type(state0.omega, state0.q, inertia.Ix, inertia.Iy, inertia.Iz, float)
     t = jnp.asarray(t, dtype)
-    expand = lambda x: x.reshape(*x.shape[: len(batch)], *(1,) * t.ndim, *x.shape[len(batch) :])  # noqa: E731
-    omega0 = expand(jnp.broadcast_to(jnp.asarray(state0.omega, dtype), (*batch, 3)))
-    q0 = expand(jnp.broadcast_to(jnp.asarray(state0.q, dtype), (*batch, 4)))
-    moments = jnp.stack(
-        jnp.broadcast_arrays(*(jnp.asarray(x, dtype) for x in (inertia.Ix, inertia.Iy, inertia.Iz))), -1
-    )
-    moments = expand(jnp.broadcast_to(moments, (*batch, 3)))
+    omega0, q0 = (insert_time_axes(x, t, 1) for x in broadcast_fields(state0, batch, dtype))
+    moments = insert_time_axes(jnp.broadcast_to(inertia.moments.astype(dtype), (*batch, 3)), t, 1)
     omega, q = _exact(omega0, q0, moments, t)
     return unchecked(QuaternionState, omega=omega, q=q)
 
@@ -130,18 +116,18 @@ def _exact(omega0, q0, moments, t):
     J31 = jnp.where(spherical, 1.0, J3 - J1)  # placeholders keep the spherical branch finite
     J32 = jnp.where(spherical, 1.0, J3 - J2)
     s3 = jnp.where(m3 < 0, -1.0, 1.0)
-    a = _safe_sqrt(J1 * -D3 / J31)
-    b = _safe_sqrt(J2 * -D3 / J32)
-    c = s3 * _safe_sqrt(J3 * D1 / J31)
+    a = safe_sqrt(J1 * -D3 / J31)
+    b = safe_sqrt(J2 * -D3 / J32)
+    c = s3 * safe_sqrt(J3 * D1 / J31)
     # D1 = 0 only for an axisymmetric body spinning in its equal-moment plane (J1 = J2):
     # then k^2 = 0, k'^2 = 1, lambda = 0 and omega is constant. (D1 < 0 in the minor regime.)
     flat = D1 == 0
     D1s = jnp.where(flat, 1.0, D1)
     k2 = jnp.clip((J2 - J1) * -D3 / (J32 * D1s), 0.0, 1.0)
     kp2 = jnp.where(flat, 1.0, jnp.clip(J31 * D2 / (J32 * D1s), 0.0, 1.0))
-    lam = s3 * jnp.sign(J32) * _safe_sqrt(J32 * D1 / (J1 * J2 * J3))
+    lam = s3 * jnp.sign(J32) * safe_sqrt(J32 * D1 / (J1 * J2 * J3))
     spin = (a == 0) | (b == 0)  # pure spin about the major or minor axis
-    phi0 = jnp.where(spin, 0.0, jnp.arctan2(_safe_div(m2, b), _safe_div(m1, a)))
+    phi0 = jnp.where(spin, 0.0, jnp.arctan2(safe_div(m2, b), safe_div(m1, a)))
     n = J3 * (J2 - J1) / (J1 * J32)
     K, Pi_complete = ellipk(k2, kp2), ellippi(-n, k2, kp2)  # once per body
     u0, Pi_0 = legendre_f_pi(phi0, -n, k2, kp2, K, Pi_complete)
@@ -155,7 +141,7 @@ def _exact(omega0, q0, moments, t):
     _, Pi_t = legendre_f_pi(am, -n, k2, kp2, K, Pi_complete)
     # (Pi_t - Pi_0) / lambda, whose limit at lambda = 0 is t dPi/du(u0) = t / (1 + n sn(u0)^2)
     sn0 = jnp.sin(phi0)
-    per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), _safe_div(Pi_t - Pi_0, lam))
+    per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), safe_div(Pi_t - Pi_0, lam))
     phi = G * t / J3 + G * J31 / (J1 * J3) * per_rate
     theta0 = jnp.arctan2(jnp.hypot(m1, m2), m3)
     psi0 = jnp.arctan2(

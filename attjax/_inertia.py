@@ -38,6 +38,13 @@ class Inertia:
     def batch_shape(self):
         return np.broadcast_shapes(*(np.shape(x) for x in (self.Ix, self.Iy, self.Iz)))
 
+    @property
+    def moments(self):
+        """The moments stacked on a last axis, ``(*batch, 3)``."""
+        return jnp.stack(
+            jnp.broadcast_arrays(*(jnp.asarray(x) for x in (self.Ix, self.Iy, self.Iz))), axis=-1
+        )
+
     def expand_dims(self, axis=-1):
         """The same moments with a new axis, e.g. to broadcast against a time axis."""
         return Inertia(*(jnp.expand_dims(x, axis) for x in (self.Ix, self.Iy, self.Iz)))

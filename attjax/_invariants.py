@@ -10,19 +10,15 @@ import jax.numpy as jnp
 from ._state import attitude_matrix, body_rates
 
 
-def _moments(inertia):
-    return jnp.stack(jnp.broadcast_arrays(inertia.Ix, inertia.Iy, inertia.Iz), axis=-1)
-
-
 def kinetic_energy(state, inertia):
     """``T = (Ix p^2 + Iy q^2 + Iz r^2) / 2``, shape ``(*batch,)``."""
     omega = body_rates(state, inertia)
-    return 0.5 * jnp.sum(_moments(inertia) * omega**2, axis=-1)
+    return 0.5 * jnp.sum(inertia.moments * omega**2, axis=-1)
 
 
 def angular_momentum_body(state, inertia):
     """Body components ``G_B = (Ix p, Iy q, Iz r)``, shape ``(*batch, 3)``."""
-    return _moments(inertia) * body_rates(state, inertia)
+    return inertia.moments * body_rates(state, inertia)
 
 
 def angular_momentum_inertial(state, inertia):

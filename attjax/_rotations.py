@@ -130,13 +130,24 @@ def quaternion_to_zxz(q):
     return matrix_to_zxz(quaternion_to_matrix(q))
 
 
+def rotation_chain(*rotations):
+    """Quaternion of ``A = R_1 R_2 ... R_n`` for frame rotations given as ``(axis, angle)``
+    with axis ``"x"`` or ``"z"`` (``R1`` and ``R3`` of the conventions).
+
+    >>> import jax.numpy as jnp
+    >>> bool(jnp.allclose(quaternion_to_matrix(rotation_chain(("z", 0.3), ("z", -0.3))), jnp.eye(3)))
+    True
+    """
+    dtype = jnp.result_type(*(angle for _, angle in rotations), float)
+    axes = {"x": jnp.array([1.0, 0.0, 0.0], dtype), "z": jnp.array([0.0, 0.0, 1.0], dtype)}
+    q = axis_angle_quaternion(axes[rotations[-1][0]], rotations[-1][1])
+    for axis, angle in reversed(rotations[:-1]):
+        q = quaternion_multiply(axis_angle_quaternion(axes[axis], angle), q)
+    return q
+
+
 def zxz_to_quaternion(angles):
     """Unit quaternion of ZXZ angles: ``q3(psi) * q1(theta) * q3(phi)``, with ``q4 >= 0``."""
     phi, theta, psi = (angles[..., i] for i in range(3))
-    ex = jnp.array([1.0, 0.0, 0.0], dtype=jnp.result_type(angles))
-    ez = jnp.array([0.0, 0.0, 1.0], dtype=jnp.result_type(angles))
-    q = quaternion_multiply(
-        axis_angle_quaternion(ez, psi),
-        quaternion_multiply(axis_angle_quaternion(ex, theta), axis_angle_quaternion(ez, phi)),
-    )
+    q = rotation_chain(("z", psi), ("x", theta), ("z", phi))
     return jnp.where(q[..., 3:] < 0, -q, q)

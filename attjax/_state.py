@@ -57,11 +57,13 @@ def batch_shape(state):
 
 
 def validate_fields(state):
-    """Lists become arrays; shape checks always; finiteness checks on concrete values."""
+    """Lists (and numbers, for fields without a component axis) become arrays; shape checks
+    always; finiteness checks on concrete values."""
     name = type(state).__name__
-    for field in field_sizes(state):
-        if isinstance(getattr(state, field), list | tuple):
-            object.__setattr__(state, field, jnp.asarray(getattr(state, field)))
+    for field, size in field_sizes(state).items():
+        value = getattr(state, field)
+        if isinstance(value, list | tuple) or (size is None and isinstance(value, int | float)):
+            object.__setattr__(state, field, jnp.asarray(value))
     for field, size in field_sizes(state).items():
         if size is not None:
             check_last_axis(f"{name}.{field}", getattr(state, field), size)
@@ -79,6 +81,21 @@ def _split(x, size):
 
 def _event(size):
     return () if size is None else (size,)
+
+
+def broadcast_fields(state, batch, dtype=None):
+    """The state's fields (as arrays of ``dtype``) broadcast to the batch shape ``batch``."""
+    return [
+        jnp.broadcast_to(jnp.asarray(getattr(state, f), dtype), (*batch, *_event(size)))
+        for f, size in field_sizes(state).items()
+    ]
+
+
+def insert_time_axes(x, t, event_ndim=0):
+    """Insert ``t.ndim`` axes before the last ``event_ndim`` axes of ``x`` (batch, time, event)."""
+    x = jnp.asarray(x)
+    axis = x.ndim - event_ndim
+    return x.reshape(x.shape[:axis] + (1,) * t.ndim + x.shape[axis:])
 
 
 def as_components(state):

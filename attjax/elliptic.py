@@ -16,15 +16,11 @@ Numer. Algorithms 10 (1995); DLMF 19.25 (Legendre forms from Carlson's) and 22.2
 import jax
 import jax.numpy as jnp
 
+from ._numerics import safe_sqrt
+
 RF_STEPS = 10
 RJ_STEPS = 16
 AGM_STEPS = 8
-
-
-def _sqrt(x):
-    """sqrt with a zero (not infinite) derivative at 0: arguments that vanish with zero tangent."""
-    positive = x > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1)), 0)
 
 
 def _as_arrays(*values):
@@ -34,7 +30,7 @@ def _as_arrays(*values):
 
 def _duplicate(*args):
     x, y, z = args[:3]
-    sx, sy, sz = _sqrt(x), _sqrt(y), _sqrt(z)
+    sx, sy, sz = safe_sqrt(x), safe_sqrt(y), safe_sqrt(z)
     lam = sx * (sy + sz) + sy * sz
     return tuple((v + lam) / 4 for v in args), lam, (sx, sy, sz)
 
