@@ -1,5 +1,8 @@
 """attjax: batched, differentiable torque-free spacecraft attitude propagation in JAX.
 
+Sweeps: ``sweep`` runs Monte Carlo ensembles over ``Iy/Ix`` (and ``Iz/Ix``) and initial
+conditions with on-the-fly summaries, chunked by memory, sharded over devices, resumable.
+
 Representations: ``QuaternionState``, ``EulerState`` (ZXZ) and ``AndoyerState``, all
 propagated by ``propagate`` and converted into one another by ``to_quaternion``,
 ``to_euler`` and ``to_andoyer``.
@@ -32,6 +35,7 @@ from ._invariants import angular_momentum_body as angular_momentum_body
 from ._invariants import angular_momentum_inertial as angular_momentum_inertial
 from ._invariants import kinetic_energy as kinetic_energy
 from ._invariants import quaternion_norm as quaternion_norm
+from ._invariants import separatrix_margin as separatrix_margin
 from ._quaternion import QuaternionState as QuaternionState
 from ._quaternion import quaternion_rhs as quaternion_rhs
 from ._rotations import matrix_to_quaternion as matrix_to_quaternion
@@ -46,6 +50,12 @@ from ._state import body_rates as body_rates
 from ._state import to_andoyer as to_andoyer
 from ._state import to_euler as to_euler
 from ._state import to_quaternion as to_quaternion
+from ._summaries import SUMMARY_FIELDS as SUMMARY_FIELDS
+from ._sweep import SweepResult as SweepResult
+from ._sweep import chunk_size_for_memory as chunk_size_for_memory
+from ._sweep import random_initial_conditions as random_initial_conditions
+from ._sweep import rate_ratio_grid as rate_ratio_grid
+from ._sweep import sweep as sweep
 
 __version__ = "0.1.0"
 
@@ -57,6 +67,8 @@ __all__ = [
     "MAX_STEP_ANGLE",
     "QuaternionState",
     "SINGULAR_AMPLIFICATION",
+    "SUMMARY_FIELDS",
+    "SweepResult",
     "andoyer_hamiltonian",
     "elliptic",
     "andoyer_rhs",
@@ -68,6 +80,7 @@ __all__ = [
     "axisymmetric_omega",
     "axisymmetric_quaternion",
     "body_rates",
+    "chunk_size_for_memory",
     "euler_equations",
     "euler_rhs",
     "exact",
@@ -80,7 +93,11 @@ __all__ = [
     "quaternion_rhs",
     "quaternion_to_matrix",
     "quaternion_to_zxz",
+    "random_initial_conditions",
+    "rate_ratio_grid",
     "rk4_step",
+    "separatrix_margin",
+    "sweep",
     "to_andoyer",
     "to_euler",
     "to_quaternion",

@@ -111,15 +111,24 @@ def _unroll(length):
 
 
 @functools.cache
-def _tuned_core():
-    """The jitted core with CPU-specific XLA options, where this backend and jaxlib accept them."""
+def cpu_compiler_options():
+    """``_CPU_OPTIONS`` where the backend is a CPU and this jaxlib accepts them, else ``{}``."""
     if jax.default_backend() == "cpu":
         try:
             jax.jit(lambda x: x + 1, compiler_options=_CPU_OPTIONS).lower(1.0).compile()
-            return jax.jit(_propagate_core, static_argnames=_STATIC, compiler_options=_CPU_OPTIONS)
+            return _CPU_OPTIONS
         except Exception:  # an XLA without the option: plain compilation is correct, only slower
             pass
-    return _plain_core
+    return {}
+
+
+@functools.cache
+def _tuned_core():
+    """The jitted core with CPU-specific XLA options, where this backend and jaxlib accept them."""
+    options = cpu_compiler_options()
+    if not options:
+        return _plain_core
+    return jax.jit(_propagate_core, static_argnames=_STATIC, compiler_options=options)
 
 
 def _propagate(*args, save_every, **kwargs):

@@ -30,3 +30,21 @@ def angular_momentum_inertial(state, inertia):
 def quaternion_norm(state):
     """``|q|`` of a ``QuaternionState`` (1 for an exact attitude), shape ``(*batch,)``."""
     return jnp.linalg.norm(state.q, axis=-1)
+
+
+def separatrix_margin(inertia, omega):
+    """``|G|^2 / (2 T I_mid) - 1``, shape ``(*batch,)``: the analytic regime of the polhode.
+
+    Positive: rotation about the major axis; negative: about the minor axis; zero: on the
+    separatrix (a spin about the intermediate axis included). ``omega`` is
+    ``(*batch, 3)`` (or a ``(p, q, r)`` tuple of arrays); ``I_mid`` is the median moment.
+
+    >>> from attjax import Inertia
+    >>> float(separatrix_margin(Inertia(1.0, 0.95, 0.26), jnp.array([1.0, 0.0, 0.0]))) > 0
+    True
+    """
+    p, q, r = omega if isinstance(omega, tuple) else jnp.moveaxis(jnp.asarray(omega), -1, 0)
+    Ix, Iy, Iz = inertia.Ix, inertia.Iy, inertia.Iz
+    mid = jnp.maximum(jnp.minimum(Ix, Iy), jnp.minimum(jnp.maximum(Ix, Iy), Iz))  # the median, exactly
+    twoT = Ix * p * p + Iy * q * q + Iz * r * r
+    return (Ix * (Ix - mid) * p * p + Iy * (Iy - mid) * q * q + Iz * (Iz - mid) * r * r) / (twoT * mid)

@@ -49,12 +49,17 @@ def validate_quaternion_state(state):
     values = validate_fields(state)
     if values is None:
         return
-    norm = np.linalg.norm(values[1], axis=-1)
+    check_unit_quaternions("QuaternionState.q", values[1])
+
+
+def check_unit_quaternions(name, q):
+    """Raise ``ValueError`` naming the first quaternion (last axis) of ``q`` that is not unit."""
+    norm = np.linalg.norm(q, axis=-1)
     bad = np.abs(norm - 1) > QUATERNION_NORM_TOLERANCE
     if bad.any():
         i = first_bad(bad)
         raise ValueError(
-            f"QuaternionState.q must be a unit quaternion (| |q| - 1 | <= "
+            f"{name} must be a unit quaternion (| |q| - 1 | <= "
             f"{QUATERNION_NORM_TOLERANCE}), got |q| = {norm[i]}{where_text(i)}"
         )
 

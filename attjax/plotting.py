@@ -90,3 +90,91 @@ def plot_andoyer(t, states, *, reference=None, title=None):
         )
     axes[0].set_xlabel("")
     return fig
+
+
+# --- sweeps --------------------------------------------------------------------------
+SEED_MARK = (0.95, 0.0)  # the seed's asymmetric case: Iy/Ix = 0.95, r0 = 0
+
+
+def _sweep_plane(result, values, iz_index):
+    """``(iy_ix, rate_ratio, values (n_iy, n_ic))`` of one ``Iz/Ix`` slice of a sweep."""
+    values = np.asarray(getattr(result, values) if isinstance(values, str) else values, float)
+    if values.shape == result.shape:
+        values = values[:, iz_index, :]
+    if values.shape != (len(result.iy_ix), len(result.omega0)):
+        raise ValueError(f"values must have the sweep's shape {result.shape}, got {values.shape}")
+    return np.asarray(result.iy_ix, float), np.asarray(result.rate_ratio, float), values
+
+
+def _axes(ax):
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
+    return ax
+
+
+def _finish_map(ax, result, iz_index, mark, title):
+    if mark is not None:
+        ax.plot(*mark, marker="*", ms=14, mfc="w", mec="k", ls="none", label="seed case")
+        ax.legend(fontsize=8, loc="upper right")
+    ax.set_xlabel("Iy / Ix")
+    ax.set_ylabel("rate ratio r0 / |(p0, q0)|")
+    ax.set_title(title or f"Iz/Ix = {float(result.iz_ix[iz_index]):.4g}")
+    return ax
+
+
+def plot_sweep_map(result, field, *, iz_index=0, scale=1.0, label=None, mark=SEED_MARK, title=None,
+                   cmap="viridis", ax=None):  # fmt: skip
+    """Heatmap of a summary (a name such as ``"nutation_amplitude"`` or ``"r_period"``, or an
+    array of the sweep's shape) against ``Iy/Ix`` and the rate ratio; values are multiplied
+    by ``scale``. Initial conditions that are not a sorted grid of rate ratios are drawn as
+    points. ``mark`` (default: the seed's case) is starred."""
+    ax = _axes(ax)
+    iy, rho, values = _sweep_plane(result, field, iz_index)
+    values = values * scale
+    if len(rho) > 1 and np.all(np.diff(rho) > 0) and len(iy) > 1:
+        artist = ax.pcolormesh(iy, rho, values.T, shading="nearest", cmap=cmap)
+    else:
+        xx, yy = np.meshgrid(iy, rho, indexing="ij")
+        artist = ax.scatter(xx.ravel(), yy.ravel(), c=values.ravel(), s=12, cmap=cmap)
+    ax.figure.colorbar(artist, ax=ax, label=label or (field if isinstance(field, str) else None))
+    return _finish_map(ax, result, iz_index, mark, title)
+
+
+REGIME_CLASSES = (  # (regime, flips) -> label, color
+    ((1, False), "major axis", "#1f77b4"),
+    ((1, True), "major axis, flips", "#9ecae1"),
+    ((-1, False), "minor axis", "#d62728"),
+    ((-1, True), "minor axis, flips", "#fc9272"),
+    ((0, None), "undetermined", "#bbbbbb"),
+)
+
+
+def plot_regime_map(result, *, iz_index=0, mark=SEED_MARK, title=None, ax=None):
+    """The regime each body showed (rotation about the major or minor axis, flipping or not)
+    against ``Iy/Ix`` and the rate ratio, with the analytic separatrix ``|G|^2 = 2 T I_mid``
+    over it when the initial rates share ``(p0, q0)`` (as from ``rate_ratio_grid``): it is
+    then evaluated exactly on a fine grid."""
+    from ._inertia import Inertia
+    from ._invariants import separatrix_margin
+    from ._sweep import rate_ratio_grid
+
+    ax = _axes(ax)
+    iy, rho, regime = _sweep_plane(result, "regime", iz_index)
+    _, _, flips = _sweep_plane(result, "flips", iz_index)
+    xx, yy = np.meshgrid(iy, rho, indexing="ij")
+    for (code, flip), label, color in REGIME_CLASSES:
+        pick = (regime == code) & ((flips > 0.5) == flip if flip is not None else True)
+        if pick.any():
+            ax.scatter(xx[pick], yy[pick], s=16, marker="s", color=color, label=label)
+    p0, q0 = result.omega0[0, :2]
+    if np.allclose(result.omega0[:, :2], (p0, q0)) and len(iy) > 1 and np.ptp(rho) > 0:
+        fine_iy = np.linspace(iy.min(), iy.max(), 300)
+        fine_rho = np.linspace(rho.min(), rho.max(), 300)
+        iz = float(result.iz_ix[iz_index])
+        omega = rate_ratio_grid(fine_rho, p0=p0, q0=q0)
+        margin = np.asarray(separatrix_margin(Inertia(1.0, fine_iy[:, None], iz), omega[None]))
+        if margin.min() < 0 < margin.max():
+            ax.contour(fine_iy, fine_rho, margin.T, levels=[0], colors="k", linewidths=1.4)
+            ax.plot([], [], "k-", label="analytic separatrix")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    return _finish_map(ax, result, iz_index, mark, title)

@@ -1,0 +1,265 @@
+"""Sweeps: on-the-fly summaries against the exact solution, regimes against the analytic
+separatrix, batch = loop, chunking and sharding change nothing, checkpoints resume."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import simpson
+
+import attjax as aj
+from attjax._sweep import device_bytes_per_body
+from attjax.paper import polhode_period
+from conftest import EPS32, SEED_IX, SEED_IZ
+
+IZ = SEED_IZ / SEED_IX
+IY = np.array([0.9, 0.95, 1.1])  # x major; the seed's case; y major with x intermediate
+OMEGA0 = aj.rate_ratio_grid([0.0, 0.8])  # r0 = 0 (the seed's) and a minor-axis regime
+HORIZON = 20_000.0
+
+
+def dense_exact(iy, omega0, n=200_001):
+    t = jnp.linspace(0.0, HORIZON, n)
+    s0 = aj.QuaternionState(jnp.asarray(omega0), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    return np.asarray(t), np.asarray(aj.exact(s0, aj.Inertia(1.0, iy, IZ), t).omega)
+
+
+def peak(x):
+    """The largest value of a densely sampled smooth ``x``, refined by the parabola through
+    the three samples around it (error O(spacing^3) instead of O(spacing^2))."""
+    i = int(np.clip(np.argmax(x), 1, len(x) - 2))
+    a, b, c = x[i - 1 : i + 2]
+    den = a - 2 * b + c
+    return b - (c - a) ** 2 / (8 * den) if den < 0 else b
+
+
+@pytest.fixture(scope="module")
+def exact_reference():
+    """Per body, from the exact solution on a 0.1 s grid: the extremes of r and of the
+    nutation angle, its Simpson mean, and the exact period 4K/|lambda| (2K for r = dn)."""
+    out = {}
+    for i, iy in enumerate(IY):
+        for k, w in enumerate(OMEGA0):
+            t, omega = dense_exact(iy, w)
+            G = np.linalg.norm(np.array([1.0, iy, IZ]) * w)
+            r = omega[:, 2]
+            period = polhode_period(aj.Inertia(1.0, iy, IZ), w)
+            out[i, k] = {
+                "r_max": peak(r), "r_min": -peak(-r),
+                "mean": simpson(np.arccos(IZ * r / G), x=t) / HORIZON,
+                "period": period / 2 if (np.sign(r) == np.sign(w[2])).all() else period,
+            }  # fmt: skip
+            out[i, k]["r_scale"] = max(abs(out[i, k]["r_max"]), abs(out[i, k]["r_min"]))
+            out[i, k]["theta"] = np.arccos(IZ * np.array([out[i, k]["r_max"], out[i, k]["r_min"]]) / G)
+    return out
+
+
+def summary_errors(dt, summary_every, reference):
+    res = aj.sweep(IY, IZ, OMEGA0, dt=dt, n_steps=round(HORIZON / dt), summary_every=summary_every)
+    errors = []
+    for (i, k), ref in reference.items():
+        errors.append(
+            [
+                abs(res.r_period[i, 0, k] / ref["period"] - 1),
+                abs(res.r_amplitude[i, 0, k] - 0.5 * (ref["r_max"] - ref["r_min"])) / ref["r_scale"],
+                max(abs(res.nutation_min[i, 0, k] - ref["theta"][0]),
+                    abs(res.nutation_max[i, 0, k] - ref["theta"][1])),
+                abs(res.nutation_mean[i, 0, k] - ref["mean"]),
+            ]
+        )  # fmt: skip
+    return res, np.max(errors, axis=0)
+
+
+def test_summaries_converge_to_the_exact_solution_at_their_orders(exact_reference):
+    # dt = 0.125 s keeps RK4's own error (1e-11) below the sampling error; the sample spacing
+    # h = summary_every * dt is halved twice. Hermite extremes: value O(h^4), time O(h^3).
+    errors = np.array([summary_errors(0.125, every, exact_reference)[1] for every in (80, 40, 20)])
+    order = np.log2(errors[0] / errors[-1]) / 2  # observed order over the two halvings
+    period, amplitude, extremes, mean = order
+    # Measured orders 2.8, 3.7, 4.3 and 4.0. The worst peak's phase against the samples
+    # changes with h, so one halving of a fourth-order error gains between 8x and 21x.
+    assert period > 2.7  # third order: the extremum's time
+    assert amplitude > 3.5 and extremes > 3.5  # fourth order: the extremum's value
+    assert mean > 3.7  # trapezoid with the Hermite end correction: fourth order
+    # The default sampling (10 steps of dt = 1 s: 1/60 of the shortest r period here).
+    res, (period, amplitude, extremes, mean) = summary_errors(1.0, 10, exact_reference)
+    assert period < 1e-6 and amplitude < 3e-7 and extremes < 1e-7 and mean < 3e-9
+    assert np.all(res.r_maxima >= 2)
+
+
+def test_regimes_flips_and_periods_of_known_cases():
+    res = aj.sweep(IY, IZ, OMEGA0, dt=1.0, n_steps=20_000)
+    # r0 = 0: rotation about the major axis; x is the major axis for Iy/Ix < 1 (no flip)
+    # and the intermediate one for Iy/Ix = 1.1, where the body flips (Dzhanibekov).
+    assert res.regime[:, 0, 0].tolist() == [1, 1, 1]
+    assert res.spin_axis[:, 0, 0].tolist() == [0, 0, 1]
+    assert res.flips[:, 0, 0].tolist() == [False, False, True]
+    # r0 = 0.8 |(p0, q0)|: rotation about the minor axis z, where x (closest to G) turns over.
+    assert res.regime[:, 0, 1].tolist() == [-1, -1, -1] and (res.spin_axis[:, 0, 1] == 2).all()
+    assert np.array_equal(res.regime, np.sign(res.separatrix_margin))
+    # The seed's case: r period 4K/|lambda| = 639.14 s, nutation about 90 deg.
+    assert abs(res.r_period[1, 0, 0] - 639.1439) < 1e-3
+    assert abs(res.nutation_mean[1, 0, 0] - np.pi / 2) < 1e-3
+    assert np.all(res.energy_drift < 1e-8) and np.all(res.momentum_drift < 1e-7)
+
+
+def test_degenerate_bodies():
+    iy = [1.0, 0.95]
+    omega0 = [[0.0246, 0.01, 0.02], [0.02, 0.0, 0.0], [0.0, 0.02, 0.0]]
+    res = aj.sweep(iy, IZ, omega0, dt=1.0, n_steps=5000)
+    # Ix = Iy: r is constant, so no period and no nutation range; z keeps its sign (minor axis).
+    assert res.r_amplitude[0, 0, 0] == 0 and np.isnan(res.r_period[0, 0, 0]) and res.r_maxima[0, 0, 0] == 0
+    assert res.nutation_min[0, 0, 0] == res.nutation_max[0, 0, 0] and res.regime[0, 0, 0] == -1
+    # Pure spin about the major axis x: steady, a regime of its own axis, nothing turns over.
+    assert res.spin_axis[1, 0, 1] == 0 and res.regime[1, 0, 1] == 1 and not res.flips[1, 0, 1]
+    assert res.r_amplitude[1, 0, 1] == 0 and res.nutation_min[1, 0, 1] == np.pi / 2
+    assert abs(res.nutation_mean[1, 0, 1] - np.pi / 2) < 500 * np.finfo(float).eps  # 500 samples summed
+    # Pure spin about the intermediate axis y (an unstable equilibrium, on the separatrix).
+    assert res.separatrix_margin[1, 0, 2] == 0 and res.regime[1, 0, 2] == 0
+    # Ix = Iy with r0 = 0: uniform rotation about a transverse axis; no regime can be observed.
+    res = aj.sweep(1.0, IZ, [0.0246, 0.01, 0.0], dt=1.0, n_steps=100)
+    assert res.spin_axis.item() == -1 and res.regime.item() == 0
+
+
+def test_batch_equals_single_runs_and_recorded_trajectories():
+    omega0, q0 = aj.random_initial_conditions(3, seed=5)
+    kwargs = dict(dt=1.0, n_steps=3000, summary_every=10)
+    res = aj.sweep(IY[:2], [IZ, 0.3], omega0, q0, record=[(1, 1, 2)], record_every=10, **kwargs)
+    assert res.shape == (2, 2, 3)
+    for i, j, k in np.ndindex(*res.shape):
+        one = aj.sweep(IY[i], res.iz_ix[j], omega0[k], q0[k], **kwargs)
+        for name in aj.SUMMARY_FIELDS:
+            assert np.array_equal(one.summaries[name][0, 0, 0], res.summaries[name][i, j, k]), name
+    # The recorded trajectory is the same RK4 run (through propagate, compiled apart): its
+    # final state gives the same drifts to rounding (n_steps eps), and r at the samples
+    # stays inside the (interpolated) extremes.
+    rounding = kwargs["n_steps"] * np.finfo(float).eps
+    t, traj = res.trajectories[1, 1, 2]
+    assert t.shape == (301,) and traj.omega.shape == (301, 3)
+    inertia = aj.Inertia(1.0, IY[1], 0.3)
+    energy = np.asarray(aj.kinetic_energy(traj, inertia))
+    assert abs(abs(energy[-1] / energy[0] - 1) - res.energy_drift[1, 1, 2]) < rounding
+    r = traj.omega[:, 2]
+    assert res.r_amplitude[1, 1, 2] >= 0.5 * (r.max() - r.min())
+    G = np.asarray(aj.angular_momentum_inertial(traj, inertia))
+    assert abs(np.linalg.norm(G[-1] - G[0]) / np.linalg.norm(G[0]) - res.momentum_drift[1, 1, 2]) < rounding
+
+
+def test_float32_is_kept_with_its_own_accuracy():
+    n_steps = 5000
+    a = aj.sweep(IY, IZ, OMEGA0, dt=1.0, n_steps=n_steps)
+    b = aj.sweep(IY.astype(np.float32), np.float32(IZ), OMEGA0.astype(np.float32), dt=1.0, n_steps=n_steps)
+    assert b.nutation_mean.dtype == np.float32 and b.r_period.dtype == np.float32
+    bound = n_steps * EPS32  # rounding of n_steps float32 steps, relative
+    for name in ("r_period", "r_amplitude", "nutation_min", "nutation_max", "nutation_mean"):
+        x, y = a.summaries[name], b.summaries[name].astype(float)
+        assert np.nanmax(np.abs(y / x - 1)) < bound, name
+    assert np.array_equal(a.regime, b.regime) and np.array_equal(a.flips, b.flips)
+    assert np.all(b.energy_drift < np.sqrt(n_steps) * EPS32 * 10)
+
+
+def test_chunks_change_nothing_and_their_size_follows_memory():
+    omega0 = aj.rate_ratio_grid(np.linspace(0, 1, 5))
+    kwargs = dict(dt=1.0, n_steps=500)
+    whole = aj.sweep(IY, IZ, omega0, **kwargs)
+    chunked = aj.sweep(IY, IZ, omega0, chunk_size=4, **kwargs)  # 15 bodies: 4 chunks, last one padded
+    for name in aj.SUMMARY_FIELDS:
+        assert np.array_equal(whole.summaries[name], chunked.summaries[name], equal_nan=True)
+    gib = 2**30
+    devices = [None]  # one device; memory given explicitly
+    per_body = device_bytes_per_body(np.dtype(np.float64), 10)
+    assert 100 < per_body < 4000  # measured from the compiled program: about 350 B
+    assert aj.chunk_size_for_memory(10**6, np.float64, 10, devices, memory=(24 * gib, None)) == 10**6
+    small = aj.chunk_size_for_memory(10**6, np.float64, 10, devices, memory=(gib, None))
+    assert 1000 < small < 10**6
+    assert small * per_body < 0.5 * gib
+    # a GPU-like device with 64 MiB free: its memory binds, not the host's
+    gpu = aj.chunk_size_for_memory(10**6, np.float64, 10, [None, None], memory=(24 * gib, 64 * 2**20))
+    assert gpu % 2 == 0 and gpu * per_body <= 2 * 0.5 * 64 * 2**20
+    with pytest.raises(ValueError, match="not enough memory"):
+        aj.chunk_size_for_memory(10**6, np.float64, 10, devices, memory=(10 * 2**20, None))
+
+
+SHARDED = textwrap.dedent(
+    """
+    import sys, jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np, attjax as aj
+    assert len(jax.devices()) == 2, jax.devices()
+    res = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]),
+                   dt=1.0, n_steps=1003, chunk_size=5)
+    res.save(sys.argv[1])
+    """
+)
+
+
+def test_two_devices_give_identical_results(tmp_path):
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    subprocess.run([sys.executable, "-c", SHARDED, str(tmp_path / "two.npz")], env=env, check=True)
+    two = aj.SweepResult.load(tmp_path / "two.npz")
+    one = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=1003)
+    for name in aj.SUMMARY_FIELDS:
+        assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
+
+
+def test_checkpoint_resumes_and_refuses_other_parameters(tmp_path):
+    args = (IY, IZ, OMEGA0)
+    kwargs = dict(dt=1.0, n_steps=400, chunk_size=2)
+    calls = []
+    first = aj.sweep(*args, checkpoint=tmp_path, progress=lambda d, n: calls.append((d, n)), **kwargs)
+    assert calls[0] == (0, 6) and calls[-1] == (6, 6) and len(calls) == 4
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["format"] == "attjax.sweep" and manifest["chunk_size"] == 2
+    # Lose a chunk, corrupt another, leave a stale temp file: the rerun recomputes just those.
+    (tmp_path / "chunks" / "00001.npz").unlink()
+    (tmp_path / "chunks" / "00002.npz").write_bytes(b"truncated")
+    (tmp_path / "chunks" / ".00001.npz.tmp-12345").write_bytes(b"partial")
+    calls.clear()
+    again = aj.sweep(*args, checkpoint=tmp_path, progress=lambda d, n: calls.append((d, n)), chunk_size=None,
+                     dt=1.0, n_steps=400)  # fmt: skip
+    assert calls == [(2, 6), (4, 6), (6, 6)]
+    assert not list((tmp_path / "chunks").glob(".*"))
+    for name in aj.SUMMARY_FIELDS:
+        assert np.array_equal(first.summaries[name], again.summaries[name], equal_nan=True)
+    loaded = aj.SweepResult.load(tmp_path)
+    assert np.array_equal(loaded.r_period, first.r_period, equal_nan=True) and loaded.dt == 1.0
+    with pytest.raises(ValueError, match=r"different parameters.*\n  dt: 1.0 \(saved\) vs 0.5 \(now\)"):
+        aj.sweep(*args, checkpoint=tmp_path, dt=0.5, n_steps=400)
+    with pytest.raises(ValueError, match="iy_ix: different values"):
+        aj.sweep(IY + 0.01, IZ, OMEGA0, checkpoint=tmp_path, dt=1.0, n_steps=400)
+    with pytest.raises(ValueError, match="chunk_size=2"):
+        aj.sweep(*args, checkpoint=tmp_path, dt=1.0, n_steps=400, chunk_size=3)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(iy_ix=[]), "iy_ix is empty"),
+        (dict(iy_ix=[0.9, 1.5]), r"iy_ix\[1\] = 1.5 .* not a physical body"),
+        (dict(iy_ix=[0.9, -1.0]), r"iy_ix must be positive, got -1.0 at iy_ix\[1\]"),
+        (dict(iz_ix=[[0.26]]), "iz_ix must be a number or a 1-D grid"),
+        (dict(omega0=[[0.01, np.nan, 0.0]]), "omega0 must be finite"),
+        (dict(omega0=[[0.01, 0.0, 0.0], [0.0, 0.0, 0.0]]), r"omega0 must be nonzero .* at index \(1,\)"),
+        (dict(omega0=np.zeros((0, 3))), "omega0 is empty"),
+        (dict(omega0=[0.01, 0.02]), r"omega0 must have shape \(3,\) or \(n, 3\)"),
+        (dict(q0=[0.0, 0.0, 0.0, 2.0]), "q0 must be a unit quaternion"),
+        (dict(dt=0.0), "dt must be positive"),
+        (dict(dt=np.inf), "dt must be finite"),
+        (dict(n_steps=0), "n_steps must be at least 1"),
+        (dict(summary_every=200), "summary_every must not exceed n_steps"),
+        (dict(record=[(0, 0, 5)]), r"record index \(0, 0, 5\)"),
+        (dict(chunk_size=0), "chunk_size must be at least 1"),
+        (dict(memory_fraction=1.5), r"memory_fraction must be in \(0, 1\]"),
+    ],
+)
+def test_bad_parameters_are_refused_before_any_work(tmp_path, change, message):
+    kwargs = dict(iy_ix=[0.9], iz_ix=IZ, omega0=[[0.0246, 0.01, 0.0]], dt=1.0, n_steps=100,
+                  checkpoint=tmp_path / "out") | change  # fmt: skip
+    with pytest.raises(ValueError, match=message):
+        aj.sweep(**kwargs)
+    assert not (tmp_path / "out").exists()
