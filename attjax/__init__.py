@@ -27,6 +27,8 @@ from ._euler_angles import EulerSingularityWarning as EulerSingularityWarning
 from ._euler_angles import EulerState as EulerState
 from ._euler_angles import euler_rhs as euler_rhs
 from ._exact import exact as exact
+from ._identify import InertiaFit as InertiaFit
+from ._identify import fit_inertia as fit_inertia
 from ._inertia import Inertia as Inertia
 from ._inertia import euler_equations as euler_equations
 from ._integrate import propagate as propagate
@@ -64,6 +66,7 @@ __all__ = [
     "EulerSingularityWarning",
     "EulerState",
     "Inertia",
+    "InertiaFit",
     "MAX_STEP_ANGLE",
     "QuaternionState",
     "SINGULAR_AMPLIFICATION",
@@ -84,6 +87,7 @@ __all__ = [
     "euler_equations",
     "euler_rhs",
     "exact",
+    "fit_inertia",
     "kinetic_energy",
     "matrix_to_quaternion",
     "matrix_to_zxz",

@@ -6,7 +6,9 @@
 B3: ``attjax.sweep`` of 100,000 bodies (1,000 Iy/Ix x 100 rate ratios) x 2,000 steps with
 its on-the-fly summaries, against the bare propagation of the same bodies and against
 storing every 10th state for numpy statistics; and 1,000,000 bodies x 1,000 steps in
-memory-derived chunks. B4: the exact solution (see ``run_b4``).
+memory-derived chunks. B4: the exact solution (see ``run_b4``). B5: ``fit_inertia`` on 1,000
+noisy 2,000-sample histories at once, against scipy ``least_squares`` (finite-difference
+Jacobian) on a ``solve_ivp`` model for a few of them, from the same start.
 
 B1: float64 quaternion + omega, 10,000 bodies with Iy/Ix evenly in [0.8, 1.0],
 Iz/Ix = 0.10307/0.39499, the seed's rates, identity attitude, 2,000 RK4 steps of
@@ -375,6 +377,75 @@ def run_b3(n_iy, n_ic, steps, repeats, million_steps):
     return rows
 
 
+# --- B5: inertia identification ------------------------------------------------------
+def b5_problem(n, n_samples, seed=5):
+    """Noisy (1e-5 rad/s) exact rate histories of the seed's body family, Iy/Ix in [0.85, 0.99]."""
+    t = np.arange(float(n_samples))
+    ratios = np.stack([np.linspace(0.85, 0.99, n), np.full(n, IZ / IX)], -1)
+    state0 = aj.QuaternionState(
+        jnp.tile(jnp.array([0.0246, 0.01, 0.003]), (n, 1)), jnp.tile(jnp.array([0.0, 0, 0, 1]), (n, 1))
+    )
+    clean = aj.exact(state0, aj.Inertia(np.ones(n), ratios[:, 0], ratios[:, 1]), t)
+    noise = np.random.default_rng(seed).normal(scale=1e-5, size=clean.omega.shape)
+    return t, ratios, np.asarray(clean.omega) + noise
+
+
+def scipy_fit(t, omega, x0):
+    """What a user would otherwise write: least_squares with a finite-difference Jacobian on
+    a solve_ivp (DOP853, rtol 1e-10) model of (Iy/Ix, Iz/Ix, p0, q0, r0)."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import least_squares
+
+    def residual(x):
+        y, z = x[0], x[1]
+        c = (y - z, (z - 1) / y, (1 - y) / z)
+
+        def rhs(_, w):
+            return [c[0] * w[1] * w[2], c[1] * w[0] * w[2], c[2] * w[0] * w[1]]
+
+        sol = solve_ivp(rhs, (t[0], t[-1]), x[2:], method="DOP853", t_eval=t, rtol=1e-10, atol=1e-13)
+        return (sol.y.T - omega).ravel()
+
+    return least_squares(residual, x0, jac="2-point", x_scale="jac")
+
+
+def run_b5(n, n_samples, n_scipy):
+    t, ratios, omega = b5_problem(n, n_samples)
+    t0 = time.perf_counter()
+    fit = aj.fit_inertia(t, omega)
+    seconds = time.perf_counter() - t0
+    error = np.abs(fit.ratios - ratios)
+    rows = {
+        "attjax fit_inertia (batched, no guess)": dict(
+            seconds_per_fit=seconds / n, fits=n, samples=n_samples, converged=float(fit.converged.mean()),
+            median_abs_error=float(np.median(error)), median_standard_error=float(np.median(fit.ratio_errors)),
+            within_3_sigma=float(np.mean(np.all(error < 3 * fit.ratio_errors, axis=1))),
+        )
+    }  # fmt: skip
+    pick = np.linspace(0, n - 1, n_scipy).astype(int)
+    from attjax._identify import initial_guess
+
+    starts = {
+        "scipy least_squares + solve_ivp (attjax's data-driven start)": lambda i: initial_guess(t, omega[i]),
+        "scipy least_squares + solve_ivp (ratios 10% off)": lambda i: (ratios[i] * 1.1, omega[i, 0]),
+    }
+    for name, start in starts.items():
+        t0 = time.perf_counter()
+        results = [scipy_fit(t, omega[i], np.r_[start(i)[0], start(i)[1]]) for i in pick]
+        seconds = time.perf_counter() - t0
+        found = np.array([r.x[:2] for r in results])
+        rows[name] = dict(
+            seconds_per_fit=seconds / n_scipy, fits=n_scipy, samples=n_samples,
+            median_abs_error=float(np.median(np.abs(found - ratios[pick]))),
+            max_diff_vs_attjax=float(np.abs(found - fit.ratios[pick]).max()),
+            residual_evaluations=float(np.mean([r.nfev + 5 * r.njev for r in results])),
+        )  # fmt: skip
+    ours = rows["attjax fit_inertia (batched, no guess)"]["seconds_per_fit"]
+    for row in rows.values():
+        row["attjax_speedup"] = row["seconds_per_fit"] / ours
+    return rows
+
+
 # --- driver -------------------------------------------------------------------------
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -503,6 +574,21 @@ def main(argv=None):
         " the forward evaluation; target 1e7 states/s"
     )
     results["cases"]["B4"] = rows
+    b5_n, b5_scipy = (100, 2) if args.quick else (1_000, 5)
+    print(
+        f"\nB5: fit_inertia, {b5_n} satellites x 2,000 samples (1 s, gyro noise 1e-5 rad/s), no initial guess"
+    )
+    rows = run_b5(b5_n, 2_000, b5_scipy)
+    for name, row in rows.items():
+        extra = "".join(
+            f"  {k} {row[k]:.3g}"
+            for k in ("median_abs_error", "max_diff_vs_attjax", "within_3_sigma")
+            if k in row
+        )
+        print(
+            f"  {name:46s} {row['seconds_per_fit'] * 1e3:9.2f} ms/fit  attjax is {row['attjax_speedup']:7.1f}x{extra}"
+        )
+    results["cases"]["B5"] = rows
     args.json.write_text(json.dumps(results, indent=2))
     print(f"\nwrote {args.json}")
 

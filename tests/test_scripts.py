@@ -100,3 +100,74 @@ def test_sweep_script_refuses_bad_parameters(tmp_path, capsys, args, message):
         sweep_script.main(["--out", str(out), "--quiet", "--no-plots", "--horizon", "100", *args])
     assert exit_info.value.code == 2 and message in capsys.readouterr().err
     assert out.exists() == (message == "different parameters")  # nothing written before the check
+
+
+import fit_inertia as fit_script  # noqa: E402
+
+
+def write_csv(path, header, rows):
+    path.write_text(
+        ",".join(header) + "\n" + "".join(",".join(repr(float(x)) for x in row) + "\n" for row in rows)
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def spin_history():
+    import jax.numpy as jnp
+
+    import attjax as aj
+
+    t = np.arange(600.0)
+    s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.1, 0.2, 0.3, np.sqrt(0.86)]))
+    exact = aj.exact(s0, aj.Inertia(1.0, 0.95, 0.26), t)
+    noise = np.random.default_rng(7).normal(scale=1e-5, size=(600, 3))
+    return t, np.asarray(exact.omega) + noise, np.asarray(exact.q)
+
+
+def test_fit_inertia_script_reports_and_plots(tmp_path, capsys, spin_history):
+    t, omega, q = spin_history
+    data = write_csv(tmp_path / "spin.csv", ["t", "p", "q", "r"], np.column_stack([t, omega]))
+    fit = fit_script.main([str(data)])
+    out = capsys.readouterr().out
+    assert "600 samples over 599 s" in out and "converged" in out
+    ratio = dict(re.findall(r"(Iy/Ix|Iz/Ix)\s+= (\S+) \+-", out))
+    assert abs(float(ratio["Iy/Ix"]) - 0.95) < 4 * fit.ratio_errors[0]
+    assert abs(float(ratio["Iz/Ix"]) - 0.26) < 4 * fit.ratio_errors[1]
+    assert (tmp_path / "spin_fit.png").stat().st_size > 10_000
+    # with attitudes: q0 is fitted too (columns in any order)
+    data = write_csv(
+        tmp_path / "att.csv", ["q1", "q2", "q3", "q4", "t", "p", "q", "r"], np.column_stack([q, t, omega])
+    )
+    fit = fit_script.main([str(data), "--plot", str(tmp_path / "att.png")])
+    assert (
+        fit.q0 is not None
+        and "attitude quaternion at t0 = " in capsys.readouterr().out
+        and (tmp_path / "att.png").exists()
+    )
+
+
+@pytest.mark.parametrize(
+    "header, edit, message",
+    [
+        (["t", "p", "q"], None, "missing column(s) r"),
+        (["t", "p", "q", "r", "q1", "q2"], None, "quaternion columns are incomplete: missing q3, q4"),
+        (["t", "p", "q", "r"], lambda rows: rows.__setitem__((4, 2), np.nan), "line 6, column q: not finite"),
+        (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 5.0), "line 9: t = 5 does not increase"),
+        (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 7.5), "line 9: t is not uniform"),
+        (["t", "p", "q", "r"], "short", "3 samples; a fit needs at least 10"),
+    ],
+)
+def test_fit_inertia_script_names_the_bad_line_or_column(
+    tmp_path, capsys, spin_history, header, edit, message
+):
+    t, omega, q = spin_history
+    rows = np.column_stack([t, omega, q])[:40, : len(header)]
+    if edit == "short":
+        rows = rows[:3]
+    elif edit is not None:
+        edit(rows)
+    data = write_csv(tmp_path / "bad.csv", header, rows)
+    with pytest.raises(SystemExit) as exit_info:
+        fit_script.main([str(data)])
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err

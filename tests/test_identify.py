@@ -1,0 +1,144 @@
+"""Inertia identification: exact recovery without a guess, calibrated uncertainty (coverage),
+batch = separate fits, attitudes, degenerate data flagged, bad input refused."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import attjax as aj
+from conftest import random_unit_quaternions
+
+T = jnp.arange(1000.0)  # a uniform grid: 1,000 samples at 1 s
+# Bodies in both regimes: the seed's asymmetric one (with some spin about z), a minor-axis
+# rotation, an oblate body and an unsorted, major-axis one with negative rates.
+RATIOS = np.array([(0.95, 0.26), (0.8, 0.5), (1.2, 1.9), (1.3, 0.6)])
+RATES = np.array([(0.0246, 0.01, 0.003), (0.005, -0.01, 0.02), (0.01, 0.01, -0.02), (0.02, -0.015, 0.001)])
+
+
+def history(ratios, rates, q0=None, t=T):
+    """Exact (elliptic-function) rates and attitudes of bodies ``(n, 2)`` from ``(n, 3)``."""
+    q0 = np.tile([0.0, 0.0, 0.0, 1.0], (len(rates), 1)) if q0 is None else q0
+    state0 = aj.QuaternionState(jnp.asarray(rates, float), jnp.asarray(q0, float))
+    inertia = aj.Inertia(np.ones(len(ratios)), ratios[:, 0], ratios[:, 1])
+    return aj.exact(state0, inertia, t)
+
+
+@pytest.fixture(scope="module")
+def clean():
+    return history(RATIOS, RATES)
+
+
+def test_noise_free_histories_are_recovered_without_a_guess(clean):
+    fit = aj.fit_inertia(T, clean.omega)
+    assert np.all(np.abs(fit.ratios / RATIOS - 1) < 1e-8), fit.ratios - RATIOS
+    assert np.all(np.abs(fit.omega0 - RATES) < 1e-8 * np.abs(RATES).max())
+    assert fit.converged.all() and not fit.degenerate.any() and fit.message == ("",) * 4
+    assert np.all(fit.residual_rms < 1e-10 * np.abs(RATES).max())
+
+
+@pytest.mark.parametrize("offset", [(1.2, 0.8), (0.8, 1.2), (1.2, 1.2)])
+def test_recovered_from_guesses_20_percent_off(clean, offset):
+    guess = RATIOS * np.array(offset)
+    # the guess must be a real body: pull it inside the triangle inequality if needed
+    guess[:, 1] = np.clip(guess[:, 1], np.abs(1 - guess[:, 0]) + 0.01, 1 + guess[:, 0] - 0.01)
+    fit = aj.fit_inertia(T, clean.omega, ratios_guess=guess)
+    assert np.all(np.abs(fit.ratios / RATIOS - 1) < 1e-8) and fit.converged.all()
+
+
+def test_uncertainty_is_calibrated_coverage_over_100_noisy_trials():
+    """Gyro noise sigma = 1e-5 rad/s, 100 seeded trials: the true ratios lie within 3
+    reported standard errors in at least 95% of them (99.7% expected per ratio)."""
+    rng = np.random.default_rng(42)
+    n, sigma = 100, 1e-5
+    clean = history(np.tile(RATIOS[0], (n, 1)), np.tile(RATES[0], (n, 1)), t=T[:600])
+    noisy = np.asarray(clean.omega) + sigma * rng.normal(size=clean.omega.shape)
+    fit = aj.fit_inertia(T[:600], noisy)
+    z = (fit.ratios - RATIOS[0]) / fit.ratio_errors
+    assert np.mean(np.all(np.abs(z) < 3, axis=1)) >= 0.95
+    assert 0.7 < np.std(z) < 1.3  # the errors are the spread, not merely an upper bound
+    assert np.allclose(fit.sigma, sigma, rtol=0.1) and fit.converged.all() and not fit.degenerate.any()
+    # a known sigma gives the same errors, scaled
+    known = aj.fit_inertia(T[:600], noisy[:3], sigma=sigma)
+    assert np.allclose(known.ratio_errors, fit.ratio_errors[:3] * sigma / fit.sigma[:3, None], rtol=1e-6)
+
+
+def test_batched_fit_equals_separate_fits(rng):
+    clean = history(RATIOS[:3], RATES[:3], t=T[:400])
+    noisy = np.asarray(clean.omega) + 1e-5 * rng.normal(size=clean.omega.shape)
+    batch = aj.fit_inertia(T[:400], noisy)
+    for b in range(3):
+        one = aj.fit_inertia(T[:400], noisy[b])
+        assert np.allclose(one.ratios, batch.ratios[b], rtol=1e-10, atol=0)
+        assert np.allclose(one.covariance, batch.covariance[b], rtol=1e-6)
+        assert one.converged == batch.converged[b] and one.message == batch.message[b]
+
+
+def test_attitudes_add_q0_and_tighten_the_fit(rng):
+    q0 = random_unit_quaternions(rng, 2)
+    clean = history(RATIOS[:2], RATES[:2], q0=q0, t=T[:500])
+    fit = aj.fit_inertia(T[:500], clean.omega, clean.q)
+    assert np.all(np.abs(fit.ratios / RATIOS[:2] - 1) < 1e-8)
+    assert np.all(np.abs(np.abs(np.sum(fit.q0 * q0, axis=1)) - 1) < 1e-12)  # same rotation
+    assert fit.parameters[-3:] == ("delta_x", "delta_y", "delta_z") and fit.covariance.shape == (2, 8, 8)
+    # noisy rates and attitudes (1e-4 rad): both noise levels are estimated, and the
+    # attitudes shrink the ratios' errors against a rates-only fit
+    noisy_w = np.asarray(clean.omega) + 1e-5 * rng.normal(size=clean.omega.shape)
+    noisy_q = np.asarray(clean.q) + 0.5e-4 * rng.normal(size=clean.q.shape)
+    noisy_q /= np.linalg.norm(noisy_q, axis=-1, keepdims=True)
+    both = aj.fit_inertia(T[:500], noisy_w, noisy_q)
+    rates_only = aj.fit_inertia(T[:500], noisy_w)
+    assert np.allclose(both.sigma, 1e-5, rtol=0.15) and np.allclose(both.sigma_attitude, 1e-4, rtol=0.15)
+    assert np.all(both.ratio_errors < rates_only.ratio_errors)
+    assert np.all(np.abs(both.ratios - RATIOS[:2]) < 4 * both.ratio_errors)
+
+
+def test_exact_model_and_adam_agree_with_the_default(clean):
+    omega = np.asarray(clean.omega)[:1, :200]
+    with_exact = aj.fit_inertia(T[:200], omega, model="exact")
+    assert np.allclose(with_exact.ratios, RATIOS[:1], rtol=1e-9) and with_exact.converged.all()
+    # Adam from the same start: slower to settle than Levenberg-Marquardt (4e-7 measured
+    # after 2 x 500 steps), so only a looser recovery is asked of it; the start explains the
+    # data already, so one pass over the whole history is taken
+    adam = aj.fit_inertia(T[:200], omega, method="adam", adam_steps=400)
+    assert np.allclose(adam.ratios, RATIOS[:1], rtol=1e-5) and adam.iterations.item() == 400
+
+
+def test_degenerate_data_is_flagged_with_the_reason(rng):
+    n = 400
+    noise = 1e-5 * rng.normal(size=(3, n, 3))
+    spin = np.tile([0.02, 0.0, 0.0], (n, 1)) + noise[0]
+    # the seed's axisymmetric case: Ix = Iy and r0 = 0, a uniform rotation about a transverse axis
+    axisymmetric = np.asarray(
+        history(np.array([(1.0, 0.26)]), np.array([(0.0246, 0.01, 0.0)]), t=T[:n]).omega[0]
+    )
+    fit = aj.fit_inertia(T[:n], np.stack([spin, axisymmetric + noise[1]]))
+    assert fit.degenerate.all()
+    assert "pure spin about the body x axis" in fit.message[0] and not fit.identifiable[0].any()
+    assert np.all(fit.ratio_errors[0] > 0.5 * fit.ratios[0])  # noise-level information only (or none)
+    assert "axisymmetric body (Ix = Iy)" in fit.message[1] and "Iz/Ix cannot be identified" in fit.message[1]
+    assert fit.identifiable[1].tolist() == [True, False] and np.isinf(fit.ratio_errors[1, 1])
+    assert abs(fit.ratios[1, 0] - 1) < 3 * fit.ratio_errors[1, 0]  # Iy/Ix = 1 is still seen
+    # too short a history: 5 samples (4 s) of the seed's asymmetric body, with 1e-4 rad/s noise
+    short = np.asarray(history(RATIOS[:1], RATES[:1], t=T[:5]).omega[0]) + 10 * noise[2, :5]
+    fit = aj.fit_inertia(T[:5], short)
+    assert fit.degenerate and fit.message.startswith("too short a history: 5 samples over 4 s")
+
+
+@pytest.mark.parametrize(
+    "t, omega, kwargs, message",
+    [
+        (np.arange(2.0), np.zeros((2, 3)), {}, "at least 3"),
+        (np.array([0.0, 1.0, 1.0, 2.0]), np.ones((4, 3)), {}, r"t must increase, but t\[2\] = 1.0"),
+        (np.array([0.0, 1.0, 2.5, 3.0]), np.ones((4, 3)), {}, r"t must be uniform .* t\[2\] - t\[1\] = 1.5"),
+        (np.arange(5.0), np.ones((5, 2)), {}, r"omega_obs must have shape \(5, 3\)"),
+        (np.arange(5.0), np.full((5, 3), np.nan), {}, "omega_obs must be finite"),
+        (np.arange(5.0), np.ones((5, 3)), {"sigma": -1.0}, "sigma must be positive"),
+        (np.arange(5.0), np.ones((5, 3)), {"q_obs": np.ones((5, 4))}, "q_obs must be a unit quaternion"),
+        (np.arange(5.0), np.ones((5, 3)), {"ratios_guess": (1.0, 3.0)}, "not a physical body"),
+        (np.arange(5.0), np.ones((5, 3)), {"method": "bfgs"}, "method must be"),
+        (np.arange(5.0), np.ones((5, 3)), {"model": "euler"}, "model must be"),
+    ],
+)
+def test_bad_input_is_refused(t, omega, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        aj.fit_inertia(t, omega, **kwargs)
