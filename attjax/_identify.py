@@ -368,7 +368,8 @@ def fit_inertia(
     of the given or estimated noise. A ratio is ``identifiable`` when its standard error is
     finite and below ``max_relative_error`` of its value; otherwise the fit is
     ``degenerate`` and ``message`` says why (a pure spin, an axisymmetric uniform rotation,
-    too short a history).
+    too short a history). The fit computes in the default float precision (float64 with
+    ``jax_enable_x64``); float32 data are promoted.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))

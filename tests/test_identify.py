@@ -142,3 +142,20 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
 def test_bad_input_is_refused(t, omega, kwargs, message):
     with pytest.raises(ValueError, match=message):
         aj.fit_inertia(t, omega, **kwargs)
+
+
+def test_long_noisy_histories_of_unseen_bodies_need_no_guess():
+    """Random bodies in both regimes over 8,000 s (10 to 60 oscillations, a rugged misfit):
+    the default finds every one, with the truth inside 4 standard errors."""
+    rng = np.random.default_rng(8000)
+    n = 6
+    y = rng.uniform(0.6, 1.4, n)
+    z = rng.uniform(np.abs(1 - y) + 0.05, np.minimum(1 + y, 2.0) - 0.05)
+    ratios = np.stack([y, z], -1)
+    rates, q0 = aj.random_initial_conditions(n, seed=9, rate=(0.01, 0.03))
+    t = jnp.arange(8000.0)
+    noisy = np.asarray(history(ratios, rates, q0, t=t).omega) + 1e-5 * rng.normal(size=(n, 8000, 3))
+    fit = aj.fit_inertia(t, noisy)
+    assert fit.converged.all() and not fit.degenerate.any()
+    assert np.all(np.abs(fit.ratios - ratios) < 4 * fit.ratio_errors)
+    assert np.allclose(fit.residual_rms, 1e-5, rtol=0.05)
