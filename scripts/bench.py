@@ -413,11 +413,15 @@ def run_b5(n, n_samples, n_scipy):
     t, ratios, omega = b5_problem(n, n_samples)
     t0 = time.perf_counter()
     fit = aj.fit_inertia(t, omega)
+    cold = time.perf_counter() - t0  # compilation included
+    t0 = time.perf_counter()
+    fit = aj.fit_inertia(t, omega)
     seconds = time.perf_counter() - t0
     error = np.abs(fit.ratios - ratios)
     rows = {
         "attjax fit_inertia (batched, no guess)": dict(
-            seconds_per_fit=seconds / n, fits=n, samples=n_samples, converged=float(fit.converged.mean()),
+            seconds_per_fit=seconds / n,
+            seconds_per_fit_with_compilation=cold / n, fits=n, samples=n_samples, converged=float(fit.converged.mean()),
             median_abs_error=float(np.median(error)), median_standard_error=float(np.median(fit.ratio_errors)),
             within_3_sigma=float(np.mean(np.all(error < 3 * fit.ratio_errors, axis=1))),
         )
@@ -440,9 +444,12 @@ def run_b5(n, n_samples, n_scipy):
             max_diff_vs_attjax=float(np.abs(found - fit.ratios[pick]).max()),
             residual_evaluations=float(np.mean([r.nfev + 5 * r.njev for r in results])),
         )  # fmt: skip
-    ours = rows["attjax fit_inertia (batched, no guess)"]["seconds_per_fit"]
+    ours = rows["attjax fit_inertia (batched, no guess)"]
     for row in rows.values():
-        row["attjax_speedup"] = row["seconds_per_fit"] / ours
+        row["attjax_speedup"] = row["seconds_per_fit"] / ours["seconds_per_fit"]
+        row["attjax_speedup_with_compilation"] = (
+            row["seconds_per_fit"] / ours["seconds_per_fit_with_compilation"]
+        )
     return rows
 
 
@@ -586,7 +593,8 @@ def main(argv=None):
             if k in row
         )
         print(
-            f"  {name:46s} {row['seconds_per_fit'] * 1e3:9.2f} ms/fit  attjax is {row['attjax_speedup']:7.1f}x{extra}"
+            f"  {name:46s} {row['seconds_per_fit'] * 1e3:9.2f} ms/fit  attjax is {row['attjax_speedup']:7.1f}x"
+            f" ({row['attjax_speedup_with_compilation']:.1f}x counting its compilation){extra}"
         )
     results["cases"]["B5"] = rows
     args.json.write_text(json.dumps(results, indent=2))
