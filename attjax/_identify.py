@@ -128,6 +128,13 @@ class _Model:
         return traj
 
 
+@functools.partial(jax.jit, static_argnames=("model",))
+def _states(model, ratios, omega0, q0):
+    """The model's trajectory, compiled (and so never re-validated: the fitted bodies are
+    physical by construction, and a flat one at rounding distance must not raise)."""
+    return model.states(ratios, omega0, q0)
+
+
 def _natural(theta, q_ref):
     """``theta = (u1, u2, p0, q0, r0[, delta])`` -> ``(ratios, omega0, q0)``."""
     q0 = q_ref if theta.shape[-1] == 5 else quaternion_multiply(_small_rotation(theta[:, 5:8]), q_ref)
@@ -558,7 +565,7 @@ def _noise(model, theta, q_ref, omega, q, sigma, sigma_attitude, P):
     at the model's own accuracy, 1e-9 of the rates, for noise-free data)."""
     B, n_t = omega.shape[:2]
     ratios, omega0, q0 = _natural(jnp.asarray(theta), jnp.asarray(q_ref))
-    traj = model.states(ratios, omega0, q0)
+    traj = _states(model, ratios, omega0, q0)
     m = n_t * (6 if model.attitude else 3)
     dof = max(m - P, 1) / m
     rate_rms = np.sqrt(np.mean((np.asarray(traj.omega) - omega) ** 2, axis=(1, 2)) / dof)
@@ -625,7 +632,7 @@ def _result(
     identifiable = np.isfinite(errors[:, :2]) & (errors[:, :2] < max_relative_error * np.abs(ratios))
     degenerate = ~identifiable.all(axis=1)
 
-    traj = model.states(jnp.asarray(ratios), jnp.asarray(omega0), jnp.asarray(q0))
+    traj = _states(model, jnp.asarray(ratios), jnp.asarray(omega0), jnp.asarray(q0))
     rate_rms = np.sqrt(np.mean((np.asarray(traj.omega) - omega) ** 2, axis=(1, 2)))
     attitude_rms = None
     if model.attitude:
