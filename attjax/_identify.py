@@ -303,6 +303,20 @@ def initial_guess(t, omega):
 
 
 # --- the fit -------------------------------------------------------------------------
+def uniform_grid_problem(t):
+    """``(problem, i, step)`` of a time grid: ``problem`` is ``None``, ``"order"`` (``t[i]``
+    does not exceed ``t[i - 1]``) or ``"spacing"`` (``t[i] - t[i - 1]`` is off the mean step
+    by more than 1e-6 of it); ``step`` is the mean step."""
+    dt = np.diff(t)
+    step = (t[-1] - t[0]) / (len(t) - 1)
+    if not (dt > 0).all():
+        return "order", first_bad(~(dt > 0))[0] + 1, step
+    off = np.abs(dt - step) > 1e-6 * step
+    if off.any():
+        return "spacing", first_bad(off)[0] + 1, step
+    return None, None, step
+
+
 def _validate(t, omega_obs, q_obs, sigma, sigma_attitude):
     t = np.asarray(t, float)
     if t.ndim != 1:
@@ -310,15 +324,11 @@ def _validate(t, omega_obs, q_obs, sigma, sigma_attitude):
     if len(t) < MIN_SAMPLES:
         raise ValueError(f"t has {len(t)} samples; a fit needs at least {MIN_SAMPLES}")
     check_finite("t", t)
-    dt = np.diff(t)
-    if not (dt > 0).all():
-        i = first_bad(~(dt > 0))[0] + 1
+    problem, i, step = uniform_grid_problem(t)
+    if problem == "order":
         raise ValueError(f"t must increase, but t[{i}] = {t[i]} follows t[{i - 1}] = {t[i - 1]}")
-    step = (t[-1] - t[0]) / (len(t) - 1)
-    off = np.abs(dt - step) > 1e-6 * step
-    if off.any():
-        i = first_bad(off)[0] + 1
-        raise ValueError(f"t must be uniform (step {step:g}), but t[{i}] - t[{i - 1}] = {dt[i - 1]:g}")
+    if problem == "spacing":
+        raise ValueError(f"t must be uniform (step {step:g}), but t[{i}] - t[{i - 1}] = {t[i] - t[i - 1]:g}")
     omega = np.asarray(omega_obs)
     if omega.ndim not in (2, 3) or omega.shape[-2:] != (len(t), 3):
         raise ValueError(f"omega_obs must have shape ({len(t)}, 3) or (n, {len(t)}, 3), got {omega.shape}")
@@ -421,8 +431,8 @@ def fit_inertia(
         )
     substeps = _positive_int("substeps", substeps)
 
-    rate_scale = np.sqrt(np.mean(omega**2, axis=(1, 2)))
-    rate_scale = np.where(rate_scale > 0, rate_scale, 1.0)
+    data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))  # per body: the scale of the rates
+    rate_scale = np.where(data_rms > 0, data_rms, 1.0)
     q_ref = q[:, 0] if attitude else np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
     P = 8 if attitude else 5
     theta = np.concatenate(
@@ -453,9 +463,9 @@ def fit_inertia(
         noise,
     )
     theta[:, :5] = theta5
-    sigmas = _noise(rate_model, theta[:, :5], q_ref, omega, q, sigma, None, P)
+    sigmas, rms = _noise(rate_model, theta[:, :5], q_ref, omega, q, sigma, None, P, data_rms)
     if attitude:
-        sigmas = _noise(full_model, theta, q_ref, omega, q, sigma, sigma_attitude, P)
+        sigmas, rms = _noise(full_model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms)
         for _ in range(2):  # refit with the noise-weighted attitudes, then re-estimate the noise
             weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
             theta, more, converged = _solve(
@@ -473,7 +483,7 @@ def fit_inertia(
                 learning_rate,
             )
             iterations = iterations + more
-            sigmas = _noise(full_model, theta, q_ref, omega, q, sigma, sigma_attitude, P)
+            sigmas, rms = _noise(full_model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms)
     return _result(
         full_model,
         theta,
@@ -481,6 +491,8 @@ def fit_inertia(
         omega,
         q,
         sigmas,
+        rms,
+        data_rms,
         iterations,
         converged,
         max_relative_error,
@@ -560,29 +572,31 @@ def _solve(
     return np.asarray(theta), iterations, converged
 
 
-def _noise(model, theta, q_ref, omega, q, sigma, sigma_attitude, P):
-    """Per body ``(sigma_rates, sigma_attitude)``: given, or from the residuals (with a floor
-    at the model's own accuracy, 1e-9 of the rates, for noise-free data)."""
+def _noise(model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms):
+    """Per body ``((sigma_rates, sigma_attitude), (rms_rates, rms_attitude))``: the noise
+    given, or from the residuals (with a floor at the model's own accuracy, 1e-9 of the
+    rates' rms ``data_rms``, for noise-free data); and the residuals' plain rms."""
     B, n_t = omega.shape[:2]
     ratios, omega0, q0 = _natural(jnp.asarray(theta), jnp.asarray(q_ref))
     traj = _states(model, ratios, omega0, q0)
     m = n_t * (6 if model.attitude else 3)
     dof = max(m - P, 1) / m
-    rate_rms = np.sqrt(np.mean((np.asarray(traj.omega) - omega) ** 2, axis=(1, 2)) / dof)
-    floor = 1e-9 * np.sqrt(np.mean(omega**2, axis=(1, 2)))
+    rate_rms = np.sqrt(np.mean((np.asarray(traj.omega) - omega) ** 2, axis=(1, 2)))
+    floor = 1e-9 * data_rms
     s_rate = (
-        np.broadcast_to(np.asarray(sigma, float), (B,)) if sigma is not None else np.maximum(rate_rms, floor)
+        np.broadcast_to(np.asarray(sigma, float), (B,))
+        if sigma is not None
+        else np.maximum(rate_rms / np.sqrt(dof), floor)
     )
     if not model.attitude:
-        return s_rate, np.ones(B)
-    att = np.asarray(attitude_error(traj.q, jnp.asarray(q)))
-    att_rms = np.sqrt(np.mean(att**2, axis=(1, 2)) / dof)
+        return (s_rate, np.ones(B)), (rate_rms, None)
+    att_rms = np.sqrt(np.mean(np.asarray(attitude_error(traj.q, jnp.asarray(q))) ** 2, axis=(1, 2)))
     s_att = (
         np.broadcast_to(np.asarray(sigma_attitude, float), (B,))
         if sigma_attitude is not None
-        else np.maximum(att_rms, 1e-9)
+        else np.maximum(att_rms / np.sqrt(dof), 1e-9)
     )
-    return s_rate, s_att
+    return (s_rate, s_att), (rate_rms, att_rms)
 
 
 AXES = "xyz"
@@ -602,8 +616,24 @@ def _information(model, natural, q0, omega_obs, q_obs, weights):
 
 
 def _result(
-    model, theta, q_ref, omega, q, sigmas, iterations, converged, max_relative_error, period, noise, t, single
+    model,
+    theta,
+    q_ref,
+    omega,
+    q,
+    sigmas,
+    rms,
+    data_rms,
+    iterations,
+    converged,
+    max_relative_error,
+    period,
+    noise,
+    t,
+    single,
 ):
+    """The ``InertiaFit`` at the optimum ``theta``; ``rms`` are its residuals' (rates,
+    attitudes), ``data_rms`` the rates' own scale, per body."""
     B = omega.shape[0]
     ratios, omega0, q0 = (np.asarray(x) for x in _natural(jnp.asarray(theta), jnp.asarray(q_ref)))
     weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
@@ -614,9 +644,8 @@ def _result(
         )
     )
     P = F.shape[-1]
-    rate_scale = np.sqrt(np.mean(omega**2, axis=(1, 2)))
     S = np.ones((B, P))
-    S[:, 2:5] = rate_scale[:, None]
+    S[:, 2:5] = data_rms[:, None]
     covariance = np.empty_like(F)
     for b in range(B):  # eigen-decomposition of the scaled information: rank and null space
         scaled = S[b][:, None] * F[b] * S[b][None, :]
@@ -632,14 +661,10 @@ def _result(
     identifiable = np.isfinite(errors[:, :2]) & (errors[:, :2] < max_relative_error * np.abs(ratios))
     degenerate = ~identifiable.all(axis=1)
 
-    traj = _states(model, jnp.asarray(ratios), jnp.asarray(omega0), jnp.asarray(q0))
-    rate_rms = np.sqrt(np.mean((np.asarray(traj.omega) - omega) ** 2, axis=(1, 2)))
-    attitude_rms = None
-    if model.attitude:
-        attitude_rms = np.sqrt(np.mean(np.asarray(attitude_error(traj.q, jnp.asarray(q))) ** 2, axis=(1, 2)))
+    rate_rms, attitude_rms = rms
     # The optimiser may stop in a wrong minimum: the fit must also explain the data, to
     # within twice the noise the data show by themselves (plus the model's floor).
-    floor = 1e-9 * np.sqrt(np.mean(omega**2, axis=(1, 2)))
+    floor = 1e-9 * data_rms
     explains = rate_rms <= 2 * np.maximum(noise, floor)
     messages = tuple(
         _explain(

@@ -63,12 +63,7 @@ def propagate(state0, inertia, *, dt, n_steps, save_every=1):
         raise ValueError(f"save_every must not exceed n_steps, got {save_every=} > {n_steps=}")
     dt_value = concrete(dt)
     if dt_value is not None:
-        (dt_value,) = dt_value
-        if dt_value.shape != ():
-            raise ValueError(f"dt must be a scalar, got shape {dt_value.shape}")
-        check_finite("dt", dt_value)
-        if not dt_value > 0:
-            raise ValueError(f"dt must be positive, got dt={dt_value}")
+        dt_value = check_step(dt_value[0])
     validate_inertia(inertia)
     if rep.check is not None:
         rep.check(state0, dt_value if dt_value is not None else np.nan)
@@ -83,6 +78,17 @@ def propagate(state0, inertia, *, dt, n_steps, save_every=1):
     if flags is not None and concrete(flags) is not None:
         rep.warn(flags, t)
     return t, states
+
+
+def check_step(dt):
+    """A concrete step as a numpy scalar, or ``ValueError`` unless it is one finite positive number."""
+    dt = np.asarray(dt)
+    if dt.shape != ():
+        raise ValueError(f"dt must be a scalar, got shape {dt.shape}")
+    check_finite("dt", dt)
+    if not dt > 0:
+        raise ValueError(f"dt must be positive, got dt={dt}")
+    return dt
 
 
 def _positive_int(name, value):

@@ -15,8 +15,9 @@ import numpy as np
 from ._checkpoint import Checkpoint, atomic_savez
 from ._checks import check_finite, first_bad, where_text
 from ._inertia import Inertia
-from ._integrate import _float_dtype, _positive_int, propagate
+from ._integrate import _float_dtype, _positive_int, check_step, propagate
 from ._quaternion import QuaternionState, check_unit_quaternions
+from ._summaries import _STATIC as SUMMARY_STATIC
 from ._summaries import SUMMARY_FIELDS, UNROLL, _summarize_core, finish_on_host, summarize_core
 
 SWEEP_FORMAT = "attjax.sweep"
@@ -276,12 +277,7 @@ def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, reco
             raise ValueError(f"q0 has {len(q)} rows but omega0 has {len(omega)}") from None
         check_finite("q0", q)
         check_unit_quaternions("q0", q)
-    dt_value = np.asarray(dt)
-    if dt_value.shape != ():
-        raise ValueError(f"dt must be a scalar, got shape {dt_value.shape}")
-    check_finite("dt", dt_value)
-    if not dt_value > 0:
-        raise ValueError(f"dt must be positive, got dt={dt}")
+    dt_value = check_step(dt)
     n_steps = _positive_int("n_steps", n_steps)
     summary_every = _positive_int("summary_every", summary_every)
     record_every = _positive_int("record_every", record_every)
@@ -392,7 +388,7 @@ def device_bytes_per_body(dtype, summary_every):
     """Device bytes per body of the compiled core (arguments, outputs and temporaries)."""
     row = jax.ShapeDtypeStruct((PROBE_BODIES,), dtype)
     compiled = (
-        jax.jit(_summarize_core, static_argnames=("n_steps", "summary_every", "unroll"))
+        jax.jit(_summarize_core, static_argnames=SUMMARY_STATIC)
         .lower((row,) * 3, (row,) * 3, (row,) * 4, jax.ShapeDtypeStruct((), dtype),
                n_steps=2 * summary_every + 1, summary_every=summary_every, unroll=1)
         .compile()

@@ -20,6 +20,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import attjax as aj  # noqa: E402
+from attjax._identify import uniform_grid_problem  # noqa: E402
 
 RATE_COLUMNS = ("t", "p", "q", "r")
 QUATERNION_COLUMNS = ("q1", "q2", "q3", "q4")
@@ -71,19 +72,12 @@ def read_history(path):
     lines = np.array([line for line, _ in rows])
     data = np.array([values for _, values in rows])
     t = data[:, 0]
-    dt = np.diff(t)
-    if not (dt > 0).all():
-        k = int(np.argmax(~(dt > 0)))
-        raise DataError(
-            f"{path}, line {lines[k + 1]}: t = {t[k + 1]:g} does not increase (previous {t[k]:g})"
-        )
-    step = (t[-1] - t[0]) / (len(t) - 1)
-    off = np.abs(dt - step) > 1e-6 * step
-    if off.any():
-        k = int(np.argmax(off))
-        raise DataError(
-            f"{path}, line {lines[k + 1]}: t is not uniform: step {dt[k]:g} s, the mean step is {step:g} s"
-        )
+    problem, i, step = uniform_grid_problem(t)
+    if problem == "order":
+        raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
+    if problem == "spacing":
+        gap = t[i] - t[i - 1]
+        raise DataError(f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s")
     q = None
     if partial:
         q = data[:, 4:8]
