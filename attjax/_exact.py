@@ -22,6 +22,14 @@ inertia, negative components and near the separatrix; see tests/test_exact.py):
    ``n = J3 (J2 - J1) / (J1 (J3 - J2)) >= 0`` and ``am`` continuous.
 6. ``A(t) = P^T Z(t) Z(0)^T P A0`` with ``Z = zxz_to_matrix(phi, theta, psi)``.
 
+Evaluation: everything above that does not depend on ``t`` is computed once per body. Per
+time, ``sn, cn, dn`` come from the descending Landen (Gauss) transformation, ascended
+rationally from ``sin x, cos x`` with ``x = pi tau / (2K)``, and ``Pi(-n; am tau)`` from
+Jacobi's theta form ``(Pi(-n) / K) tau + scale * arg theta_4(x + i y)`` (``elliptic.pi_periodic``):
+elementary operations only, no iteration. Bodies within ``k'^2 < elliptic.M1_MIN`` (1e-18)
+of the separatrix take the AGM and Carlson's ``RJ`` per time instead (a chunk at a time).
+The attitude is assembled from half-angle cosines and sines, with no inverse trigonometry.
+
 Special cases: axisymmetric bodies need none (``k^2 = n = 0``; the relabelling always puts
 the equal pair first; spinning in the equal-moment plane gives ``D1 = lambda = 0``, where the
 precession term takes its limit ``t / (1 + n sn^2 u0)``); a spherical body, and any body
@@ -29,6 +37,8 @@ spinning about a single principal axis (including the intermediate one, an equil
 the separatrix at ``tau = infinity``), rotates uniformly about ``omega0``; ``a = b = 0``
 takes ``u0 = 0`` with a double ``where``, so gradients stay finite.
 """
+
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -38,14 +48,25 @@ from ._inertia import validate_inertia
 from ._numerics import safe_div, safe_sqrt
 from ._quaternion import QuaternionState, validate_quaternion_state
 from ._rotations import (
-    axis_angle_quaternion,
     matrix_to_quaternion,
-    quaternion_multiply,
+    multiply_components,
     quaternion_to_matrix,
     zxz_to_matrix,
 )
-from ._state import broadcast_fields, insert_time_axes, unchecked
-from .elliptic import ellipj, ellipk, ellippi, legendre_f_pi
+from ._state import broadcast_fields, unchecked
+from .elliptic import (
+    M1_MIN,
+    ellipf,
+    ellipj,
+    ellipk,
+    ellippi,
+    landen_moduli,
+    legendre_f_pi,
+    pi_coefficients,
+    pi_periodic,
+    sincos_reduced,
+    sncndn_landen,
+)
 
 SPHERICAL_TOLERANCE = 1e-12  # relative spread of the moments treated as a sphere
 
@@ -96,10 +117,11 @@ def exact(state0, inertia, t):
     batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
     dtype = jnp.result_type(state0.omega, state0.q, inertia.Ix, inertia.Iy, inertia.Iz, float)
     t = jnp.asarray(t, dtype)
-    omega0, q0 = (insert_time_axes(x, t, 1) for x in broadcast_fields(state0, batch, dtype))
-    moments = insert_time_axes(jnp.broadcast_to(inertia.moments.astype(dtype), (*batch, 3)), t, 1)
-    omega, q = _exact(omega0, q0, moments, t)
-    return unchecked(QuaternionState, omega=omega, q=q)
+    omega0, q0 = (x.reshape(-1, x.shape[-1]) for x in broadcast_fields(state0, batch, dtype))
+    moments = jnp.broadcast_to(inertia.moments.astype(dtype), (*batch, 3)).reshape(-1, 3)
+    omega, q = _exact(omega0, q0, moments, t.ravel())
+    shape = (*batch, *t.shape)
+    return unchecked(QuaternionState, omega=omega.reshape(*shape, 3), q=q.reshape(*shape, 4))
 
 
 @jax.jit
@@ -130,37 +152,189 @@ def _exact(omega0, q0, moments, t):
     phi0 = jnp.where(spin, 0.0, jnp.arctan2(safe_div(m2, b), safe_div(m1, a)))
     n = J3 * (J2 - J1) / (J1 * J32)
     K, Pi_complete = ellipk(k2, kp2), ellippi(-n, k2, kp2)  # once per body
-    u0, Pi_0 = legendre_f_pi(phi0, -n, k2, kp2, K, Pi_complete)
-    tau = lam * t + u0
-    sn, cn, dn, am = ellipj(tau, k2, kp2, K)
-    ms_t = jnp.stack([a * cn, b * sn, c * dn], -1)
-    omega_relabelled = ms_t / J
-    # attitude of the relabelled body in the invariable frame
-    theta = jnp.arctan2(jnp.hypot(ms_t[..., 0], ms_t[..., 1]), ms_t[..., 2])
-    psi = jnp.arctan2(jnp.sqrt(J1 / jnp.abs(J31)) * cn, jnp.sqrt(J2 / jnp.abs(J32)) * sn)
-    _, Pi_t = legendre_f_pi(am, -n, k2, kp2, K, Pi_complete)
-    # (Pi_t - Pi_0) / lambda, whose limit at lambda = 0 is t dPi/du(u0) = t / (1 + n sn(u0)^2)
-    sn0 = jnp.sin(phi0)
-    per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), safe_div(Pi_t - Pi_0, lam))
-    phi = G * t / J3 + G * J31 / (J1 * J3) * per_rate
-    theta0 = jnp.arctan2(jnp.hypot(m1, m2), m3)
-    psi0 = jnp.arctan2(
-        jnp.sqrt(J1 / jnp.abs(J31)) * jnp.cos(phi0), jnp.sqrt(J2 / jnp.abs(J32)) * jnp.sin(phi0)
-    )
-    Z_t = zxz_to_matrix(jnp.stack([phi, theta, psi], -1))
-    Z_0 = zxz_to_matrix(jnp.stack([jnp.zeros_like(theta0), theta0, psi0], -1))
-    PT = jnp.swapaxes(P, -1, -2)
-    A = PT @ Z_t @ jnp.swapaxes(Z_0, -1, -2) @ P @ quaternion_to_matrix(q0)
-    omega = jnp.einsum("...ji,...j->...i", P, omega_relabelled)
-    q = matrix_to_quaternion(A)
+    u0 = ellipf(phi0, k2, kp2)
     # A sphere, and any body spinning about one principal axis (the intermediate one too:
     # that equilibrium sits on the separatrix, at tau = infinity), rotates uniformly about
     # the fixed omega0: q(t) = q_w(|w| t) * q0.
     uniform = spherical | (jnp.sum(omega0 != 0, axis=-1) <= 1)
     rate = jnp.linalg.norm(omega0, axis=-1)
-    axis = omega0 / jnp.where(rate > 0, rate, 1.0)[..., None]
-    q_uniform = quaternion_multiply(axis_angle_quaternion(axis, rate * t), q0)
-    q_uniform = jnp.where(q_uniform[..., 3:] < 0, -q_uniform, q_uniform)
-    omega = jnp.where(uniform[..., None], omega0, omega)
-    q = jnp.where(uniform[..., None], q_uniform, q)
-    return omega, q
+    theta0 = jnp.arctan2(jnp.hypot(m1, m2), m3)
+    alpha, beta = jnp.sqrt(J1 / jnp.abs(J31)), jnp.sqrt(J2 / jnp.abs(J32))
+    psi0 = jnp.arctan2(alpha * jnp.cos(phi0), beta * jnp.sin(phi0))
+    Z_0 = zxz_to_matrix(jnp.stack([jnp.zeros_like(theta0), theta0, psi0], -1))
+    components = lambda x: tuple(x[..., i] for i in range(x.shape[-1]))  # noqa: E731
+    body = dict(
+        k2=k2,
+        kp2=kp2,
+        K=K,
+        Pi_complete=Pi_complete,
+        n=n,
+        lam=lam,
+        u0=u0,
+        phi0=phi0,
+        uniform=uniform,
+        a=a,
+        b=b,
+        c=c,
+        alpha=alpha,
+        beta=beta,
+        precession=(G / J3, G * J31 / (J1 * J3)),
+        # omega = P^T (ms(t) / J), as nine per-body coefficients
+        to_omega=[components(P[..., k, :] / J[..., k, None]) for k in range(3)],
+        # A(t) = P^T Z(t) [Z(0)^T P A0]: two constant quaternions per body
+        left=components(matrix_to_quaternion(jnp.swapaxes(P, -1, -2))),
+        right=components(matrix_to_quaternion(jnp.swapaxes(Z_0, -1, -2) @ P @ quaternion_to_matrix(q0))),
+        # a uniform rotation, q(t) = (sin(|w| t / 2) w / |w|, cos(|w| t / 2)) * q0
+        half_rate=rate / 2,
+        axis=components(omega0 / jnp.where(rate > 0, rate, 1.0)[..., None]),
+        q0=components(q0),
+        omega0=components(omega0),
+    )
+    body["fast"] = uniform | (kp2 >= M1_MIN)
+    return _in_chunks(_evaluate_any, jax.tree.map(lambda x: x[:, None], body), t)
+
+
+CHUNK_STATES = 65_536  # states evaluated per loop step: their intermediates stay in cache
+
+
+def _in_chunks(evaluate, body, t):
+    """``evaluate(body, t)`` for bodies ``(B, 1)`` and times ``(T,)``, in chunks of about
+    ``CHUNK_STATES`` states (over bodies, or over times for few bodies).
+
+    Measured on CPU: XLA stores about a dozen intermediate arrays per state, and in
+    cache-sized chunks that costs a third less time than over the whole batch at once.
+    Chunks divide the batch where a divisor is near, as padding costs a copy of the output.
+    """
+    n_bodies, n_times = jax.tree.leaves(body)[0].shape[0], t.shape[0]
+    if n_bodies * n_times <= 2 * CHUNK_STATES:
+        return evaluate(body, t)
+    # derivatives recompute each chunk's intermediates instead of storing them all
+    evaluate = jax.checkpoint(evaluate)
+    by_bodies = n_times <= CHUNK_STATES // 2 or n_bodies >= 2 * n_times
+    total = n_bodies if by_bodies else n_times
+    size = _chunk_size(total, max(1, CHUNK_STATES // (n_times if by_bodies else n_bodies)))
+    count = -(-total // size)
+    pad = lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], count * size - total, 0)])  # noqa: E731
+    if by_bodies:
+        chunks = jax.tree.map(lambda x: pad(x).reshape(count, size, *x.shape[1:]), body)
+        out = jax.lax.map(lambda b: evaluate(b, t), chunks)
+        return tuple(x.reshape(count * size, *x.shape[2:])[:total] for x in out)
+    out = jax.lax.map(lambda tc: evaluate(body, tc), pad(t).reshape(count, size))
+    return tuple(jnp.moveaxis(x, 0, 1).reshape(n_bodies, count * size, -1)[:, :total] for x in out)
+
+
+def _chunk_size(total, target):
+    """A divisor of ``total`` in ``(target / 2, target]`` if there is one, else ``target``."""
+    target = min(target, total)
+    return next((size for size in range(target, target // 2, -1) if total % size == 0), target)
+
+
+def _evaluate_any(body, t):
+    """Elementary forms per time where every body allows them, else Carlson's (any ``k'^2``)."""
+    return jax.lax.cond(
+        jnp.all(body["fast"]),
+        functools.partial(_evaluate, forms=_theta_forms),
+        functools.partial(_evaluate, forms=_carlson_forms),
+        body,
+        t,
+    )
+
+
+def _evaluate(body, t, forms):
+    """The state at times ``t`` from the per-body constants, one component array at a time."""
+    sn, cn, dn, per_rate = _materialise(*forms(body, t))
+    ms_t = (body["a"] * cn, body["b"] * sn, body["c"] * dn)
+    omega = [
+        sum(coefficient * m for coefficient, m in zip(row, ms_t, strict=True))
+        for row in zip(*body["to_omega"], strict=True)
+    ]
+    # Attitude of the relabelled body in the invariable frame, Z = R3(psi) R1(theta) R3(phi),
+    # from half-angle cosines and sines (no inverse trigonometry; the quaternion's overall
+    # sign is fixed at the end): theta from ms(t), psi = atan2(alpha cn, beta sn) (regular at
+    # pure spin), phi = G t / J3 + G (J3 - J1) / (J1 J3) per_rate.
+    half_theta = _half_angle(ms_t[2], jnp.sqrt(ms_t[0] * ms_t[0] + ms_t[1] * ms_t[1]))
+    half_psi = _half_angle(body["beta"] * sn, body["alpha"] * cn)
+    uniform = body["uniform"]
+    secular, periodic = body["precession"]
+    half_phi = jnp.where(uniform, body["half_rate"] * t, 0.5 * (secular * t + periodic * per_rate))
+    cf, sf = _materialise(jnp.cos(half_phi), jnp.sin(half_phi))
+    q = multiply_components(
+        multiply_components(body["left"], _zxz_quaternion((cf, sf), half_theta, half_psi)), body["right"]
+    )
+    q_uniform = multiply_components((*(sf * e for e in body["axis"]), cf), body["q0"])
+    q = [jnp.where(uniform, u, v) for u, v in zip(q_uniform, q, strict=True)]
+    flip = jnp.where(q[3] < 0, -1.0, 1.0)
+    omega = [jnp.where(uniform, w0, w) for w0, w in zip(body["omega0"], omega, strict=True)]
+    return jnp.stack(omega, -1), jnp.stack([flip * x for x in q], -1)
+
+
+def _materialise(*arrays):
+    """``arrays`` (broadcast to one shape), each computed once and stored.
+
+    Two XLA CPU behaviours make this necessary, both measured: a value used by several
+    fusions is either recomputed in each (a sine once per output component) or stored at
+    every step of a chain (Landen's ascent to three outputs ran 7x slower than to one).
+    A conditional's operand is always stored, and a stacked operand is one loop: so the
+    arrays are stacked into a conditional whose predicate is always true (XLA cannot fold
+    it; ``optimization_barrier`` does not survive on CPU, and a conditional that only
+    passes its operands through is removed). ``lax.split`` unstacks them, as its
+    transpose is one concatenation (indexing transposes to a padded copy per array).
+    """
+    arrays = jnp.broadcast_arrays(*arrays)
+    first = arrays[0][(0,) * arrays[0].ndim]
+    keep = (first == first) | (first != first)
+    stacked = jax.lax.cond(keep, jnp.stack, jnp.stack, arrays)
+    return tuple(x[0] for x in jax.lax.split(stacked, [1] * len(arrays)))
+
+
+def _half_angle(x, y):
+    """``(cos(a/2), sin(a/2))`` of ``a = atan2(y, x)``, up to a common sign, without cancellation."""
+    r = jnp.sqrt(x * x + y * y)
+    right = x >= 0
+    c, s = jnp.where(right, r + x, y), jnp.where(right, y, r - x)
+    norm = jnp.sqrt(c * c + s * s)
+    inverse = 1 / jnp.where(norm > 0, norm, 1.0)
+    return c * inverse, s * inverse
+
+
+def _zxz_quaternion(half_phi, half_theta, half_psi):
+    """``q3(psi) * q1(theta) * q3(phi)`` from the half angles' ``(cos, sin)`` pairs."""
+    (cf, sf), (ct, st), (cp, sp) = half_phi, half_theta, half_psi
+    return (
+        st * (cp * cf + sp * sf),
+        st * (sf * cp - cf * sp),
+        ct * (sf * cp + cf * sp),
+        ct * (cf * cp - sf * sp),
+    )
+
+
+def _theta_forms(body, t):
+    """``sn, cn, dn`` of ``tau`` and ``(Pi(-n; am tau) - Pi(-n; am u0)) / lambda``, elementary per time.
+
+    With ``x = pi tau / (2K)``: Landen's ascent from ``sin x, cos x`` and the theta form
+    of the third kind (``elliptic.pi_periodic``); valid for ``k'^2 >= M1_MIN``.
+    """
+    k2, kp2, K, lam, u0 = body["k2"], body["kp2"], body["K"], body["lam"], body["u0"]
+    to_x = jnp.pi / (2 * K)
+    x = to_x * (lam * t + u0)
+    turns = jnp.round(x / jnp.pi)
+    reduced = x - jnp.pi * turns  # sn and cn change sign with each half period, dn does not
+    sign = 1 - 2 * jnp.abs(turns - 2 * jnp.round(turns / 2))
+    sin_x, cos_x = _materialise(*sincos_reduced(reduced))
+    sn, cn, dn = sncndn_landen(sin_x, cos_x, landen_moduli(kp2))
+    periodic = pi_coefficients(body["n"], k2, kp2, K)
+    x0 = to_x * u0
+    change = pi_periodic(sin_x, cos_x, periodic) - pi_periodic(jnp.sin(x0), jnp.cos(x0), periodic)
+    per_rate = body["Pi_complete"] / K * t + safe_div(change, lam)
+    return sign * sn, sign * cn, dn, per_rate
+
+
+def _carlson_forms(body, t):
+    """As ``_theta_forms``, from the AGM and Carlson's ``RF`` and ``RJ`` per time: any ``k'^2 >= 0``."""
+    k2, kp2, K, lam, n = body["k2"], body["kp2"], body["K"], body["lam"], body["n"]
+    sn, cn, dn, am = ellipj(lam * t + body["u0"], k2, kp2, K)
+    _, Pi_t = legendre_f_pi(am, -n, k2, kp2, K, body["Pi_complete"])
+    _, Pi_0 = legendre_f_pi(body["phi0"], -n, k2, kp2, K, body["Pi_complete"])
+    sn0 = jnp.sin(body["phi0"])
+    per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), safe_div(Pi_t - Pi_0, lam))
+    return sn, cn, dn, per_rate

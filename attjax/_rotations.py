@@ -112,11 +112,21 @@ def quaternion_multiply(a, b):
     >>> quaternion_multiply(jnp.array([0.0, 0, 0, 1]), jnp.array([0.6, 0, 0, 0.8])).tolist()
     [0.6, 0.0, 0.0, 0.8]
     """
-    av, a4 = a[..., :3], a[..., 3:]
-    bv, b4 = b[..., :3], b[..., 3:]
-    v = a4 * bv + b4 * av - jnp.cross(av, bv)
-    s = a4 * b4 - jnp.sum(av * bv, axis=-1, keepdims=True)
-    return jnp.concatenate([v, s], axis=-1)
+    components = lambda q: tuple(q[..., i] for i in range(4))  # noqa: E731
+    return jnp.stack(multiply_components(components(a), components(b)), -1)
+
+
+def multiply_components(a, b):
+    """:func:`quaternion_multiply` on quaternions given as 4-tuples of arrays (component-first:
+    no stacked last axis, which keeps XLA's loop fusion over large batches intact)."""
+    a1, a2, a3, a4 = a
+    b1, b2, b3, b4 = b
+    return (
+        a4 * b1 + b4 * a1 - (a2 * b3 - a3 * b2),
+        a4 * b2 + b4 * a2 - (a3 * b1 - a1 * b3),
+        a4 * b3 + b4 * a3 - (a1 * b2 - a2 * b1),
+        a4 * b4 - (a1 * b1 + a2 * b2 + a3 * b3),
+    )
 
 
 def axis_angle_quaternion(axis, angle):

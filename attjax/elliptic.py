@@ -198,3 +198,140 @@ def ellipj(u, m, m1=None, K=None):
     am = phi + j * jnp.pi
     sn, cn = jnp.sin(am), jnp.cos(am)
     return sn, cn, jnp.sqrt(m1 + m * cn * cn), am
+
+
+# --- Fast evaluation at many arguments for one parameter ----------------------------------
+# For many arguments u of one parameter m (torque-free motion: one body, many times), the
+# work per argument is cut to elementary operations, after O(1) work per parameter:
+# sn, cn, dn by the descending Landen (Gauss) transformation, ascended rationally from
+# sin and cos (no asin per level, unlike the AGM), and the third-kind integral in Jacobi's
+# theta form, whose series converge like q^(j^2) in the nome q.
+
+M1_MIN = 1e-18  # the fast forms hold for 1 - m >= M1_MIN (nome q <= 0.8); closer, use Carlson's
+LANDEN_LEVELS = 8  # k_8 < 2e-12 for m1 >= M1_MIN, so sn = sin to rounding at the bottom
+THETA_TERMS = 14  # q^(j^2) < 1e-17 at j = 14 for q <= 0.8
+
+
+def landen_moduli(m1):
+    """Moduli ``(k_l, 1 - k_l)`` of the descending Landen transformation, ``l = 1..L``.
+
+    ``k_l = (1 - k'_{l-1}) / (1 + k'_{l-1})`` with ``k'_0 = sqrt(m1)``; ``1 - k_l`` is kept
+    separately, which keeps ``dn`` accurate near ``m -> 1``. Moduli below 1e-30 are set to
+    zero, so no subnormal numbers reach the per-argument work.
+    """
+    kp = safe_sqrt(jnp.asarray(m1))
+    levels = []
+    for _ in range(LANDEN_LEVELS):
+        k, one_minus_k = (1 - kp) / (1 + kp), 2 * kp / (1 + kp)
+        kp = 2 * safe_sqrt(kp) / (1 + kp)  # k_l' = sqrt(1 - k_l^2)
+        levels.append((jnp.where(k < 1e-30, 0.0, k), one_minus_k))
+    return levels
+
+
+def sincos_reduced(x):
+    """``(sin x, cos x)`` for ``|x| <= pi/2`` by Taylor polynomials at ``x/2`` and the double
+    angle, to 2 ulp: several times cheaper than XLA's general ``sin`` and ``cos`` on CPU."""
+    h2 = 0.25 * x * x
+    sin_h = cos_h = 1.0  # sin h / h to h^16 and cos h to h^18, in Horner form
+    for k in range(16, 0, -2):
+        sin_h = 1 - h2 / (k * (k + 1)) * sin_h
+    for k in range(17, 0, -2):
+        cos_h = 1 - h2 / (k * (k + 1)) * cos_h
+    return x * sin_h * cos_h, 1 - 0.5 * x * x * sin_h * sin_h
+
+
+def sncndn_landen(sin_x, cos_x, moduli):
+    """``sn, cn, dn`` of ``u = 2 K x / pi`` from ``sin x`` and ``cos x``, for ``|x| <= pi/2``.
+
+    The bottom of the descending Landen sequence has ``sn = sin x``, ``cn = cos x``,
+    ``dn = 1``; Gauss's transformation ascends each level rationally:
+    ``sn = (1 + k) s / (1 + k s^2)``, ``cn = c d / (1 + k s^2)``,
+    ``dn = ((1 - k) + k c^2) / (1 + k s^2)`` (DLMF 22.7.1-3).
+    """
+    s, c, d = sin_x, cos_x, jnp.ones_like(sin_x)
+    for k, one_minus_k in reversed(moduli):
+        den = 1 / (1 + k * s * s)
+        s, c, d = (1 + k) * s * den, c * d * den, (one_minus_k + k * c * c) * den
+    return s, c, d
+
+
+def _theta_pi_coefficients(n, m, m1, K, Kp):
+    """Per-parameter constants of :func:`pi_periodic` (``n > 0`` and ``0 < m < 1``)."""
+    log_q = -jnp.pi * Kp / K
+    # b' = K' - b with sc(b | m1) = sqrt(n / m): F(atan(1 / sqrt n) | m1), and rho = q e^(2y)
+    b_prime = carlson_rf(n / (1 + n), (n + m) / (1 + n), 1.0) / jnp.sqrt(1 + n)
+    log_rho = -jnp.pi * b_prime / K
+    alpha, beta = [], []
+    i = jnp.arange(THETA_TERMS + 1, dtype=jnp.result_type(K))
+    for j in range(THETA_TERMS):
+        # C_j = sum_{k > j} (-1)^(k-1) q^(k(k-1)) = (-1)^j q^(j(j+1)) S_j
+        S = jnp.sum((-1.0) ** i * jnp.exp(log_q[..., None] * (i * (2 * j + 1 + i))), -1)
+        if j == 0:
+            alpha.append(S)
+            continue
+        up = jnp.exp(j * (j + 1) * log_q - j * log_rho)  # q^(j(j+1)) rho^(-j)
+        down = jnp.exp(j * (j + 1) * log_q + j * log_rho)
+        alpha.append((-1) ** j * S * (up + down))
+        beta.append((-1) ** j * S * (up - down))
+    return dict(
+        scale=jnp.sqrt(n / ((m + n) * (1 + n))),
+        rho=jnp.exp(log_rho),
+        one_minus_rho=-jnp.expm1(log_rho),
+        alpha=alpha,
+        beta=beta,
+    )
+
+
+def pi_coefficients(n, m, m1, K=None):
+    """Constants for :func:`pi_periodic`, once per ``(n, m)``; ``n >= 0``, ``m`` in ``[0, 1)``.
+
+    Valid for ``1 - m >= M1_MIN`` (nome ``q <= 0.8``). At ``n = 0`` or ``m = 0`` the periodic
+    part vanishes (``scale = 0``).
+    """
+    n, m, m1 = _as_arrays(n, m, m1)
+    K = ellipk(m, m1) if K is None else K
+    ok = (n > 0) & (m > 0)
+    # placeholders keep the unused branch finite (and its derivatives zero)
+    half = jnp.full_like(m, 0.5)
+    c = _theta_pi_coefficients(
+        jnp.where(ok, n, 1.0),
+        jnp.where(ok, m, half),
+        jnp.where(ok, m1, half),
+        jnp.where(ok, K, ellipk(half, half)),
+        jnp.where(ok, ellipk(m1, m), ellipk(half, half)),
+    )
+    c["scale"] = jnp.where(ok, c["scale"], 0.0)
+    return c
+
+
+def nome(m, m1=None):
+    """Jacobi's nome ``q = exp(-pi K(1 - m) / K(m))``."""
+    m1 = 1 - jnp.asarray(m) if m1 is None else m1
+    return jnp.exp(-jnp.pi * ellipk(m1, m) / ellipk(m, m1))
+
+
+def pi_periodic(sin_x, cos_x, coefficients):
+    """Periodic part of the third-kind integral in Jacobi's theta form.
+
+    With ``x = pi u / (2K)``, ``Pi(-n; am u | m) = (Pi(-n | m) / K) u + scale * P(x)``, where
+    ``P(x) = arg theta_4(x + i y)`` (``y = pi b / 2K``, ``sc(b | 1-m) = sqrt(n/m)``), odd and
+    pi-periodic. ``theta_4 = (1 - w) T`` with ``w = rho e^(-2ix)`` is split off its one factor
+    that can approach zero (``rho -> 1`` near pure spin), so both arguments are principal and
+    accurate; ``T = C_0 + sum_j C_j (w^j + w^-j)``, ``C_j = sum_{k > j} (-1)^(k-1) q^(k(k-1))``,
+    is evaluated by Clenshaw's recurrence. Derivation: DLMF 22.16 (Jacobi's form of the
+    third kind, ``u Z(a) + ln(theta_4(u - a) / theta_4(u + a)) / 2``, at ``a = i b``).
+    """
+    co = coefficients
+    rho = co["rho"]
+    s2 = sin_x * sin_x
+    sin_2x, cos_2x = 2 * sin_x * cos_x, 1 - 2 * s2
+    near = jnp.arctan2(rho * sin_2x, co["one_minus_rho"] + 2 * rho * s2)
+    # Clenshaw sums of sum_j alpha_j cos(2jx) and sum_j beta_j sin(2jx)
+    two_cos = 2 * cos_2x
+    b1c = b2c = b1s = b2s = jnp.zeros_like(sin_x)
+    for j in range(THETA_TERMS - 1, 0, -1):
+        b1c, b2c = co["alpha"][j] + two_cos * b1c - b2c, b1c
+        b1s, b2s = co["beta"][j - 1] + two_cos * b1s - b2s, b1s
+    real = co["alpha"][0] + b1c * cos_2x - b2c
+    imag = b1s * sin_2x
+    return co["scale"] * (near + jnp.arctan2(imag, real))

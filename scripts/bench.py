@@ -286,7 +286,8 @@ def run_c(kernel, Iy, y0, steps, save_every, repeats):
 # --- B4: the exact solution ---------------------------------------------------------
 def run_b4(n, n_times, repeats):
     """States per second of ``exact`` at ``n_times`` times for ``n`` bodies, against RK4
-    producing the same samples (dt = 1 s, every 10th step), and the gradient's cost."""
+    producing the same samples (dt = 1 s, every 10th step), and the cost of derivatives in
+    Iy: reverse mode (``grad`` of a loss over all states) and forward mode (one ``jvp``)."""
     Iy = jnp.linspace(0.8, 1.0, n) * IX
     state0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0.0, 0.0, 1.0]))
     t = jnp.arange(n_times) * 10.0
@@ -302,6 +303,11 @@ def run_b4(n, n_times, repeats):
     )
     grad_seconds = best_time(lambda: jax.block_until_ready(gradient(Iy)), repeats)
     rows["attjax exact"]["gradient_cost_vs_forward"] = grad_seconds / seconds
+    tangent = jax.jit(
+        lambda Iy: jax.jvp(lambda x: aj.exact(state0, aj.Inertia(IX, x, IZ), t), (Iy,), (Iy,))[1]
+    )
+    jvp_seconds = best_time(lambda: jax.block_until_ready(tangent(Iy)), repeats)
+    rows["attjax exact"]["jvp_cost_vs_forward"] = jvp_seconds / seconds
     n_steps = 10 * (n_times - 1)
 
     def rk4():
@@ -578,7 +584,7 @@ def main(argv=None):
         )
     print(
         f"  gradient (d/dIy of a loss over all states) costs {rows['attjax exact']['gradient_cost_vs_forward']:.2f}x"
-        " the forward evaluation; target 1e7 states/s"
+        f" the forward evaluation, a jvp {rows['attjax exact']['jvp_cost_vs_forward']:.2f}x; target 1e7 states/s"
     )
     results["cases"]["B4"] = rows
     b5_n, b5_scipy = (100, 2) if args.quick else (1_000, 5)

@@ -105,3 +105,73 @@ def test_derivatives_stay_finite_at_the_edges():
             lambda m, m1: sum(E.ellipj(0.7, m, m1)) + E.ellipf(np.pi / 2, m, m1), argnums=(0, 1)
         )(m, m1)
         assert np.isfinite(grads).all()
+
+
+# --- the elementary per-argument forms used by exact -------------------------------------
+def _landen_and_theta(u, n, m, m1):
+    """sn, cn, dn and Pi(-n; am u | m) from the per-argument forms (as exact uses them)."""
+    K, Pi_c = E.ellipk(m, m1), E.ellippi(-n, m, m1)
+    x = np.pi * u / (2 * K)
+    turns = np.round(x / np.pi)
+    reduced = x - np.pi * turns
+    sign = np.where(turns % 2 == 0, 1.0, -1.0)
+    s, c = E.sincos_reduced(reduced)
+    sn, cn, dn = E.sncndn_landen(s, c, E.landen_moduli(m1))
+    Pi = Pi_c / K * u + E.pi_periodic(s, c, E.pi_coefficients(n, m, m1, K))
+    return sign * sn, sign * cn, dn, Pi
+
+
+def test_sincos_on_the_reduced_range():
+    x = np.linspace(-np.pi / 2, np.pi / 2, 100_001)
+    s, c = E.sincos_reduced(x)
+    np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=2.5 * np.finfo(float).eps)
+    np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=2.5 * np.finfo(float).eps)
+
+
+@pytest.mark.parametrize("m1", [0.9, 0.5, 1e-2, 1e-5])
+def test_landen_and_theta_forms_match_carlson_and_agm(rng, m1):
+    """Nome q from 7e-3 to 0.44 and characteristics n from 1e-6 to 1e6, on dense arguments:
+    a jump in the theta form's principal arguments would show. (Closer to the separatrix,
+    mpmath is the reference: test_landen_and_theta_forms_near_the_separatrix.)"""
+    m = 1 - m1
+    u = np.linspace(-3, 3, 4001) * np.asarray(E.ellipk(m, m1))
+    for n in (1e-6, 0.01, 0.3, 3.0, 100.0, 1e6):
+        sn, cn, dn, Pi = _landen_and_theta(u, n, m, m1)
+        ref_sn, ref_cn, ref_dn, am = E.ellipj(u, m, m1)
+        for mine, ref in ((sn, ref_sn), (cn, ref_cn), (dn, ref_dn)):
+            np.testing.assert_allclose(mine, ref, rtol=0, atol=REL)
+        ref_Pi = E.ellippi_inc(-n, am, m, m1)
+        # Carlson's Pi is accurate relative to |F| (test_third_kind_matches_mpmath), but as
+        # a reference in u it takes am(u), whose rounding (eps |am|) dPi/dam = 1 / dn
+        # magnifies near the separatrix; the theta form works in u and has no such factor.
+        bound = REL * np.abs(u).max() + 4 * np.finfo(float).eps * np.abs(am) / np.asarray(ref_dn)
+        assert (np.abs(Pi - ref_Pi) <= bound).all(), np.abs(Pi - ref_Pi).max()
+
+
+@pytest.mark.parametrize("m1", [1e-10, 1e-14, 1e-18])
+def test_landen_and_theta_forms_near_the_separatrix(rng, m1):
+    """Against mpmath at 30 digits, down to M1_MIN (nome 0.8), where the AGM's amplitude
+    is no longer a good enough reference."""
+    m = 1 - mp.mpf(m1)
+    phi = rng.uniform(-4, 4, 6)
+    u = np.array([float(mp.ellipf(p, m)) for p in phi])
+    for n in (1e-4, 0.3, 100.0):
+        sn, cn, dn, Pi = _landen_and_theta(u, n, 1 - m1, m1)
+        ref = [float(mp.ellippi(-n, p, m)) for p in phi]
+        np.testing.assert_allclose(Pi, ref, rtol=0, atol=REL * np.abs(u).max())
+    jacobi = [[float(mp.ellipfun(k, mp.mpf(x), m=m)) for k in ("sn", "cn", "dn")] for x in u]
+    np.testing.assert_allclose(np.stack([sn, cn, dn], -1), jacobi, rtol=0, atol=REL)
+
+
+def test_theta_form_derivatives():
+    """d Pi / du = 1 / (1 + n sn^2); d/dn and d/dm agree with autodiff of Carlson's forms."""
+    u, n, m = 1.7, 0.8, 0.6
+
+    def carlson(u, n, m):
+        return E.ellippi_inc(-n, E.ellipj(u, m)[3], m)
+
+    theta = lambda u, n, m: _landen_and_theta(u, n, m, 1 - m)[3]  # noqa: E731
+    sn = E.ellipj(u, m)[0]
+    np.testing.assert_allclose(jax.grad(theta)(u, n, m), 1 / (1 + n * sn * sn), rtol=1e-13)
+    for arg in (1, 2):
+        np.testing.assert_allclose(jax.grad(theta, arg)(u, n, m), jax.grad(carlson, arg)(u, n, m), rtol=1e-11)

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import attjax as aj
-from conftest import as_state, random_unit_quaternions
+from conftest import EPS32, as_state, random_unit_quaternions
 
 # Bodies in both regimes, unsorted moments, negative rate components.
 MOMENTS = np.array(
@@ -215,3 +215,81 @@ def test_gradients_are_finite_for_axisymmetric_and_pure_spin_bodies():
     for ratios, omega0 in [((1.0, 0.26), (0.0246, 0.01, 0.003)), ((0.8, 0.5), (0.0, 0.0, 0.02))]:
         jac = jax.jacfwd(_final, argnums=(0, 1))(jnp.array(ratios), jnp.array(omega0), "exact")
         assert all(np.isfinite(j).all() for j in jac)
+
+
+@pytest.fixture
+def exact_module(monkeypatch):
+    """The module behind ``exact``, with its compiled code dropped before and after a test
+    that patches its constants (they are read when ``_exact`` is traced)."""
+    import importlib
+
+    module = importlib.import_module("attjax._exact")
+    module._exact.clear_cache()
+    yield module
+    monkeypatch.undo()
+    module._exact.clear_cache()
+
+
+def test_elementary_forms_agree_with_carlsons(rng, exact_module, monkeypatch):
+    """The per-time theta/Landen forms against the AGM + Carlson RJ forms they replace."""
+    state, inertia = bodies(rng)
+    t = np.linspace(0, 2e4, 41)
+    fast = aj.exact(state, inertia, t)
+    monkeypatch.setattr(exact_module, "M1_MIN", 2.0)  # no body qualifies: Carlson's everywhere
+    exact_module._exact.clear_cache()
+    carlson = aj.exact(state, inertia, t)
+    # both are exact to rounding; phases up to 5e2 rad at 2e4 s give ~1e-13
+    np.testing.assert_allclose(fast.omega, carlson.omega, rtol=0, atol=1e-13 * np.abs(RATES).max())
+    np.testing.assert_allclose(aj.attitude_matrix(fast), aj.attitude_matrix(carlson), rtol=0, atol=1e-12)
+
+
+def test_chunks_equal_one_evaluation(rng, exact_module, monkeypatch):
+    """Chunked over bodies (many bodies) and over times (few bodies), with a separatrix body
+    (k'^2 = 0: Carlson's forms) in one chunk only; equal to unchunked evaluation and to
+    each body alone."""
+    monkeypatch.setattr(exact_module, "CHUNK_STATES", 64)
+    state, inertia = bodies(rng)
+    # body 2 of MOMENTS, put exactly on the separatrix: G^2 = 2 E I_mid
+    Ix, Iy, Iz = MOMENTS[0]
+    p = 0.02
+    r = p * np.sqrt(Ix * (Ix - Iy) / (Iz * (Iy - Iz)))
+    omega = np.array(RATES)
+    omega[2], moments = (p, 0.0, r), MOMENTS.copy()
+    moments[2] = MOMENTS[0]
+    state = aj.QuaternionState(jnp.asarray(omega), state.q)
+    inertia = aj.Inertia(*moments.T)
+    for t in (np.linspace(0, 3e3, 40), np.linspace(0, 3e3, 400)):  # by bodies, by times
+        chunked = aj.exact(state, inertia, t)
+        for i in range(len(omega)):
+            one = aj.exact(aj.QuaternionState(state.omega[i], state.q[i]), aj.Inertia(*moments[i]), t[:7])
+            np.testing.assert_allclose(chunked.omega[i, :7], one.omega, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(chunked.q[i, :7], one.q, rtol=0, atol=1e-14)
+        monkeypatch.setattr(exact_module, "CHUNK_STATES", 10**9)
+        exact_module._exact.clear_cache()
+        whole = aj.exact(state, inertia, t)
+        np.testing.assert_allclose(chunked.omega, whole.omega, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(chunked.q, whole.q, rtol=0, atol=1e-14)
+        monkeypatch.setattr(exact_module, "CHUNK_STATES", 64)
+        exact_module._exact.clear_cache()
+    assert np.isfinite(chunked.q).all()
+    # the separatrix body tends to spin about its intermediate axis (y)
+    assert abs(chunked.omega[2, -1, 1]) > 0.9 * np.linalg.norm(chunked.omega[2, -1])
+    grad = jax.grad(lambda s: jnp.sum(aj.exact(aj.QuaternionState(s, state.q), inertia, t).omega ** 2))
+    assert np.isfinite(grad(state.omega)).all()
+
+
+def test_float32_keeps_its_dtype_and_accuracy(rng):
+    state, inertia = bodies(rng)
+    t = np.linspace(0, 1e3, 11)
+    ex64 = aj.exact(state, inertia, t)
+    s32 = aj.QuaternionState(jnp.asarray(state.omega, jnp.float32), jnp.asarray(state.q, jnp.float32))
+    I32 = aj.Inertia(*(jnp.asarray(x, jnp.float32) for x in MOMENTS.T))
+    ex32 = aj.exact(s32, I32, jnp.asarray(t, jnp.float32))
+    assert ex32.omega.dtype == jnp.float32 and ex32.q.dtype == jnp.float32
+    # float32 phases (|omega| t up to 36 rad at 1e3 s) carry eps32 relative rounding, so the
+    # state is off by ~36 eps32 (measured 1.3e-6 in omega / |omega|, 3.2e-6 in A; both grow
+    # linearly with t); the quaternion stays unit to rounding
+    bound = 2 * EPS32 * np.linalg.norm(RATES, axis=-1).max() * t[-1]
+    np.testing.assert_allclose(ex32.omega, ex64.omega, rtol=0, atol=bound * np.abs(RATES).max())
+    np.testing.assert_allclose(aj.attitude_matrix(ex32), aj.attitude_matrix(ex64), rtol=0, atol=bound)
+    np.testing.assert_allclose(np.linalg.norm(ex32.q, axis=-1), 1, rtol=0, atol=4 * EPS32)
