@@ -1,6 +1,7 @@
 """attjax's elliptic routines against scipy.special and mpmath (30 digits), with derivatives."""
 
 import jax
+import jax.numpy as jnp
 import mpmath as mp
 import numpy as np
 import pytest
@@ -108,13 +109,14 @@ def test_derivatives_stay_finite_at_the_edges():
 
 
 # --- the elementary per-argument forms used by exact -------------------------------------
+@jax.jit
 def _landen_and_theta(u, n, m, m1):
     """sn, cn, dn and Pi(-n; am u | m) from the per-argument forms (as exact uses them)."""
     K, Pi_c = E.ellipk(m, m1), E.ellippi(-n, m, m1)
-    x = np.pi * u / (2 * K)
-    turns = np.round(x / np.pi)
-    reduced = x - np.pi * turns
-    sign = np.where(turns % 2 == 0, 1.0, -1.0)
+    x = jnp.pi * u / (2 * K)
+    turns = jnp.round(x / jnp.pi)
+    reduced = x - jnp.pi * turns
+    sign = jnp.where(turns % 2 == 0, 1.0, -1.0)
     s, c = E.sincos_reduced(reduced)
     sn, cn, dn = E.sncndn_landen(s, c, E.landen_moduli(m1))
     Pi = Pi_c / K * u + E.pi_periodic(s, c, E.pi_coefficients(n, m, m1, K))

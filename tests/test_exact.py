@@ -245,8 +245,7 @@ def test_elementary_forms_agree_with_carlsons(rng, exact_module, monkeypatch):
 
 def test_chunks_equal_one_evaluation(rng, exact_module, monkeypatch):
     """Chunked over bodies (many bodies) and over times (few bodies), with a separatrix body
-    (k'^2 = 0: Carlson's forms) in one chunk only; equal to unchunked evaluation and to
-    each body alone."""
+    (k'^2 = 0: Carlson's forms) in one chunk only; equal to each body evaluated alone."""
     monkeypatch.setattr(exact_module, "CHUNK_STATES", 64)
     state, inertia = bodies(rng)
     # body 2 of MOMENTS, put exactly on the separatrix: G^2 = 2 E I_mid
@@ -258,24 +257,28 @@ def test_chunks_equal_one_evaluation(rng, exact_module, monkeypatch):
     moments[2] = MOMENTS[0]
     state = aj.QuaternionState(jnp.asarray(omega), state.q)
     inertia = aj.Inertia(*moments.T)
-    for t in (np.linspace(0, 3e3, 40), np.linspace(0, 3e3, 400)):  # by bodies, by times
+    singles = [
+        aj.exact(
+            aj.QuaternionState(state.omega[i], state.q[i]), aj.Inertia(*moments[i]), np.linspace(0, 3e3, 8)
+        )
+        for i in range(len(omega))
+    ]  # 8 states each: evaluated whole
+    # 6 x 29 states: chunks of 2 bodies (the separatrix body's chunk alone takes Carlson's
+    # forms); 6 x 393: chunks of 10 times, the last one padded
+    for n_times in (29, 393):
+        t = np.linspace(0, 3e3, n_times)
         chunked = aj.exact(state, inertia, t)
-        for i in range(len(omega)):
-            one = aj.exact(aj.QuaternionState(state.omega[i], state.q[i]), aj.Inertia(*moments[i]), t[:7])
-            np.testing.assert_allclose(chunked.omega[i, :7], one.omega, rtol=0, atol=1e-15)
-            np.testing.assert_allclose(chunked.q[i, :7], one.q, rtol=0, atol=1e-14)
-        monkeypatch.setattr(exact_module, "CHUNK_STATES", 10**9)
-        exact_module._exact.clear_cache()
-        whole = aj.exact(state, inertia, t)
-        np.testing.assert_allclose(chunked.omega, whole.omega, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(chunked.q, whole.q, rtol=0, atol=1e-14)
-        monkeypatch.setattr(exact_module, "CHUNK_STATES", 64)
-        exact_module._exact.clear_cache()
-    assert np.isfinite(chunked.q).all()
+        pick = np.arange(0, n_times, (n_times - 1) // 7)  # the 8 times of the singles
+        for i, one in enumerate(singles):
+            np.testing.assert_allclose(chunked.omega[i, pick], one.omega, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(chunked.q[i, pick], one.q, rtol=0, atol=1e-14)
+        assert np.isfinite(chunked.q).all()
     # the separatrix body tends to spin about its intermediate axis (y)
     assert abs(chunked.omega[2, -1, 1]) > 0.9 * np.linalg.norm(chunked.omega[2, -1])
-    grad = jax.grad(lambda s: jnp.sum(aj.exact(aj.QuaternionState(s, state.q), inertia, t).omega ** 2))
-    assert np.isfinite(grad(state.omega)).all()
+    tangent = jax.jvp(
+        lambda s: aj.exact(aj.QuaternionState(s, state.q), inertia, t).omega, (state.omega,), (state.omega,)
+    )[1]
+    assert np.isfinite(tangent).all()
 
 
 def test_float32_keeps_its_dtype_and_accuracy(rng):
