@@ -9,8 +9,14 @@ parameter ``m1 = 1 - m`` explicitly, which keeps full accuracy near ``m -> 1`` (
 separatrix of torque-free motion).
 Iteration counts were checked against scipy.special in float64 (tests/test_elliptic.py).
 
+For many arguments of one parameter, the per-argument forms at the end of this module
+need no iteration at all: ``sncndn_landen`` (Gauss's transformation, DLMF 22.7) and
+``pi_periodic`` (Jacobi's theta form of the third kind), with their constants computed
+once per parameter; ``exact`` evaluates torque-free motion with them.
+
 References: B. C. Carlson, "Numerical computation of real or complex elliptic integrals",
-Numer. Algorithms 10 (1995); DLMF 19.25 (Legendre forms from Carlson's) and 22.20 (AGM).
+Numer. Algorithms 10 (1995); DLMF 19.25 (Legendre forms from Carlson's) and 22.20 (AGM);
+Whittaker & Watson, "A Course of Modern Analysis", 22.74 (the third kind in theta functions).
 """
 
 import jax
@@ -305,7 +311,11 @@ def pi_coefficients(n, m, m1, K=None):
 
 
 def nome(m, m1=None):
-    """Jacobi's nome ``q = exp(-pi K(1 - m) / K(m))``."""
+    """Jacobi's nome ``q = exp(-pi K(1 - m) / K(m))``; the theta series converge like ``q^(j^2)``.
+
+    >>> round(float(nome(0.5)), 12)  # exp(-pi)
+    0.043213918264
+    """
     m1 = 1 - jnp.asarray(m) if m1 is None else m1
     return jnp.exp(-jnp.pi * ellipk(m1, m) / ellipk(m, m1))
 
