@@ -1,4 +1,9 @@
-"""attjax: batched, differentiable torque-free spacecraft attitude propagation in JAX.
+"""attjax: batched, differentiable spacecraft attitude propagation in JAX.
+
+Bodies: ``Inertia`` (principal moments) or ``InertiaTensor`` (products of inertia too),
+with ``principal_axes``; torques (``GravityGradient`` on a ``CircularOrbit``,
+``ConstantTorque``, or functions of your own) and a rotor momentum (a gyrostat), gathered
+in a ``Dynamics``; ``vector_field`` gives the right-hand side to diffrax.
 
 Sweeps: ``sweep`` runs Monte Carlo ensembles over ``Iy/Ix`` (and ``Iz/Ix``) and initial
 conditions with on-the-fly summaries, chunked by memory, sharded over devices, resumable.
@@ -32,12 +37,12 @@ from ._identify import fit_inertia as fit_inertia
 from ._inertia import Inertia as Inertia
 from ._inertia import euler_equations as euler_equations
 from ._integrate import propagate as propagate
-from ._integrate import rk4_step as rk4_step
 from ._invariants import angular_momentum_body as angular_momentum_body
 from ._invariants import angular_momentum_inertial as angular_momentum_inertial
 from ._invariants import kinetic_energy as kinetic_energy
 from ._invariants import quaternion_norm as quaternion_norm
 from ._invariants import separatrix_margin as separatrix_margin
+from ._observers import SUMMARY_FIELDS as SUMMARY_FIELDS
 from ._quaternion import QuaternionState as QuaternionState
 from ._quaternion import quaternion_rhs as quaternion_rhs
 from ._rotations import matrix_to_quaternion as matrix_to_quaternion
@@ -47,31 +52,52 @@ from ._rotations import quaternion_to_matrix as quaternion_to_matrix
 from ._rotations import quaternion_to_zxz as quaternion_to_zxz
 from ._rotations import zxz_to_matrix as zxz_to_matrix
 from ._rotations import zxz_to_quaternion as zxz_to_quaternion
+from ._solvers import RK4 as RK4
+from ._solvers import AbstractSolver as AbstractSolver
+from ._solvers import rk4_step as rk4_step
 from ._state import attitude_matrix as attitude_matrix
 from ._state import body_rates as body_rates
 from ._state import to_andoyer as to_andoyer
 from ._state import to_euler as to_euler
 from ._state import to_quaternion as to_quaternion
-from ._summaries import SUMMARY_FIELDS as SUMMARY_FIELDS
 from ._sweep import SweepResult as SweepResult
 from ._sweep import chunk_size_for_memory as chunk_size_for_memory
 from ._sweep import random_initial_conditions as random_initial_conditions
 from ._sweep import rate_ratio_grid as rate_ratio_grid
 from ._sweep import sweep as sweep
+from ._tensor import InertiaTensor as InertiaTensor
+from ._tensor import principal_axes as principal_axes
+from ._torques import EARTH_MU as EARTH_MU
+from ._torques import CircularOrbit as CircularOrbit
+from ._torques import ConstantTorque as ConstantTorque
+from ._torques import GravityGradient as GravityGradient
+from ._torques import TorqueSum as TorqueSum
+from ._torques import jacobi_integral as jacobi_integral
+from ._vector_field import Dynamics as Dynamics
+from ._vector_field import vector_field as vector_field
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AbstractSolver",
     "AndoyerState",
+    "CircularOrbit",
+    "ConstantTorque",
+    "Dynamics",
+    "EARTH_MU",
     "EulerSingularityWarning",
     "EulerState",
+    "GravityGradient",
     "Inertia",
     "InertiaFit",
+    "InertiaTensor",
     "MAX_STEP_ANGLE",
     "QuaternionState",
+    "RK4",
     "SINGULAR_AMPLIFICATION",
     "SUMMARY_FIELDS",
     "SweepResult",
+    "TorqueSum",
     "andoyer_hamiltonian",
     "elliptic",
     "andoyer_rhs",
@@ -88,9 +114,11 @@ __all__ = [
     "euler_rhs",
     "exact",
     "fit_inertia",
+    "jacobi_integral",
     "kinetic_energy",
     "matrix_to_quaternion",
     "matrix_to_zxz",
+    "principal_axes",
     "propagate",
     "quaternion_multiply",
     "quaternion_norm",
@@ -105,6 +133,7 @@ __all__ = [
     "to_andoyer",
     "to_euler",
     "to_quaternion",
+    "vector_field",
     "zxz_to_matrix",
     "zxz_to_quaternion",
 ]

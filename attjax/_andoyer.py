@@ -13,15 +13,30 @@ undefined angle: ``g`` is read from the attitude after ``l, J, I, h`` are remove
 attitude matrix and the rates are reproduced to rounding at, near and away from the
 singularities, and nothing is ever NaN. The equations of motion themselves are regular
 there (no division by ``sin J``).
+
+Torques. A conservative torque (one with a ``potential``, as ``GravityGradient``) adds its
+potential ``V(t, attitude)`` to the Hamiltonian, ``F = F0 + V``, and Hamilton's equations
+``(G, L, H)' = -dF/d(g, l, h)``, ``(g, l, h)' = dF/d(G, L, H)`` take ``dV`` from ``jax.grad``:
+the seed's route to perturbation theory. Any other torque ``tau`` enters through the
+momentum: the variables are functions ``y(G_B, A)`` of the body momentum and the attitude,
+``G_B' = G_B x omega + tau`` while ``A`` does not see ``tau``, so
+``y' = F0's flow + (dy/dG_B) tau``, the last term a ``jax.jvp`` of the conversion. Both are
+singular where the variables are (``sin J = 0`` or ``sin I = 0``). A rotor momentum is
+refused: the gyrostat's Andoyer variables need its total momentum.
+
+Inertia tensors. With an ``InertiaTensor`` the variables describe the principal frame
+(``principal_axes``): conversions and torques rotate in and out of the body frame inside
+the library, and ``attitude_matrix(state, tensor)`` gives the body's attitude.
 """
 
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._checks import first_bad, where_text
-from ._inertia import validate_inertia
+from ._inertia import Inertia, validate_inertia
 from ._pytree import pytree_dataclass
 from ._quaternion import QuaternionState
 from ._rotations import quaternion_to_matrix, rotation_chain
@@ -30,7 +45,6 @@ from ._state import (
     State,
     attitude_matrix,
     body_rates,
-    evaluate_rhs,
     register,
     to_andoyer,
     to_euler,
@@ -38,6 +52,8 @@ from ._state import (
     unchecked,
     validate_fields,
 )
+from ._tensor import InertiaTerms, principal_axes, to_body, to_principal
+from ._vector_field import as_dynamics, evaluate_rhs, sum_potentials, sum_torques
 
 FIELDS = ("G", "L", "H", "g", "l", "h")
 
@@ -88,36 +104,118 @@ def validate_andoyer_state(state):
             raise ValueError(f"AndoyerState needs |{name}| <= G, got {name}={x[i]}, G={G[i]}{where_text(i)}")
 
 
-def _inverse_moments(inertia):
-    return (1 / inertia.Ix, 1 / inertia.Iy, 1 / inertia.Iz)
-
-
-def _derivative(state, inverse_moments):
+def _free_derivative(state, inverse_moments):
+    """Seed eq. 18 (``h' = 0``): the torque-free flow, given ``(1/Ix, 1/Iy, 1/Iz)``."""
     a, b, c = inverse_moments
     G, L, l = state.G, state.L, state.l
     cos2l, sin2l = jnp.cos(2 * l), jnp.sin(2 * l)
     mean = a + b + (b - a) * cos2l  # 2 (sin^2 l / Ix + cos^2 l / Iy)
     zero = jnp.zeros_like(G)
-    return unchecked(
-        AndoyerState,
-        G=zero,
-        L=0.5 * (b - a) * (G - L) * (G + L) * sin2l,
-        H=zero,
-        g=0.5 * G * mean,
-        l=L * (c - 0.5 * mean),
-        h=zero,
-    )
+    return (zero, 0.5 * (b - a) * (G - L) * (G + L) * sin2l, zero, 0.5 * G * mean, L * (c - 0.5 * mean), zero)
+
+
+class AndoyerTerms:
+    """The Andoyer right-hand side for one run (see ``EulerTerms``): the principal frame, its
+    inverse moments, and the torques split into potentials and the rest."""
+
+    def __init__(self, dynamics, axes, batch, n):
+        if dynamics.rotor_momentum is not None:
+            raise ValueError(
+                "AndoyerState does not take a rotor_momentum (a gyrostat's Andoyer variables need its "
+                "total momentum); propagate a QuaternionState or an EulerState instead"
+            )
+        self.dynamics, self.axes, self.n = dynamics, axes, n
+        self.principal, self.frame = _principal(dynamics.inertia)
+        self.inverse = (1 / self.principal.Ix, 1 / self.principal.Iy, 1 / self.principal.Iz)
+        # each torque is a potential or a force, evaluated on rows (built-ins) or vmap-ed
+        self.potentials, self.forces = ([], []), ([], [])
+        inertia = InertiaTerms(dynamics.inertia)
+        if dynamics.torque is not None:
+            for term, term_axes in zip(dynamics.torque.terms, axes.torque.terms, strict=True):
+                kind = self.potentials if hasattr(term, "potential") else self.forces
+                if hasattr(term, "rows"):
+                    kind[0].append(term.rows(inertia))
+                else:
+                    kind[1].append((term, term_axes))
+
+    def body_state(self, state):
+        """The body-frame ``QuaternionState`` (stacked fields) of Andoyer variables."""
+        return _body_state(state, self.principal, self.frame)
+
+    def potential(self, t, state):
+        """The total potential of the conservative torques, ``(n,)``."""
+        body = self.body_state(state)
+        q = tuple(body.q[..., i] for i in range(4))
+        total = sum(term.potential(t, q) for term in self.potentials[0])
+        if self.potentials[1]:
+            total = total + sum_potentials(self.potentials[1], t, body, self.dynamics, self.axes)
+        return total
+
+    def force(self, t, state):
+        """The total non-conservative torque in body components, ``(n, 3)``."""
+        body = self.body_state(state)
+        q = tuple(body.q[..., i] for i in range(4))
+        omega = tuple(body.omega[..., i] for i in range(3))
+        total = [term(t, omega, q) for term in self.forces[0]]
+        if self.forces[1]:
+            total.append(sum_torques(self.forces[1], t, body, self.dynamics, self.axes, self.n))
+        return jnp.stack([sum(parts) for parts in zip(*total, strict=True)], -1)
+
+
+def _principal(inertia):
+    """``(principal moments, body-to-principal quaternion or None)``."""
+    if isinstance(inertia, Inertia):
+        return inertia, None
+    return principal_axes(inertia)
+
+
+def _body_state(state, principal, frame):
+    omega, q = _rates_of(state, principal), _quaternion_of(state)
+    if frame is not None:
+        omega, q = to_body(frame, omega, q)
+    return unchecked(QuaternionState, omega=omega, q=q)
+
+
+def _derivative(t, state, terms):
+    rates = list(_free_derivative(state, terms.inverse))
+    if any(terms.potentials):
+
+        def potential(*fields):
+            return jnp.sum(
+                terms.potential(t, unchecked(AndoyerState, **dict(zip(FIELDS, fields, strict=True))))
+            )
+
+        fields = tuple(getattr(state, f) for f in FIELDS)
+        dV = jax.grad(potential, argnums=tuple(range(6)))(*fields)
+        # (G, L, H)' = -dV/d(g, l, h) and (g, l, h)' = dV/d(G, L, H)
+        for k in range(3):
+            rates[k] = rates[k] - dV[k + 3]
+            rates[k + 3] = rates[k + 3] + dV[k]
+    if any(terms.forces):
+        tau = terms.force(t, state)
+        momentum = terms.principal.moments * _rates_of(state, terms.principal)
+        attitude = quaternion_to_matrix(_quaternion_of(state))
+        if terms.frame is not None:
+            tau, _ = to_principal(terms.frame, tau, None)
+        _, change = jax.jvp(lambda m: _andoyer_of(m, attitude), (momentum,), (tau,))
+        rates = [a + b for a, b in zip(rates, change, strict=True)]
+    return unchecked(AndoyerState, **dict(zip(FIELDS, rates, strict=True)))
 
 
 def _check(state, dt):
     validate_andoyer_state(state)
 
 
-register(AndoyerState, Representation(coefficients=_inverse_moments, derivative=_derivative, check=_check))
+# driven_unroll 1: the potential's gradient makes the step large (measured: 7 s to compile
+# one gravity-gradient run unrolled twice, 4 s once)
+register(
+    AndoyerState, Representation(prepare=AndoyerTerms, derivative=_derivative, check=_check, driven_unroll=1)
+)
 
 
-def andoyer_rhs(state, inertia):
-    """Time derivative of an ``AndoyerState`` (seed eq. 18, with ``h' = 0``).
+def andoyer_rhs(state, inertia, *, t=0.0, torque=None):
+    """Time derivative of an ``AndoyerState`` (seed eq. 18, with ``h' = 0``, plus the torques'
+    terms; see the module notes).
 
     ``g' = (G/2)[1/Ix + 1/Iy + (1/Iy - 1/Ix) cos 2l]``,
     ``l' = L {1/Iz - [1/Ix + 1/Iy + (1/Iy - 1/Ix) cos 2l]/2}``,
@@ -128,11 +226,13 @@ def andoyer_rhs(state, inertia):
     >>> float(d.g), float(d.l), float(d.L)
     (1.0, 0.5, 0.0)
     """
-    return evaluate_rhs(state, inertia)
+    return evaluate_rhs(state, as_dynamics(inertia, torque), t)
 
 
 def andoyer_hamiltonian(state, inertia):
-    """``F = (G^2 - L^2)(sin^2 l / Ix + cos^2 l / Iy)/2 + L^2/(2 Iz)`` (seed eq. 15): the kinetic energy."""
+    """``F = (G^2 - L^2)(sin^2 l / Ix + cos^2 l / Iy)/2 + L^2/(2 Iz)`` (seed eq. 15): the kinetic
+    energy (with an ``InertiaTensor``, its principal moments)."""
+    inertia = _principal(inertia)[0]
     G, L, l = state.G, state.L, state.l
     return 0.5 * (G - L) * (G + L) * (jnp.sin(l) ** 2 / inertia.Ix + jnp.cos(l) ** 2 / inertia.Iy) + 0.5 * (
         L**2 / inertia.Iz
@@ -152,6 +252,7 @@ def _quaternion_of(state):
 
 
 def _rates_of(state, inertia):
+    """Principal-frame rates of Andoyer variables, given the principal moments."""
     _, _, sin_J = _angles_J_I(state)
     G_perp = state.G * sin_J
     rates = (
@@ -162,14 +263,19 @@ def _rates_of(state, inertia):
     return jnp.stack(jnp.broadcast_arrays(*rates), axis=-1)
 
 
-@to_quaternion.register
-def _(state: AndoyerState, inertia=None):
+def _need_inertia(inertia):
     if inertia is None:
         raise ValueError(
             "converting an AndoyerState to rates needs the inertia: to_quaternion(state, inertia)"
         )
     validate_inertia(inertia)
-    return QuaternionState(_rates_of(state, inertia), _quaternion_of(state))
+    return _principal(inertia)
+
+
+@to_quaternion.register
+def _(state: AndoyerState, inertia=None):
+    body = _body_state(state, *_need_inertia(inertia))
+    return QuaternionState(body.omega, body.q)
 
 
 @to_euler.register
@@ -177,12 +283,9 @@ def _(state: AndoyerState, inertia=None):
     return to_euler(to_quaternion(state, inertia))
 
 
-def andoyer_from_quaternion(state, inertia):
-    """Andoyer variables of a ``QuaternionState`` (see the module notes for the singular cases)."""
-    validate_inertia(inertia)
-    omega = jnp.asarray(state.omega)
-    G_body = inertia.moments * omega
-    A = quaternion_to_matrix(jnp.asarray(state.q))
+def _andoyer_of(G_body, A):
+    """The Andoyer fields ``(G, L, H, g, l, h)`` of a body momentum ``(..., 3)`` and attitude
+    ``(..., 3, 3)`` (principal frame; see the module notes for the singular cases)."""
     G_inertial = jnp.einsum("...ji,...j->...i", A, G_body)  # A^T G_B
     G = jnp.linalg.norm(G_body, axis=-1)
     L, H = G_body[..., 2], G_inertial[..., 2]
@@ -194,7 +297,17 @@ def andoyer_from_quaternion(state, inertia):
     after = quaternion_to_matrix(rotation_chain(("z", -h), ("x", -I)))  # R3(h)^T R1(I)^T
     residual = before @ A @ after  # = R3(g)
     g = jnp.arctan2(residual[..., 0, 1], residual[..., 0, 0])
-    return AndoyerState(G, L, H, g, l, h)
+    return G, L, H, g, l, h
+
+
+def andoyer_from_quaternion(state, inertia):
+    """Andoyer variables of a ``QuaternionState`` (see the module notes for the singular cases)."""
+    validate_inertia(inertia)
+    principal, frame = _principal(inertia)
+    omega, q = jnp.asarray(state.omega), jnp.asarray(state.q)
+    if frame is not None:
+        omega, q = to_principal(frame, omega, q)
+    return AndoyerState(*_andoyer_of(principal.moments * omega, quaternion_to_matrix(q)))
 
 
 @to_andoyer.register
@@ -208,10 +321,15 @@ def _(state: AndoyerState, inertia=None):
 
 
 @attitude_matrix.register
-def _(state: AndoyerState):
-    return quaternion_to_matrix(_quaternion_of(state))
+def _(state: AndoyerState, inertia=None):
+    q = _quaternion_of(state)
+    if inertia is not None:
+        frame = _principal(inertia)[1]
+        if frame is not None:
+            _, q = to_body(frame, None, q)
+    return quaternion_to_matrix(q)
 
 
 @body_rates.register
 def _(state: AndoyerState, inertia):
-    return _rates_of(state, inertia)
+    return _body_state(state, *_principal(inertia)).omega

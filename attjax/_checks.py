@@ -37,6 +37,10 @@ def check_finite(name, value):
     value = np.asarray(value)
     if not (np.issubdtype(value.dtype, np.number) or value.dtype == bool):
         raise ValueError(f"{name} must be numeric, got dtype {value.dtype}")
+    if np.iscomplexobj(value):
+        bad = value.imag != 0
+        i = first_bad(bad) if bad.any() else (() if value.ndim == 0 else (0,) * value.ndim)
+        raise ValueError(f"{name} must be real, got {value[i]}{where_text(i)}")
     bad = ~np.isfinite(value)
     if bad.any():
         i = first_bad(bad)

@@ -21,7 +21,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import first_bad, where_text
-from ._inertia import euler_coefficients, euler_equations
 from ._pytree import pytree_dataclass
 from ._quaternion import QuaternionState
 from ._rotations import matrix_to_zxz, quaternion_to_matrix, zxz_to_matrix, zxz_to_quaternion
@@ -29,7 +28,6 @@ from ._state import (
     Representation,
     State,
     attitude_matrix,
-    evaluate_rhs,
     register,
     to_andoyer,
     to_euler,
@@ -37,6 +35,7 @@ from ._state import (
     unchecked,
     validate_fields,
 )
+from ._vector_field import EulerTerms, as_dynamics, evaluate_rhs
 
 MAX_STEP_ANGLE = 0.05  # rad per step; measured: at 0.05 the error before the flag is RK4's usual one
 SINGULAR_AMPLIFICATION = 2.0  # |phi'| / |omega| beyond which the rates are the singularity's doing
@@ -82,13 +81,21 @@ def _singular_step(omega, angles, dt, phi_after=None, xp=jnp):
     return ~((rate * dt <= MAX_STEP_ANGLE) | (rate <= SINGULAR_AMPLIFICATION * speed))
 
 
-def _derivative(state, coefficients):
+def _derivative(t, state, terms):
     p, q, r = state.omega
     _, theta, psi = state.angles
     phi_dot = _precession_rate(state.omega, state.angles)
+
+    def quaternion():
+        q = zxz_to_quaternion(jnp.stack(state.angles, -1))
+        return tuple(q[..., i] for i in range(4))
+
+    def body_state():
+        return unchecked(QuaternionState, omega=jnp.stack(state.omega, -1), q=jnp.stack(quaternion(), -1))
+
     return unchecked(
         EulerState,
-        omega=euler_equations(state.omega, coefficients),
+        omega=terms.omega_dot(t, state.omega, quaternion, body_state),
         angles=(phi_dot, p * jnp.cos(psi) - q * jnp.sin(psi), r - phi_dot * jnp.cos(theta)),
     )
 
@@ -112,17 +119,18 @@ def _check(state, dt):
         )
 
 
-def euler_rhs(state, inertia):
+def euler_rhs(state, inertia, *, t=0.0, torque=None, rotor_momentum=None):
     """Time derivative ``(omega', angles')`` of an ``EulerState`` (seed eqs. 1-2, corrected).
 
-    Pure and written per body; leading batch axes broadcast with ``inertia``.
+    Pure; leading batch axes broadcast with ``inertia`` (or a ``Dynamics``); ``torque`` and
+    ``rotor_momentum`` as in ``propagate``.
 
     >>> from attjax import Inertia
     >>> d = euler_rhs(EulerState([0.0, 0.0, 0.3], [0.0, 1.0, 0.0]), Inertia(1.0, 1.0, 1.5))
     >>> [round(x, 12) for x in d.angles.tolist()]
     [0.0, 0.0, 0.3]
     """
-    return evaluate_rhs(state, inertia)
+    return evaluate_rhs(state, as_dynamics(inertia, torque, rotor_momentum), t)
 
 
 def warn_singular(flags, times):
@@ -145,7 +153,7 @@ def warn_singular(flags, times):
 register(
     EulerState,
     Representation(
-        coefficients=euler_coefficients,
+        prepare=EulerTerms,
         derivative=_derivative,
         check=lambda state, dt: _check(state, dt) if np.ndim(dt) == 0 else None,
         singular=_singular,
@@ -180,5 +188,5 @@ def _(state: EulerState, inertia):
 
 
 @attitude_matrix.register
-def _(state: EulerState):
+def _(state: EulerState, inertia=None):
     return zxz_to_matrix(state.angles)

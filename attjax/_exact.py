@@ -53,7 +53,8 @@ from ._rotations import (
     quaternion_to_matrix,
     zxz_to_matrix,
 )
-from ._state import broadcast_fields, unchecked
+from ._state import broadcast_fields, insert_time_axes, unchecked
+from ._tensor import InertiaTensor, principal_axes, to_body, to_principal
 from .elliptic import (
     M1_MIN,
     ellipf,
@@ -98,11 +99,13 @@ def _relabel(moments, m0):
 def exact(state0, inertia, t):
     """Exact torque-free motion of any rigid body at times ``t`` (no stepping, O(1) per time).
 
-    ``state0`` is a ``QuaternionState`` (batch shape broadcasting with ``inertia``); ``t``
-    any shape, in seconds from the initial state. Returns a ``QuaternionState`` with fields
-    of shape ``(*batch, *t.shape, ...)``. Its quaternion is the canonical one (``q4 >= 0``);
-    a propagated quaternion is continuous in time and may be its negative, so compare
-    attitudes through ``attitude_matrix``. Differentiable in ``inertia`` and ``state0``.
+    ``state0`` is a ``QuaternionState`` (batch shape broadcasting with ``inertia``, an
+    ``Inertia`` or an ``InertiaTensor``, whose principal frame the solution is computed in and
+    rotated out of); ``t`` any shape, in seconds from the initial state. Returns a
+    ``QuaternionState`` with fields of shape ``(*batch, *t.shape, ...)``. Its quaternion is
+    the canonical one (``q4 >= 0``); a propagated quaternion is continuous in time and may be
+    its negative, so compare attitudes through ``attitude_matrix``. Differentiable in
+    ``inertia`` and ``state0``.
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState
@@ -114,6 +117,13 @@ def exact(state0, inertia, t):
         raise TypeError(f"exact expects a QuaternionState, got {type(state0).__name__}")
     validate_inertia(inertia)
     validate_quaternion_state(state0)
+    if isinstance(inertia, InertiaTensor):
+        principal, frame = principal_axes(inertia)
+        omega0, q0 = to_principal(frame, jnp.asarray(state0.omega), jnp.asarray(state0.q))
+        out = exact(unchecked(QuaternionState, omega=omega0, q=q0), principal, t)
+        frame = insert_time_axes(frame, jnp.asarray(t), event_ndim=1)
+        omega, q = to_body(frame, out.omega, out.q)
+        return unchecked(QuaternionState, omega=omega, q=jnp.where(q[..., 3:] < 0, -q, q))
     batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
     dtype = jnp.result_type(state0.omega, state0.q, inertia.Ix, inertia.Iy, inertia.Iz, float)
     t = jnp.asarray(t, dtype)

@@ -23,7 +23,7 @@ import numpy as np
 from ._checks import check_finite, first_bad, where_text
 from ._exact import exact
 from ._inertia import Inertia
-from ._integrate import _positive_int, propagate
+from ._integrate import positive_int, propagate
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import quaternion_multiply
@@ -401,7 +401,7 @@ def fit_inertia(
         raise ValueError(f"method must be 'lm' or 'adam', got {method!r}")
     if model not in ("rk4", "exact"):
         raise ValueError(f"model must be 'rk4' or 'exact', got {model!r}")
-    max_iterations = _positive_int("max_iterations", max_iterations)
+    max_iterations = positive_int("max_iterations", max_iterations)
     omega = np.asarray(omega_obs, float)
     single = omega.ndim == 2
     omega = omega[None] if single else omega
@@ -429,7 +429,7 @@ def fit_inertia(
         substeps = _model_substeps(
             omega, dt, t[-1] - t[0], noise if sigma is None else np.asarray(sigma, float)
         )
-    substeps = _positive_int("substeps", substeps)
+    substeps = positive_int("substeps", substeps)
 
     data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))  # per body: the scale of the rates
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)

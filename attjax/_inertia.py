@@ -1,5 +1,7 @@
 """Principal moments of inertia, as a pytree that may hold ensembles."""
 
+from typing import ClassVar
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -7,8 +9,19 @@ from ._checks import check_finite, concrete, first_bad, where_text
 from ._pytree import pytree_dataclass
 
 
+class BodyInertia:
+    """What ``Inertia`` (principal moments) and ``InertiaTensor`` (a full tensor) share."""
+
+    def __post_init__(self):
+        self.validate()
+
+    def angular_momentum(self, omega):
+        """``J omega`` for body rates ``omega`` ``(..., 3)`` (broadcasting with the batch)."""
+        return jnp.einsum("...ij,...j->...i", self.matrix, jnp.asarray(omega))
+
+
 @pytree_dataclass
-class Inertia:
+class Inertia(BodyInertia):
     """Principal moments of inertia ``(Ix, Iy, Iz)`` of a rigid body.
 
     Each field is a scalar or an array; their shapes broadcast to the ensemble's batch
@@ -30,13 +43,28 @@ class Inertia:
     Ix: object
     Iy: object
     Iz: object
+    event_ndim: ClassVar = {"Ix": 0, "Iy": 0, "Iz": 0}
 
-    def __post_init__(self):
-        validate_inertia(self)
+    def validate(self):
+        validate_moments(self)
 
     @property
     def batch_shape(self):
         return np.broadcast_shapes(*(np.shape(x) for x in (self.Ix, self.Iy, self.Iz)))
+
+    @property
+    def matrix(self):
+        """The diagonal tensor ``diag(Ix, Iy, Iz)``, ``(*batch, 3, 3)``."""
+        return self.moments[..., None] * jnp.eye(3, dtype=self.moments.dtype)
+
+    @property
+    def principal_moments(self):
+        """The moments, ``(*batch, 3)`` (the body axes are the principal ones)."""
+        return self.moments
+
+    def angular_momentum(self, omega):
+        """``(Ix p, Iy q, Iz r)`` of body rates ``omega`` ``(..., 3)``."""
+        return self.moments * jnp.asarray(omega)
 
     @property
     def moments(self):
@@ -51,9 +79,14 @@ class Inertia:
 
 
 def validate_inertia(inertia):
-    """Raise ``ValueError`` for non-physical concrete moments; skip traced ones."""
-    if not isinstance(inertia, Inertia):
-        raise TypeError(f"expected an attjax.Inertia, got {type(inertia).__name__}")
+    """Raise ``ValueError`` for a non-physical concrete inertia (``Inertia`` or
+    ``InertiaTensor``); skip traced ones. ``TypeError`` for anything else."""
+    if not isinstance(inertia, BodyInertia):
+        raise TypeError(f"expected an attjax.Inertia or attjax.InertiaTensor, got {type(inertia).__name__}")
+    inertia.validate()
+
+
+def validate_moments(inertia):
     values = concrete(inertia.Ix, inertia.Iy, inertia.Iz)
     if values is None:
         return

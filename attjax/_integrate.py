@@ -1,6 +1,13 @@
-"""Fixed-step RK4 under ``lax.scan``: ``propagate`` for every state type."""
+"""The one integration loop (a pluggable solver step, pluggable observers) and ``propagate``.
 
-import functools
+``integrate`` advances component rows (see ``_state``) by ``observer.every`` solver steps
+between two samples (unrolled, see ``_compile``) inside one ``lax.scan`` over the samples,
+and hands each sample to the observer: ``propagate`` keeps every k-th state
+(``SaveEvery``), ``sweep`` accumulates its summaries (``SweepSummaries``), ``fit_inertia``
+calls ``propagate``. Right-hand sides are ``field(t, y, args)``; the loop-invariant terms
+(inertia coefficients, the laid-out torques) are prepared once, before the loop.
+"""
+
 import math
 import operator
 
@@ -9,45 +16,121 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, concrete
-from ._inertia import validate_inertia
+from ._compile import LoopCompiler
+from ._observers import SaveEvery
+from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
+from ._vector_field import as_dynamics, unchecked_dynamics, unroll_cap
 
 
-def rk4_step(derivative, y, dt, args):
-    """One classical RK4 step of ``y' = derivative(y, args)`` on any pytree ``y``."""
-    axpy = lambda a, x, y: jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)  # noqa: E731
-    k1 = derivative(y, args)
-    k2 = derivative(axpy(dt / 2, k1, y), args)
-    k3 = derivative(axpy(dt / 2, k2, y), args)
-    k4 = derivative(axpy(dt, k3, y), args)
-    return jax.tree_util.tree_map(
-        lambda yi, a, b, c, d: yi + (dt / 6) * (a + 2 * (b + c) + d), y, k1, k2, k3, k4
+class Field:
+    """The right-hand side of one run, ``field(t, y)``, with its prepared ``terms``."""
+
+    def __init__(self, derivative, terms):
+        self.derivative, self.terms = derivative, terms
+
+    def __call__(self, t, y, args=None):
+        return self.derivative(t, y, self.terms)
+
+
+def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unroll=1):
+    """Advance ``y0`` by ``n_steps`` steps of ``solver``, sampling every ``observer.every``.
+
+    ``monitor(before, after, dt)``, if given, flags bodies per step (the flags are or-ed and
+    handed to the observer). Step ``i`` starts at ``t0 + i dt``; sample ``k`` (from 1) is at
+    ``t0 + k h``, ``h = every dt``. Returns ``observer.finish(...)``.
+    """
+    every = observer.every
+    n_blocks, rest = divmod(n_steps, every)
+    rest = rest if observer.partial_block else 0
+    h = every * dt
+    state0 = solver.init(field, t0, y0, None, dt)
+    flag0 = None if monitor is None else jnp.zeros(jnp.shape(jax.tree_util.tree_leaves(y0)[0]), bool)
+    carry0 = observer.init(t0, y0, field, field.terms)
+
+    def steps(first, count, state, unroll):
+        def one(i, state):
+            y, solver_state, flag = state
+            y_next, solver_state = solver.step(field, t0 + (first + i) * dt, y, None, dt, solver_state)
+            if flag is not None:
+                flag = flag | monitor(y, y_next, dt)
+            return y_next, solver_state, flag
+
+        if count == 1:
+            return one(0, state)
+        return jax.lax.fori_loop(0, count, one, state, unroll=unroll)
+
+    def block(carry, k):
+        state, observed = carry
+        state = steps(k * every, every, state, unroll)
+        observed, out = observer.update(observed, t0 + (k + 1) * h, h, state[0], state[2], field)
+        return (state, observed), out
+
+    (state, observed), outputs = jax.lax.scan(
+        block, ((y0, state0, flag0), carry0), jnp.arange(n_blocks, dtype=dt.dtype)
     )
+    if rest:
+        state = steps(n_blocks * every, rest, state, math.gcd(rest, unroll))
+        observed, _ = observer.update(observed, t0 + n_steps * dt, rest * dt, state[0], state[2], field)
+    return observer.finish(observed, outputs, y0, state[0], state[2], field.terms)
 
 
-def _float_dtype(*trees):
-    leaves = [x for t in trees for x in jax.tree_util.tree_leaves(t)]
-    dtype = jnp.result_type(*leaves)
-    if not jnp.issubdtype(dtype, jnp.floating):
-        if jnp.issubdtype(dtype, jnp.complexfloating):
-            raise ValueError(f"states and inertia must be real, got dtype {dtype}")
-        dtype = jnp.result_type(float)
-    return dtype
+def _loop(state0, dynamics, t0, dt, *, rep, solver, observer, n_steps, batch, unroll):
+    """One run on the broadcast batch ``batch``, traced once per static configuration."""
+    n = math.prod(batch)
+    rows, axes = dynamics.flatten_batch(batch, n)
+    field = Field(rep.derivative, rep.prepare(rows, axes, batch, n))
+    return integrate(
+        field, solver, observer, to_rows(state0, batch, n), t0, dt,
+        n_steps=n_steps, monitor=rep.singular, unroll=unroll,
+    )  # fmt: skip
 
 
-def propagate(state0, inertia, *, dt, n_steps, save_every=1):
-    """Propagate torque-free rotation with fixed-step RK4.
+LOOP = LoopCompiler(_loop, ("rep", "solver", "observer", "n_steps", "batch", "unroll"))
+
+
+def run(state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None):
+    """The compiled loop on ``state0`` (any state type) and a ``Dynamics``, cast and laid out."""
+    rep = representation_of(state0)
+    cap = unroll_cap(dynamics, rep)
+    most = observer.max_unroll if cap is None else min(observer.max_unroll, cap)
+    return LOOP(
+        state0, dynamics, t0, dt, every=observer.every, most=most, rep=rep,
+        solver=solver or RK4(), observer=observer, n_steps=n_steps, batch=batch,
+    )  # fmt: skip
+
+
+def propagate(
+    state0,
+    inertia,
+    *,
+    dt,
+    n_steps,
+    save_every=1,
+    t0=0.0,
+    torque=None,
+    rotor_momentum=None,
+    solver=None,
+):
+    """Propagate the rotation of a rigid body (or gyrostat) with a fixed-step solver (RK4).
 
     ``state0`` is a ``QuaternionState``, ``EulerState`` or ``AndoyerState`` (the
-    representation that is integrated); its batch shape broadcasts with ``inertia``'s, so an ``Inertia`` whose
-    ``Iy`` is an array sweeps ``Iy/Ix``. Every ``save_every``-th state is saved,
-    ``t = 0`` included: ``n_saved = n_steps // save_every + 1`` (steps after the last
-    saved sample are not taken). ``save_every=n_steps`` keeps the final state only.
+    representation that is integrated); ``inertia`` an ``Inertia`` (principal moments) or an
+    ``InertiaTensor``. ``torque``: ``None``, one torque ``torque(t, state, args) -> (3,)``
+    (``GravityGradient``, ``ConstantTorque`` or a function of your own) or a list of them;
+    ``rotor_momentum``: ``None``, the wheels' momentum ``h`` in body axes ``(..., 3)`` or a
+    function ``h(t)``. Euler's equations are ``J omega' = tau - omega x (J omega + h) - h'``.
+    Batch shapes of ``state0``, ``inertia``, the torques' fields and ``rotor_momentum``
+    broadcast, so an ``Inertia`` whose ``Iy`` is an array sweeps ``Iy/Ix``.
+
+    Steps run from ``t0``; every ``save_every``-th state is saved, ``t0`` included:
+    ``n_saved = n_steps // save_every + 1`` (steps after the last saved sample are not
+    taken). ``save_every=n_steps`` keeps the final state only. ``solver`` is ``RK4()``.
 
     Returns ``(t, states)``: ``t`` of shape ``(n_saved,)`` and a state of the same type
     with fields of shape ``(*batch, n_saved, ...)``. The float dtype is that of the
     inputs (float64 needs ``jax_enable_x64``). Differentiable with ``jax.grad`` and
-    ``jax.jacfwd`` in ``inertia`` and ``state0``; concrete inputs are validated eagerly.
+    ``jax.jacfwd`` in every array input; concrete inputs are validated eagerly.
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState, propagate
@@ -57,27 +140,64 @@ def propagate(state0, inertia, *, dt, n_steps, save_every=1):
     ((11,), (11, 4))
     """
     rep = representation_of(state0)
-    n_steps = _positive_int("n_steps", n_steps)
-    save_every = _positive_int("save_every", save_every)
+    n_steps = positive_int("n_steps", n_steps)
+    save_every = positive_int("save_every", save_every)
     if save_every > n_steps:
         raise ValueError(f"save_every must not exceed n_steps, got {save_every=} > {n_steps=}")
     dt_value = concrete(dt)
     if dt_value is not None:
         dt_value = check_step(dt_value[0])
-    validate_inertia(inertia)
+    check_time("t0", t0)
+    if solver is not None and not isinstance(solver, AbstractSolver):
+        raise TypeError(f"solver must be an attjax solver such as attjax.RK4(), got {solver!r}")
+    dynamics = as_dynamics(inertia, torque, rotor_momentum)
     if rep.check is not None:
         rep.check(state0, dt_value if dt_value is not None else np.nan)
-    batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
-
-    dtype = _float_dtype(state0, inertia)
-    cast = lambda x: jnp.asarray(x, dtype)  # noqa: E731
-    state0, inertia = jax.tree_util.tree_map(cast, (state0, inertia))
-    t, states, flags = _propagate(
-        rep, state0, inertia, cast(dt), n_steps=n_steps, save_every=save_every, batch=batch
+    batch = broadcast_batch({"state0": state0.batch_shape, **dynamics.batch_shapes})
+    dtype = float_dtype(state0, dynamics)
+    state0, dynamics = cast_inputs(dtype, state0, dynamics)
+    dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
+    ys, flags = _propagate(
+        state0, dynamics, t0, dt, n_steps=n_steps, save_every=save_every, batch=batch, solver=solver
     )
-    if flags is not None and concrete(flags) is not None:
-        rep.warn(flags, t)
+    n_saved = n_steps // save_every + 1
+    t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
+    states = from_rows(ys, batch, time_axis=True)
+    if flags is not None:
+        flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, n_saved)
+        if concrete(flags) is not None:
+            rep.warn(flags, t)
     return t, states
+
+
+def _propagate(state0, dynamics, t0, dt, *, n_steps, save_every, batch, solver):
+    return run(
+        state0, dynamics, t0, dt, observer=SaveEvery(save_every), n_steps=n_steps, batch=batch, solver=solver
+    )
+
+
+def float_dtype(*trees):
+    """The floating dtype of the inputs' array leaves (the default float for integers)."""
+    leaves = [x for t in trees for x in jax.tree_util.tree_leaves(t)]
+    dtype = jnp.result_type(*leaves)
+    if not jnp.issubdtype(dtype, jnp.floating):
+        if jnp.issubdtype(dtype, jnp.complexfloating):
+            raise ValueError(f"states and inertia must be real, got dtype {dtype}")
+        dtype = jnp.result_type(float)
+    return dtype
+
+
+def cast_inputs(dtype, state, dynamics):
+    """State, inertia and rotor momentum as ``dtype``; the torques' floating leaves too (their
+    integer leaves, if any, stay)."""
+    cast = lambda x: jnp.asarray(x, dtype)  # noqa: E731
+    inexact = lambda x: cast(x) if jnp.issubdtype(jnp.result_type(x), jnp.inexact) else x  # noqa: E731
+    torque = None if dynamics.torque is None else jax.tree_util.tree_map(inexact, dynamics.torque)
+    rotor = dynamics.rotor_momentum
+    rotor = rotor if rotor is None or callable(rotor) else cast(rotor)
+    return jax.tree_util.tree_map(cast, state), unchecked_dynamics(
+        jax.tree_util.tree_map(cast, dynamics.inertia), torque, rotor
+    )
 
 
 def check_step(dt):
@@ -91,7 +211,15 @@ def check_step(dt):
     return dt
 
 
-def _positive_int(name, value):
+def check_time(name, value):
+    values = concrete(value)
+    if values is not None:
+        if values[0].shape != ():
+            raise ValueError(f"{name} must be a scalar, got shape {values[0].shape}")
+        check_finite(name, values[0])
+
+
+def positive_int(name, value):
     try:
         value = operator.index(value)
     except TypeError:
@@ -99,84 +227,3 @@ def _positive_int(name, value):
     if value < 1:
         raise ValueError(f"{name} must be at least 1, got {name}={value}")
     return value
-
-
-# Tuning of the top-level (untransformed) call, measured on a 2-core AVX-512 CPU with B1/B2
-# of scripts/bench.py: letting XLA use 512-bit vectors and unrolling the steps between two
-# saved samples take RK4 from 6.3e7 to 1.1e8 body-steps/s; an unroll that divides the loop
-# length is best (5 beats 4 for 10 steps) and 8 gains nothing. Unrolling the scan that
-# stacks saved samples, or differentiating unrolled loops, multiplies compile time by 30
-# (0.3 s -> 9 s), so neither is done: under jit, grad or vmap the plain core runs.
-MAX_UNROLL = 5
-_CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
-_STATIC = ("rep", "n_steps", "save_every", "batch", "unroll")
-
-
-def _unroll(length):
-    return max(d for d in range(1, MAX_UNROLL + 1) if length % d == 0)
-
-
-@functools.cache
-def cpu_compiler_options():
-    """``_CPU_OPTIONS`` where the backend is a CPU and this jaxlib accepts them, else ``{}``."""
-    if jax.default_backend() == "cpu":
-        try:
-            jax.jit(lambda x: x + 1, compiler_options=_CPU_OPTIONS).lower(1.0).compile()
-            return _CPU_OPTIONS
-        except Exception:  # an XLA without the option: plain compilation is correct, only slower
-            pass
-    return {}
-
-
-@functools.cache
-def _tuned_core():
-    """The jitted core with CPU-specific XLA options, where this backend and jaxlib accept them."""
-    options = cpu_compiler_options()
-    if not options:
-        return _plain_core
-    return jax.jit(_propagate_core, static_argnames=_STATIC, compiler_options=options)
-
-
-def _propagate(*args, save_every, **kwargs):
-    # XLA accepts compiler options only on a top-level jit: under the caller's jit, grad or
-    # vmap (any traced input) the plain core runs, without unrolling.
-    if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(args)):
-        return _plain_core(*args, save_every=save_every, unroll=1, **kwargs)
-    return _tuned_core()(*args, save_every=save_every, unroll=_unroll(save_every), **kwargs)
-
-
-def _propagate_core(rep, state0, inertia, dt, *, n_steps, save_every, batch, unroll):
-    """The whole propagation, traced once per representation, shapes and step counts."""
-    n = math.prod(batch)
-    y0 = to_rows(state0, batch, n)
-    if inertia.batch_shape != ():
-        inertia = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, batch).reshape(n), inertia)
-    coefficients = rep.coefficients(inertia)
-    flag0 = None if rep.singular is None else jnp.zeros(n, bool)
-
-    def step(_, carry):
-        y, flag = carry
-        y_next = rk4_step(rep.derivative, y, dt, coefficients)
-        if flag is not None:
-            flag = flag | rep.singular(y, y_next, dt)
-        return y_next, flag
-
-    def advance(carry, _):
-        if save_every > 1:
-            carry = jax.lax.fori_loop(0, save_every, step, carry, unroll=unroll)
-        else:
-            carry = step(0, carry)
-        return carry, carry
-
-    n_saved = n_steps // save_every + 1
-    _, (ys, flags) = jax.lax.scan(advance, (y0, flag0), None, length=n_saved - 1)
-    ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
-    if flags is not None:
-        flags = jnp.concatenate([flag0[None], flags])
-        ys = jax.tree_util.tree_map(lambda x: jnp.where(flags, jnp.nan, x), ys)
-        flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, n_saved)
-    t = jnp.arange(n_saved, dtype=dt.dtype) * (save_every * dt)
-    return t, from_rows(ys, batch, time_axis=True), flags
-
-
-_plain_core = jax.jit(_propagate_core, static_argnames=_STATIC)

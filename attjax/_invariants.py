@@ -1,8 +1,9 @@
-"""Invariants of torque-free motion, for any state type.
+"""Invariants of torque-free motion, for any state type and either inertia type.
 
 Inertia broadcasts against the state's batch shape (numpy rules). A trajectory from
 ``propagate`` has its time axis last among the batch axes: pass
-``inertia.expand_dims(-1)`` when the inertia is batched.
+``inertia.expand_dims(-1)`` when the inertia is batched. With a rotor momentum ``h`` (a
+gyrostat), the conserved momentum is the total one, ``J omega + h``.
 """
 
 import jax.numpy as jnp
@@ -11,20 +12,22 @@ from ._state import attitude_matrix, body_rates
 
 
 def kinetic_energy(state, inertia):
-    """``T = (Ix p^2 + Iy q^2 + Iz r^2) / 2``, shape ``(*batch,)``."""
+    """``T = omega . J omega / 2``, shape ``(*batch,)``."""
     omega = body_rates(state, inertia)
-    return 0.5 * jnp.sum(inertia.moments * omega**2, axis=-1)
+    return 0.5 * jnp.sum(omega * inertia.angular_momentum(omega), axis=-1)
 
 
-def angular_momentum_body(state, inertia):
-    """Body components ``G_B = (Ix p, Iy q, Iz r)``, shape ``(*batch, 3)``."""
-    return inertia.moments * body_rates(state, inertia)
+def angular_momentum_body(state, inertia, rotor_momentum=None):
+    """Body components ``J omega (+ h)``, shape ``(*batch, 3)``; ``rotor_momentum`` ``h`` is a
+    constant ``(..., 3)``."""
+    G = inertia.angular_momentum(body_rates(state, inertia))
+    return G if rotor_momentum is None else G + jnp.asarray(rotor_momentum)
 
 
-def angular_momentum_inertial(state, inertia):
-    """Inertial components ``G_I = A^T G_B`` (constant when torque-free), ``(*batch, 3)``."""
-    G_body = angular_momentum_body(state, inertia)
-    return jnp.einsum("...ji,...j->...i", attitude_matrix(state), G_body)
+def angular_momentum_inertial(state, inertia, rotor_momentum=None):
+    """Inertial components ``A^T (J omega + h)`` (constant when torque-free), ``(*batch, 3)``."""
+    G_body = angular_momentum_body(state, inertia, rotor_momentum)
+    return jnp.einsum("...ji,...j->...i", attitude_matrix(state, inertia), G_body)
 
 
 def quaternion_norm(state):
@@ -38,11 +41,19 @@ def separatrix_margin(inertia, omega):
     Positive: rotation about the major axis; negative: about the minor axis; zero: on the
     separatrix (a spin about the intermediate axis included). ``omega`` is
     ``(*batch, 3)`` (or a ``(p, q, r)`` tuple of arrays); ``I_mid`` is the median moment.
+    With an ``InertiaTensor`` the same quantity is computed in its principal frame.
 
     >>> from attjax import Inertia
     >>> float(separatrix_margin(Inertia(1.0, 0.95, 0.26), jnp.array([1.0, 0.0, 0.0]))) > 0
     True
     """
+    if not hasattr(inertia, "Ix"):  # an InertiaTensor
+        from ._rotations import quaternion_to_matrix
+        from ._tensor import principal_axes
+
+        omega = jnp.stack(omega, -1) if isinstance(omega, tuple) else jnp.asarray(omega)
+        inertia, frame = principal_axes(inertia)
+        omega = jnp.einsum("...ij,...j->...i", quaternion_to_matrix(frame), omega)
     p, q, r = omega if isinstance(omega, tuple) else jnp.moveaxis(jnp.asarray(omega), -1, 0)
     Ix, Iy, Iz = inertia.Ix, inertia.Iy, inertia.Iz
     mid = jnp.maximum(jnp.minimum(Ix, Iy), jnp.minimum(jnp.maximum(Ix, Iy), Iz))  # the median, exactly

@@ -2,21 +2,14 @@
 
 from typing import ClassVar
 
+import jax.numpy as jnp
 import numpy as np
 
 from ._checks import first_bad, where_text
-from ._inertia import euler_coefficients, euler_equations
 from ._pytree import pytree_dataclass
 from ._rotations import quaternion_to_matrix
-from ._state import (
-    Representation,
-    State,
-    attitude_matrix,
-    evaluate_rhs,
-    register,
-    unchecked,
-    validate_fields,
-)
+from ._state import Representation, State, attitude_matrix, register, unchecked, validate_fields
+from ._vector_field import EulerTerms, as_dynamics, evaluate_rhs
 
 QUATERNION_NORM_TOLERANCE = 1e-6
 
@@ -64,12 +57,16 @@ def check_unit_quaternions(name, q):
         )
 
 
-def _derivative(state, coefficients):
+def _derivative(t, state, terms):
     p, q, r = state.omega
     q1, q2, q3, q4 = state.q
+
+    def body_state():
+        return unchecked(QuaternionState, omega=jnp.stack(state.omega, -1), q=jnp.stack(state.q, -1))
+
     return unchecked(
         QuaternionState,
-        omega=euler_equations(state.omega, coefficients),
+        omega=terms.omega_dot(t, state.omega, lambda: state.q, body_state),
         q=(
             0.5 * (p * q4 - q * q3 + r * q2),
             0.5 * (q * q4 - r * q1 + p * q3),
@@ -82,17 +79,19 @@ def _derivative(state, coefficients):
 register(
     QuaternionState,
     Representation(
-        coefficients=euler_coefficients,
+        prepare=EulerTerms,
         derivative=_derivative,
         check=lambda state, dt: validate_quaternion_state(state),
     ),
 )
 
 
-def quaternion_rhs(state, inertia):
+def quaternion_rhs(state, inertia, *, t=0.0, torque=None, rotor_momentum=None):
     """Time derivative ``(omega', q')`` of a ``QuaternionState`` (Euler's equations + seed eq. 13).
 
-    Pure and written per body; leading batch axes broadcast with ``inertia``.
+    Pure; leading batch axes broadcast with ``inertia`` (an ``Inertia``, an
+    ``InertiaTensor`` or a whole ``Dynamics``). ``torque`` and ``rotor_momentum`` as in
+    ``propagate``; ``t`` is the time they see.
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia
@@ -100,9 +99,9 @@ def quaternion_rhs(state, inertia):
     >>> quaternion_rhs(s, Inertia(1.0, 2.0, 2.5)).q.tolist()
     [0.0, 0.0, 0.4, -0.3]
     """
-    return evaluate_rhs(state, inertia)
+    return evaluate_rhs(state, as_dynamics(inertia, torque, rotor_momentum), t)
 
 
 @attitude_matrix.register
-def _(state: QuaternionState):
+def _(state: QuaternionState, inertia=None):
     return quaternion_to_matrix(state.q)

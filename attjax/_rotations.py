@@ -161,3 +161,17 @@ def zxz_to_quaternion(angles):
     phi, theta, psi = (angles[..., i] for i in range(3))
     q = rotation_chain(("z", psi), ("x", theta), ("z", phi))
     return jnp.where(q[..., 3:] < 0, -q, q)
+
+
+def cross_components(a, b):
+    """``a x b`` of 3-vectors given as component tuples (arrays of any common shape)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def rotate_components(q, v):
+    """``A(q) v`` (inertial to body) on component tuples, for a unit ``q``:
+    ``v - q4 w + e x w`` with ``w = 2 e x v`` (27 operations instead of the matrix's 43)."""
+    e, q4 = q[:3], q[3]
+    w = cross_components(e, tuple(2 * x for x in v))
+    ew = cross_components(e, w)
+    return tuple(x - q4 * a + b for x, a, b in zip(v, w, ew, strict=True))

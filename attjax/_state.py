@@ -128,34 +128,26 @@ def from_rows(rows, batch, time_axis):
     return unchecked(type(rows), **out)
 
 
-def stack_components(derivative):
-    """Turn a derivative with tuple-valued fields into one with array fields."""
-    return unchecked(
-        type(derivative),
-        **{
-            f: getattr(derivative, f) if size is None else jnp.stack(getattr(derivative, f), axis=-1)
-            for f, size in field_sizes(derivative).items()
-        },
-    )
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class Representation:
     """How ``propagate`` advances one state type.
 
-    ``coefficients(inertia)`` computes loop-invariant coefficients once, outside the
-    time loop; ``derivative(components, coefficients)`` is the right-hand side on
-    component tuples; ``check(state, dt)`` validates a concrete initial state eagerly;
-    ``singular(before, after, dt)`` flags bodies whose step (from ``before`` to ``after``,
-    component tuples) cannot be trusted: their saved states become NaN, and
-    ``warn(flags, t)`` reports them (eagerly, on concrete flags).
+    ``prepare(dynamics, axes, batch, n)`` builds, once per run and outside the time loop,
+    the terms of the right-hand side from the ``Dynamics`` laid out for ``n`` bodies
+    (``Dynamics.flatten_batch``); ``derivative(t, components, terms)`` is the right-hand side
+    on component tuples; ``check(state, dt, dynamics)`` validates a concrete initial state
+    eagerly; ``singular(before, after, dt)`` flags bodies whose step (from ``before`` to
+    ``after``, component tuples) cannot be trusted: their saved states become NaN, and
+    ``warn(flags, t)`` reports them (eagerly, on concrete flags). ``driven_unroll`` bounds
+    the steps unrolled when torques, a tensor or a rotor make the right-hand side larger.
     """
 
-    coefficients: Callable
+    prepare: Callable
     derivative: Callable
     check: Callable | None = None
     singular: Callable | None = None
     warn: Callable | None = None
+    driven_unroll: int = 2
 
 
 REPRESENTATIONS: dict[type, Representation] = {}
@@ -167,22 +159,21 @@ def register(cls, representation):
 
 
 def representation_of(state):
+    """The ``Representation`` of a state (or of a state type)."""
+    cls = state if isinstance(state, type) else type(state)
     try:
-        return REPRESENTATIONS[type(state)]
+        return REPRESENTATIONS[cls]
     except KeyError:
         known = ", ".join(c.__name__ for c in REPRESENTATIONS)
-        raise TypeError(f"expected one of {known}; got {type(state).__name__}") from None
-
-
-def evaluate_rhs(state, inertia):
-    """Time derivative of ``state`` (any batch shape), as a state of the same type."""
-    rep = representation_of(state)
-    return stack_components(rep.derivative(as_components(state), rep.coefficients(inertia)))
+        raise TypeError(f"expected one of {known}; got {cls.__name__}") from None
 
 
 @functools.singledispatch
-def attitude_matrix(state):
-    """Attitude matrix ``A`` (inertial to body), shape ``(*batch, 3, 3)``, of any state."""
+def attitude_matrix(state, inertia=None):
+    """Attitude matrix ``A`` (inertial to body), shape ``(*batch, 3, 3)``, of any state.
+
+    Andoyer variables describe the principal frame: give an ``InertiaTensor`` to get the
+    body frame's attitude instead."""
     raise TypeError(f"no attitude matrix for {type(state).__name__}")
 
 

@@ -12,13 +12,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checkpoint import Checkpoint, atomic_savez
-from ._checks import check_finite, first_bad, where_text
+from ._checkpoint import Checkpoint, atomic_savez, fingerprint
+from ._checks import broadcast_batch, check_finite, first_bad, where_text
 from ._inertia import Inertia
-from ._integrate import _float_dtype, _positive_int, check_step, propagate
+from ._integrate import LOOP, check_step, float_dtype, positive_int, propagate, run
+from ._observers import SUMMARY_FIELDS, SweepSummaries, finish_on_host
+from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
-from ._summaries import _STATIC as SUMMARY_STATIC
-from ._summaries import SUMMARY_FIELDS, UNROLL, _summarize_core, finish_on_host, summarize_core
+from ._solvers import RK4
+from ._state import representation_of
+from ._torques import as_torque
+from ._vector_field import Dynamics, unchecked_dynamics
 
 SWEEP_FORMAT = "attjax.sweep"
 RESULT_FILE = "sweep.npz"
@@ -31,7 +35,8 @@ class SweepResult:
     ``result.nutation_max`` (and every name in ``attjax.SUMMARY_FIELDS``) is an array of
     shape ``(len(iy_ix), len(iz_ix), len(omega0))``; ``trajectories`` maps a recorded
     body's index ``(i, j, k)`` to ``(t, QuaternionState)``. ``save(path)`` writes one
-    ``.npz`` with a JSON description; ``SweepResult.load`` reads it back.
+    ``.npz`` with a JSON description; ``SweepResult.load`` reads it back (without the
+    ``torque`` and ``rotor_momentum`` the sweep ran with, which are not saved).
     """
 
     iy_ix: np.ndarray
@@ -43,6 +48,8 @@ class SweepResult:
     summary_every: int
     summaries: dict
     trajectories: dict = dataclasses.field(default_factory=dict)
+    torque: object = None
+    rotor_momentum: object = None
 
     def __getattr__(self, name):
         summaries = self.__dict__.get("summaries", {})
@@ -129,6 +136,8 @@ def sweep(
     devices=None,
     checkpoint=None,
     progress=None,
+    torque=None,
+    rotor_momentum=None,
 ):
     """Summaries of every body of the grid ``iy_ix x iz_ix x initial conditions``.
 
@@ -138,6 +147,11 @@ def sweep(
     and period of ``r``, regime and flips, energy and momentum drift) are accumulated
     every ``summary_every`` steps; no trajectory is stored. ``record`` lists body indices
     ``(i, j, k)`` whose decimated trajectories (every ``record_every`` steps) are kept.
+
+    ``torque`` and ``rotor_momentum`` are those of ``propagate``; their array fields are
+    batched like the bodies, broadcasting against the grid's shape ``(n_iy, n_iz, n_ic)``.
+    With either, the nutation comes from the actual total momentum ``J omega + h`` (see
+    ``attjax.SUMMARY_FIELDS`` for what the drifts then measure).
 
     Work is split into chunks of ``chunk_size`` bodies (default: what fits in
     ``memory_fraction`` of the free memory), and each chunk is sharded over ``devices``
@@ -153,20 +167,22 @@ def sweep(
     >>> round(float(res.r_period[0, 0, 0]), 1)  # s
     440.6
     """
-    spec, record = _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, record_every)
+    spec, record = _validate(
+        iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, record_every, torque, rotor_momentum
+    )
     devices = _devices(devices)
     if not 0 < memory_fraction <= 1:
         raise ValueError(f"memory_fraction must be in (0, 1], got {memory_fraction}")
     n_bodies = math.prod(spec.shape)
     if chunk_size is not None:
-        chunk_size = _positive_int("chunk_size", chunk_size)
+        chunk_size = positive_int("chunk_size", chunk_size)
     store = None
     if checkpoint is not None:
         store = Checkpoint(
             checkpoint,
             kind=SWEEP_FORMAT,
             scalars={"dt": spec.dt, "n_steps": spec.n_steps, "summary_every": spec.summary_every,
-                     "dtype": spec.iy_ix.dtype.name},
+                     "dtype": spec.iy_ix.dtype.name, **_dynamics_description(spec)},
             arrays={k: getattr(spec, k) for k in ("iy_ix", "iz_ix", "omega0", "q0")},
             chunk_size=chunk_size,
             default_chunk_size=lambda: _auto_chunk(n_bodies, spec, devices, memory_fraction),
@@ -234,9 +250,9 @@ def _grid(name, value, dtype=None):
     return value
 
 
-def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, record_every):
+def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, record_every, torque, rotor):
     dtype = np.dtype(
-        _float_dtype(*(jnp.asarray(x) for x in (iy_ix, iz_ix, omega0) + ((q0,) if q0 is not None else ())))
+        float_dtype(*(jnp.asarray(x) for x in (iy_ix, iz_ix, omega0) + ((q0,) if q0 is not None else ())))
     )
     iy, iz = _grid("iy_ix", iy_ix, dtype), _grid("iz_ix", iz_ix, dtype)
     for name, grid in (("iy_ix", iy), ("iz_ix", iz)):
@@ -278,9 +294,9 @@ def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, reco
         check_finite("q0", q)
         check_unit_quaternions("q0", q)
     dt_value = check_step(dt)
-    n_steps = _positive_int("n_steps", n_steps)
-    summary_every = _positive_int("summary_every", summary_every)
-    record_every = _positive_int("record_every", record_every)
+    n_steps = positive_int("n_steps", n_steps)
+    summary_every = positive_int("summary_every", summary_every)
+    record_every = positive_int("record_every", record_every)
     for name, value in (("summary_every", summary_every), ("record_every", record_every)):
         if value > n_steps:
             raise ValueError(f"{name} must not exceed n_steps, got {name}={value} > n_steps={n_steps}")
@@ -289,9 +305,39 @@ def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, reco
     for index in record:
         if len(index) != 3 or not all(0 <= i < n for i, n in zip(index, shape, strict=True)):
             raise ValueError(f"record index {index} is not (i, j, k) within the sweep's shape {shape}")
+    # torques and rotor momentum: validated, and their batch axes broadcast with the grid's
+    probe = Dynamics(Inertia(1.0, 1.0, 1.0), torque=torque, rotor_momentum=rotor)
+    broadcast_batch({"the grid (n_iy, n_iz, n_ic)": shape, "torque, rotor_momentum": probe.batch_shape})
     # The grid with no summaries yet: what every chunk reads its bodies from.
-    spec = SweepResult(iy, iz, omega, q, float(dt_value), n_steps, summary_every, summaries={})
+    spec = SweepResult(
+        iy, iz, omega, q, float(dt_value), n_steps, summary_every, summaries={},
+        torque=as_torque(torque), rotor_momentum=probe.rotor_momentum,
+    )  # fmt: skip
     return spec, record
+
+
+def _dynamics_description(spec):
+    """What pins the torques and rotor momentum in a checkpoint's manifest: their structure
+    (function names included) and a fingerprint of every array."""
+    out = {}
+    for name in ("torque", "rotor_momentum"):
+        value = getattr(spec, name)
+        if value is None:
+            continue
+        leaves, treedef = jax.tree_util.tree_flatten(value)
+        out[name] = {
+            "structure": _describe(treedef, value),
+            "arrays": [fingerprint(np.asarray(x)) for x in leaves],
+        }
+    return out
+
+
+def _describe(treedef, value):
+    names = [
+        f"{getattr(t, '__module__', '')}.{getattr(t, '__qualname__', type(t).__name__)}"
+        for t in (value.terms if hasattr(value, "terms") else (value,))
+    ]
+    return f"{treedef}; terms: {', '.join(names)}"
 
 
 def _devices(devices):
@@ -301,10 +347,28 @@ def _devices(devices):
     return devices
 
 
-def _gather_inputs(spec, index):
+def _grid_dynamics(spec):
+    """The torques and rotor momentum laid out for every body of the grid: ``(torque,
+    rotor)`` whose batched leaves are ``(n_bodies, ...)``, and whether each leaf is batched."""
+    n = math.prod(spec.shape)
+    rows, axes = Dynamics(Inertia(1.0, 1.0, 1.0), spec.torque, spec.rotor_momentum).flatten_batch(
+        spec.shape, n
+    )
+    return rows, axes
+
+
+def _gather_inputs(spec, index, grid=None):
+    """``(state0, dynamics)`` of the bodies ``index`` (flat grid indices), host arrays."""
     i, j, k = np.unravel_index(index, spec.shape)
-    moments = (np.ones(len(index), spec.iy_ix.dtype), spec.iy_ix[i], spec.iz_ix[j])
-    return moments, tuple(spec.omega0[k].T), tuple(spec.q0[k].T)
+    inertia = unchecked(Inertia, Ix=np.ones(len(index), spec.iy_ix.dtype), Iy=spec.iy_ix[i], Iz=spec.iz_ix[j])
+    state0 = unchecked(QuaternionState, omega=spec.omega0[k], q=spec.q0[k])
+    rows, axes = grid if grid is not None else _grid_dynamics(spec)
+    take = lambda x, axis: x if axis is None else np.asarray(x)[index]  # noqa: E731
+    torque = None if rows.torque is None else jax.tree_util.tree_map(take, rows.torque, axes.torque)
+    rotor = rows.rotor_momentum
+    if rotor is not None and not callable(rotor):
+        rotor = take(rotor, axes.rotor_momentum)
+    return state0, unchecked_dynamics(inertia, torque, rotor)
 
 
 def _chunk_runner(spec, devices, padded):
@@ -313,21 +377,31 @@ def _chunk_runner(spec, devices, padded):
     mesh = jax.sharding.Mesh(np.asarray(devices), ("bodies",))
     sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("bodies"))
     put = lambda x: jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])  # noqa: E731
-    core = summarize_core()
     dt = jnp.asarray(spec.dt, spec.iy_ix.dtype)
+    t0 = jnp.zeros((), spec.iy_ix.dtype)
+    grid = _grid_dynamics(spec)
+    observer = SweepSummaries(spec.summary_every)
 
-    def run(start, stop):
+    def run_chunk(start, stop):
         index = np.arange(start, start + padded)
         index[stop - start :] = start  # padding: copies of a valid body, dropped below
-        inputs = jax.tree_util.tree_map(put, _gather_inputs(spec, index))
-        values = core(
-            *inputs, dt, n_steps=spec.n_steps, summary_every=spec.summary_every,
-            unroll=math.gcd(spec.summary_every, UNROLL),
-        )  # fmt: skip
+        state0, dynamics = _gather_inputs(spec, index, grid)
+        # the bodies' leaves are sharded over the devices; the others are the same for all
+        axes = grid[1]
+        shard = lambda x, axis: x if axis is None else put(np.asarray(x))  # noqa: E731
+        torque = dynamics.torque
+        if torque is not None:
+            torque = jax.tree_util.tree_map(shard, torque, axes.torque)
+        rotor = dynamics.rotor_momentum
+        if rotor is not None and not callable(rotor):
+            rotor = shard(rotor, axes.rotor_momentum)
+        state0 = jax.tree_util.tree_map(put, state0)
+        dynamics = unchecked_dynamics(jax.tree_util.tree_map(put, dynamics.inertia), torque, rotor)
+        values = run(state0, dynamics, t0, dt, observer=observer, n_steps=spec.n_steps, batch=(padded,))
         values = {k: _to_host(v)[: stop - start] for k, v in values.items()}
         return finish_on_host(values, spec.n_steps * spec.dt)
 
-    return run
+    return run_chunk
 
 
 def _to_host(x):
@@ -342,14 +416,15 @@ def _record(spec, record, record_every):
     if not record:
         return {}
     index = np.ravel_multi_index(tuple(np.array(record).T), spec.shape)
-    (_, Iy, Iz), omega, q = _gather_inputs(spec, index)
-    state0 = QuaternionState(np.stack(omega, -1), np.stack(q, -1))
+    state0, dynamics = _gather_inputs(spec, index)
     t, states = propagate(
-        state0,
-        Inertia(np.ones_like(Iy), Iy, Iz),
+        QuaternionState(state0.omega, state0.q),
+        Inertia(*(dynamics.inertia.moments.T)),
         dt=spec.dt,
         n_steps=spec.n_steps,
         save_every=record_every,
+        torque=dynamics.torque,
+        rotor_momentum=dynamics.rotor_momentum,
     )
     t = np.asarray(t)
     return {
@@ -385,29 +460,48 @@ def free_memory(devices):
 
 @functools.cache
 def device_bytes_per_body(dtype, summary_every):
-    """Device bytes per body of the compiled core (arguments, outputs and temporaries)."""
-    row = jax.ShapeDtypeStruct((PROBE_BODIES,), dtype)
-    compiled = (
-        jax.jit(_summarize_core, static_argnames=SUMMARY_STATIC)
-        .lower((row,) * 3, (row,) * 3, (row,) * 4, jax.ShapeDtypeStruct((), dtype),
-               n_steps=2 * summary_every + 1, summary_every=summary_every, unroll=1)
-        .compile()
-    )  # fmt: skip
+    """Device bytes per body of the compiled torque-free loop (arguments, outputs and temporaries)."""
+    identity = np.eye(4, dtype=dtype)[3:]
+    ones = np.ones(1, dtype)
+    spec = SweepResult(
+        ones, ones, np.zeros((1, 3), dtype), identity, 1.0, 2 * summary_every + 1, summary_every, {}
+    )
+    return _probe_bytes(spec)
+
+
+def _probe_bytes(spec):
+    """Device bytes per body of the loop of ``spec`` (its torques included), from the
+    compiled program's memory analysis on ``PROBE_BODIES`` bodies."""
+    state0, dynamics = _gather_inputs(spec, np.zeros(PROBE_BODIES, int))
+    dtype = spec.iy_ix.dtype
+    scalar = jnp.zeros((), dtype)
+    compiled = LOOP.plain.lower(
+        state0, dynamics, scalar, scalar + 1, rep=representation_of(QuaternionState), solver=RK4(),
+        observer=SweepSummaries(spec.summary_every), n_steps=2 * spec.summary_every + 1,
+        batch=(PROBE_BODIES,), unroll=1,
+    ).compile()  # fmt: skip
     stats = compiled.memory_analysis()
     used = stats.argument_size_in_bytes + stats.output_size_in_bytes + stats.temp_size_in_bytes
     return max(used / PROBE_BODIES, 1)
 
 
-def chunk_size_for_memory(n_bodies, dtype, summary_every, devices, memory_fraction=0.5, memory=None):
+def chunk_size_for_memory(
+    n_bodies, dtype, summary_every, devices, memory_fraction=0.5, memory=None, bytes_per_body=None
+):
     """Bodies per chunk that fit in ``memory_fraction`` of the free memory.
 
-    ``memory`` overrides the measured ``(host bytes, per-device bytes or None)``. The
-    host also keeps the whole result (``len(SUMMARY_FIELDS)`` numbers per body).
-    Raises when not even one chunk fits.
+    ``memory`` overrides the measured ``(host bytes, per-device bytes or None)``, and
+    ``bytes_per_body`` the device bytes per body (measured from the compiled torque-free
+    loop by default; ``sweep`` measures its own with torques). The host also keeps the whole
+    result (``len(SUMMARY_FIELDS)`` numbers per body). Raises when not even one chunk fits.
     """
     host, per_device = memory if memory is not None else free_memory(devices)
     item = np.dtype(dtype).itemsize
-    device_cost = device_bytes_per_body(np.dtype(dtype), summary_every)
+    device_cost = (
+        bytes_per_body
+        if bytes_per_body is not None
+        else device_bytes_per_body(np.dtype(dtype), summary_every)
+    )
     host_left = host * memory_fraction - n_bodies * len(SUMMARY_FIELDS) * item
     per_host = HOST_VALUES_PER_BODY * item + (device_cost if per_device is None else 0)
     limit = host_left / per_host
@@ -423,7 +517,11 @@ def chunk_size_for_memory(n_bodies, dtype, summary_every, devices, memory_fracti
 
 
 def _auto_chunk(n_bodies, spec, devices, memory_fraction):
-    return chunk_size_for_memory(n_bodies, spec.iy_ix.dtype, spec.summary_every, devices, memory_fraction)
+    free = spec.torque is None and spec.rotor_momentum is None
+    cost = None if free else _probe_bytes(spec)
+    return chunk_size_for_memory(
+        n_bodies, spec.iy_ix.dtype, spec.summary_every, devices, memory_fraction, bytes_per_body=cost
+    )
 
 
 # --- initial conditions --------------------------------------------------------------
@@ -452,7 +550,7 @@ def random_initial_conditions(n, *, seed, rate=(0.01, 0.03)):
     >>> np.allclose(np.linalg.norm(omega0, axis=1), 0.02), np.allclose(np.linalg.norm(q0, axis=1), 1)
     (True, True)
     """
-    n = _positive_int("n", n)
+    n = positive_int("n", n)
     low, high = np.broadcast_to(np.asarray(rate, float), (2,))
     if not (np.isfinite([low, high]).all() and 0 < low <= high):
         raise ValueError(f"rate must be positive and finite, (low, high) with low <= high; got {rate}")

@@ -1,14 +1,17 @@
 """Benchmark attjax against its peers, side by side in one run.
 
-    python scripts/bench.py            # full: 10,000 bodies x 2,000 steps
-    python scripts/bench.py --quick    # under a minute
+    python scripts/bench.py                 # full: 10,000 bodies x 2,000 steps
+    python scripts/bench.py --quick         # about a minute
+    python scripts/bench.py --cases B1,B6   # a subset
 
 B3: ``attjax.sweep`` of 100,000 bodies (1,000 Iy/Ix x 100 rate ratios) x 2,000 steps with
 its on-the-fly summaries, against the bare propagation of the same bodies and against
 storing every 10th state for numpy statistics; and 1,000,000 bodies x 1,000 steps in
 memory-derived chunks. B4: the exact solution (see ``run_b4``). B5: ``fit_inertia`` on 1,000
 noisy 2,000-sample histories at once, against scipy ``least_squares`` (finite-difference
-Jacobian) on a ``solve_ivp`` model for a few of them, from the same start.
+Jacobian) on a ``solve_ivp`` model for a few of them, from the same start. B6: torqued
+gyrostats with full tensors and gravity gradient (see ``run_b6``), against diffrax with the
+same vector field, numpy and Basilisk.
 
 B1: float64 quaternion + omega, 10,000 bodies with Iy/Ix evenly in [0.8, 1.0],
 Iz/Ix = 0.10307/0.39499, the seed's rates, identity attitude, 2,000 RK4 steps of
@@ -115,7 +118,8 @@ def run_numpy(Iy, y0, steps, save_every):
 
 
 # --- diffrax ------------------------------------------------------------------------
-def run_diffrax(Iy, y0, steps, save_every, repeats):
+def diffrax_rk4():
+    """diffrax's explicit Runge-Kutta solver with the classical RK4 tableau."""
     import diffrax
 
     rk4_tableau = diffrax.ButcherTableau(
@@ -131,6 +135,12 @@ def run_diffrax(Iy, y0, steps, save_every, repeats):
 
         def order(self, terms):
             return 4
+
+    return RK4()
+
+
+def run_diffrax(Iy, y0, steps, save_every, repeats):
+    import diffrax
 
     def field(t, y, Iy):
         p, q, r, q1, q2, q3, q4 = y
@@ -155,7 +165,7 @@ def run_diffrax(Iy, y0, steps, save_every, repeats):
         def one(y0, Iy):
             sol = diffrax.diffeqsolve(
                 diffrax.ODETerm(field),
-                RK4(),
+                diffrax_rk4(),
                 0.0,
                 t1,
                 DT,
@@ -459,6 +469,160 @@ def run_b5(n, n_samples, n_scipy):
     return rows
 
 
+# --- B6: torqued gyrostats with full tensors -----------------------------------------
+B6_ORBIT = dict(radius=7.0e6, inclination=0.9, raan=0.4, arg_lat0=0.2)
+B6_ROTOR = np.array([0.0, 0.0, 0.002])  # kg m^2 rad/s, about a tenth of J omega
+
+
+def b6_problem(n, seed=6):
+    """``n`` bodies: principal moments near (0.9, 1.0, 0.5) (kg m^2) turned by random rotations
+    of up to ~0.4 rad (products of inertia), tumbling at ~0.02 rad/s, random attitudes."""
+    rng = np.random.default_rng(seed)
+    moments = np.stack([rng.uniform(0.8, 0.95, n), np.ones(n), rng.uniform(0.4, 0.6, n)], -1)
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = rng.uniform(0.0, 0.4, (n, 1, 1))
+    K = np.zeros((n, 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K -= np.swapaxes(K, 1, 2)
+    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    J = np.einsum("nji,nj,njk->nik", R, moments, R)
+    omega = rng.normal(scale=0.012, size=(n, 3))
+    q = rng.normal(size=(n, 4))
+    return J, omega, q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def numpy_b6(J, omega, q, steps, dt):
+    """RK4 vectorised over the batch in numpy: tensor Euler equations with the rotor and the
+    point-mass gravity gradient from the analytic position."""
+    J_inv = np.linalg.inv(J)
+    orbit = aj.CircularOrbit(**B6_ORBIT)
+    n_mean = float(orbit.mean_motion)
+    co, so = np.cos(B6_ORBIT["raan"]), np.sin(B6_ORBIT["raan"])
+    ci, si = np.cos(B6_ORBIT["inclination"]), np.sin(B6_ORBIT["inclination"])
+    P, Q = np.array([co, so, 0.0]), np.array([-so * ci, co * ci, si])
+
+    def rhs(t, w, quat):
+        u = B6_ORBIT["arg_lat0"] + n_mean * t
+        r = np.cos(u) * P + np.sin(u) * Q
+        e, s = quat[:, :3], quat[:, 3:]
+        v = 2 * np.cross(e, r)
+        c = r - s * v + np.cross(e, v)
+        tau = 3 * n_mean**2 * np.cross(c, np.einsum("nij,nj->ni", J, c))
+        m = np.einsum("nij,nj->ni", J, w) + B6_ROTOR
+        w_dot = np.einsum("nij,nj->ni", J_inv, tau - np.cross(w, m))
+        p, qq, rr = w.T
+        q1, q2, q3, q4 = quat.T
+        q_dot = 0.5 * np.stack([p * q4 - qq * q3 + rr * q2, qq * q4 - rr * q1 + p * q3,
+                                rr * q4 - p * q2 + qq * q1, -(p * q1 + qq * q2 + rr * q3)], -1)  # fmt: skip
+        return w_dot, q_dot
+
+    t0 = time.perf_counter()
+    w, quat = omega.copy(), q.copy()
+    for k in range(steps):
+        t = k * dt
+        a1, b1 = rhs(t, w, quat)
+        a2, b2 = rhs(t + dt / 2, w + dt / 2 * a1, quat + dt / 2 * b1)
+        a3, b3 = rhs(t + dt / 2, w + dt / 2 * a2, quat + dt / 2 * b2)
+        a4, b4 = rhs(t + dt, w + dt * a3, quat + dt * b3)
+        w = w + dt / 6 * (a1 + 2 * (a2 + a3) + a4)
+        quat = quat + dt / 6 * (b1 + 2 * (b2 + b3) + b4)
+    return time.perf_counter() - t0, np.concatenate([w, quat], -1)
+
+
+def run_b6(n, steps, repeats, subsets):
+    """B6: float64, ``n`` bodies with full tensors, a constant rotor momentum and gravity
+    gradient on a circular orbit, ``steps`` RK4 steps of 1 s, final state only; against
+    diffrax (the same vector field, an RK4 tableau), numpy, and Basilisk (one Spacecraft
+    with a GravityGradientEffector and svIntegratorRK4, looped over a few bodies). Also the
+    torque-free B1 propagation measured in the same run, for the fraction."""
+    import diffrax
+
+    dt = 1.0
+    J, omega, q = b6_problem(n)
+    orbit = aj.CircularOrbit(**B6_ORBIT)
+    torque, rotor = aj.GravityGradient(orbit), jnp.asarray(B6_ROTOR)
+    state0, tensor = aj.QuaternionState(jnp.asarray(omega), jnp.asarray(q)), aj.InertiaTensor(jnp.asarray(J))
+    rows = {}
+
+    def call():
+        out = aj.propagate(
+            state0, tensor, dt=dt, n_steps=steps, save_every=steps, torque=torque, rotor_momentum=rotor
+        )
+        return jax.block_until_ready(out)
+
+    t0 = time.perf_counter()
+    _, traj = call()
+    first = time.perf_counter() - t0
+    seconds = best_time(call, repeats)
+    reference = np.concatenate([traj.omega[:, -1], traj.q[:, -1]], -1)
+    rows["attjax"] = dict(rate=n * steps / seconds, seconds=seconds, compile_seconds=first - seconds,
+                          bodies=n, steps=steps)  # fmt: skip
+
+    # diffrax: the same vector field (attjax.vector_field), vmapped, constant RK4 steps
+    m = subsets["diffrax"]
+    field = diffrax.ODETerm(aj.vector_field(aj.QuaternionState))
+
+    @jax.jit
+    def solve(omega, q, J):
+        def one(omega, q, J):
+            args = aj.Dynamics(aj.InertiaTensor(J), torque=torque, rotor_momentum=rotor)
+            sol = diffrax.diffeqsolve(
+                field, diffrax_rk4(), 0.0, steps * dt, dt, aj.QuaternionState(omega, q), args=args,
+                stepsize_controller=diffrax.ConstantStepSize(), saveat=diffrax.SaveAt(t1=True), max_steps=steps + 1,
+            )  # fmt: skip
+            return jnp.concatenate([sol.ys.omega[-1], sol.ys.q[-1]])
+
+        return jax.vmap(one)(omega, q, J)
+
+    args = (jnp.asarray(omega[:m]), jnp.asarray(q[:m]), jnp.asarray(J[:m]))
+    seconds = best_time(lambda: jax.block_until_ready(solve(*args)), max(1, repeats // 2))
+    final = np.asarray(solve(*args))
+    rows["diffrax"] = dict(rate=m * steps / seconds, seconds=seconds, bodies=m, steps=steps,
+                           max_diff_vs_attjax=float(np.abs(final - reference[:m]).max()))  # fmt: skip
+
+    m, numpy_steps = subsets["numpy"], subsets["numpy_steps"]
+    seconds, final = numpy_b6(J[:m], omega[:m], q[:m], numpy_steps, dt)
+    rows["numpy"] = dict(rate=m * numpy_steps / seconds, seconds=seconds, bodies=m, steps=numpy_steps)
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+    import basilisk_reference
+
+    if basilisk_reference.available():
+        pick = np.linspace(0, n - 1, subsets["basilisk"]).astype(int)
+        seconds, diffs = 0.0, []
+        for i in pick:
+            # Basilisk has no rotor here (a wheel is a state effector of its own): it runs the
+            # rigid hub, so its agreement is checked against attjax's rigid run below
+            _, w_b, A_b, sec = basilisk_reference.simulate(
+                J[i],
+                omega[i],
+                aj.quaternion_to_matrix(q[i]),
+                dt=dt,
+                n_steps=steps,
+                integrator="rk4",
+                **B6_ORBIT,
+            )
+            seconds += sec
+            _, rigid = aj.propagate(aj.QuaternionState(omega[i], q[i]), aj.InertiaTensor(J[i]), dt=dt,
+                                    n_steps=steps, save_every=steps, torque=torque)  # fmt: skip
+            diffs.append(float(np.abs(A_b[-1] - np.asarray(aj.attitude_matrix(rigid))[-1]).max()))
+        rows["basilisk (rigid hub, RK4)"] = dict(
+            rate=len(pick) * steps / seconds, seconds=seconds, bodies=len(pick), steps=steps,
+            max_attitude_diff_vs_attjax_rigid=max(diffs),
+        )  # fmt: skip
+
+    # the torque-free B1 propagation, in the same run
+    Iy, y0 = problem(n)
+    b1_seconds, _, _ = run_attjax(Iy, y0, 2000, 2000, repeats)
+    rows["attjax"]["fraction_of_b1"] = rows["attjax"]["rate"] / (n * 2000 / b1_seconds)
+    rows["attjax"]["b1_rate"] = n * 2000 / b1_seconds
+    ours = rows["attjax"]["rate"]
+    for row in rows.values():
+        row["attjax_speedup"] = ours / row["rate"]
+    return rows
+
+
 # --- driver -------------------------------------------------------------------------
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -466,7 +630,14 @@ def main(argv=None):
     parser.add_argument("--bodies", type=int, default=10_000)
     parser.add_argument("--steps", type=int, default=2_000)
     parser.add_argument("--json", type=pathlib.Path, default=pathlib.Path("bench.json"))
+    parser.add_argument(
+        "--cases", default=",".join(CASES), help=f"comma-separated subset of {','.join(CASES)}"
+    )
     args = parser.parse_args(argv)
+    cases = [c.strip().upper() for c in args.cases.split(",") if c.strip()]
+    unknown = sorted(set(cases) - set(CASES))
+    if unknown:
+        parser.error(f"unknown cases {unknown}; choose from {CASES}")
 
     n, steps = args.bodies, args.steps
     repeats = 2 if args.quick else 5
@@ -494,6 +665,8 @@ def main(argv=None):
         if kernel is None:
             print(f"native C kernel skipped: {c_note}")
         for case, save_every in (("B1", steps), ("B2", 10)):
+            if case not in cases:
+                continue
             rows = {}
             print(
                 f"\n{case}: {n} bodies x {steps} steps, save every {save_every} ({'final only' if save_every == steps else 'decimated'})"
@@ -557,11 +730,19 @@ def main(argv=None):
                     f" compile time {rows['attjax']['compile_seconds']:.2f} s (excluded)"
                 )
             results["cases"][case] = rows
-    b3_iy, b3_steps = (200, 500) if args.quick else (1_000, steps)
+    for case in ("B3", "B4", "B5", "B6"):
+        if case in cases:
+            results["cases"][case] = RUNNERS[case](n, steps, repeats, args.quick)
+    args.json.write_text(json.dumps(results, indent=2))
+    print(f"\nwrote {args.json}")
+
+
+def report_b3(n, steps, repeats, quick):
+    b3_iy, b3_steps = (200, 500) if quick else (1_000, steps)
     print(
         f"\nB3: sweep of {b3_iy * 100} bodies (Iy/Ix x rate ratio) x {b3_steps} steps, summaries every 10 steps"
     )
-    rows = run_b3(b3_iy, 100, b3_steps, max(1, repeats // 2), None if args.quick else 1_000)
+    rows = run_b3(b3_iy, 100, b3_steps, max(1, repeats // 2), None if quick else 1_000)
     for name, row in rows.items():
         extra = "".join(
             f"  {k} {row[k]:.3g}"
@@ -572,8 +753,11 @@ def main(argv=None):
     print(
         f"  summaries cost {rows['attjax sweep (summaries)']['cost_vs_bare']:.2f}x the bare propagation (target <= 1.5x)"
     )
-    results["cases"]["B3"] = rows
-    b4_bodies, b4_times = (1_000, 1_000) if args.quick else (10_000, 1_000)
+    return rows
+
+
+def report_b4(n, steps, repeats, quick):
+    b4_bodies, b4_times = (1_000, 1_000) if quick else (10_000, 1_000)
     print(f"\nB4: exact solution, {b4_bodies} bodies x {b4_times} times (t = 0, 10, ... s), float64")
     rows = run_b4(b4_bodies, b4_times, max(1, repeats // 2))
     for name, row in rows.items():
@@ -586,8 +770,11 @@ def main(argv=None):
         f"  gradient (d/dIy of a loss over all states) costs {rows['attjax exact']['gradient_cost_vs_forward']:.2f}x"
         f" the forward evaluation, a jvp {rows['attjax exact']['jvp_cost_vs_forward']:.2f}x; target 1e7 states/s"
     )
-    results["cases"]["B4"] = rows
-    b5_n, b5_scipy = (100, 2) if args.quick else (1_000, 5)
+    return rows
+
+
+def report_b5(n, steps, repeats, quick):
+    b5_n, b5_scipy = (100, 2) if quick else (1_000, 5)
     print(
         f"\nB5: fit_inertia, {b5_n} satellites x 2,000 samples (1 s, gyro noise 1e-5 rad/s), no initial guess"
     )
@@ -602,9 +789,37 @@ def main(argv=None):
             f"  {name:46s} {row['seconds_per_fit'] * 1e3:9.2f} ms/fit  attjax is {row['attjax_speedup']:7.1f}x"
             f" ({row['attjax_speedup_with_compilation']:.1f}x counting its compilation){extra}"
         )
-    results["cases"]["B5"] = rows
-    args.json.write_text(json.dumps(results, indent=2))
-    print(f"\nwrote {args.json}")
+    return rows
+
+
+def report_b6(n, steps, repeats, quick):
+    b6_n, b6_steps = (1_000, 1_000) if quick else (n, 6_000)
+    subsets = dict(diffrax=100 if quick else 1_000, numpy=b6_n, numpy_steps=50 if quick else 300,
+                   basilisk=2 if quick else 5)  # fmt: skip
+    print(
+        f"\nB6: {b6_n} bodies with full tensors, a rotor momentum and gravity gradient on a circular orbit,"
+        f" {b6_steps} RK4 steps of 1 s, final state only, float64"
+    )
+    rows = run_b6(b6_n, b6_steps, max(1, repeats // 2), subsets)
+    print(
+        f"  {'implementation':26s} {'body-steps/s':>13s} {'attjax is':>10s}  {'max |diff|':>10s}  measured on"
+    )
+    for name, row in rows.items():
+        diff = row.get("max_diff_vs_attjax", row.get("max_attitude_diff_vs_attjax_rigid"))
+        print(
+            f"  {name:26s} {row['rate']:13.3e} {row['attjax_speedup']:9.1f}x  "
+            f"{'-' if diff is None else f'{diff:.1e}':>10s}  {row['bodies']} bodies x {row['steps']} steps"
+        )
+    ours = rows["attjax"]
+    print(
+        f"  attjax runs at {ours['fraction_of_b1']:.1%} of the torque-free B1 rate ({ours['b1_rate']:.3e}) in this run;"
+        f" compile time {ours['compile_seconds']:.2f} s (excluded); targets: 20x diffrax, 1000x Basilisk"
+    )
+    return rows
+
+
+CASES = ("B1", "B2", "B3", "B4", "B5", "B6")
+RUNNERS = {"B3": report_b3, "B4": report_b4, "B5": report_b5, "B6": report_b6}
 
 
 if __name__ == "__main__":

@@ -31,6 +31,34 @@ def test_sweep_example_runs():
     assert (namespace["res"].regime != 0).sum() > 0.95 * namespace["res"].regime.size
 
 
+def test_torque_and_diffrax_examples_run():
+    quickstart = re.search(r"## Quickstart\n\n```python\n(.*?)```", README, re.S).group(1)
+    torques = re.search(
+        r"## Torques, inertia tensors and gyrostats\n.*?```python\n(.*?)```", README, re.S
+    ).group(1)
+    events = re.search(r"### diffrax interoperability\n.*?```python\n(.*?)```", README, re.S).group(1)
+    out = io.StringIO()
+    namespace = {}
+    with contextlib.redirect_stdout(out):
+        for name, code in (("quickstart", quickstart), ("torques", torques), ("events", events)):
+            exec(compile(code, f"README {name}", "exec"), namespace)
+    printed = out.getvalue().split("\n")[2:]
+    # each line prints what its comment says
+    expected = [line.split("# ")[-1] for line in (torques + events).splitlines() if line.startswith("print(")]
+    assert printed[:4] == ["[0.8967 1.0054 0.4979]", "(11, 3) 1e-12", "1e-12", "5583.74"]
+    assert [e.split(" (")[0] for e in expected] == printed[:4]
+    # the event time is where attjax's own RK4 run crosses 30 degrees
+    aj, np = namespace["aj"], namespace["np"]
+    t, traj = aj.propagate(
+        namespace["state0"], namespace["J"], dt=1.0, n_steps=6000, torque=namespace["args"].torque
+    )
+    G = np.asarray(aj.angular_momentum_body(traj, namespace["J"]))
+    angle = np.arccos(G[:, 2] / np.linalg.norm(G, axis=-1)) - np.radians(30.0)
+    i = int(np.flatnonzero(angle < 0)[0])
+    crossing = float(t[i - 1] - angle[i - 1] * (t[i] - t[i - 1]) / (angle[i] - angle[i - 1]))
+    assert abs(crossing - float(namespace["sol"].ts[-1])) < 1e-3
+
+
 def test_readme_gives_exactly_the_two_commands():
     commands = re.findall(r"^make \w+", README, re.M)
     assert commands == ["make demo", "make test"]

@@ -50,10 +50,11 @@ def exact_reference():
             r = omega[:, 2]
             period = polhode_period(aj.Inertia(1.0, iy, IZ), w)
             out[i, k] = {
-                "r_max": peak(r), "r_min": -peak(-r),
+                "r_max": peak(r),
+                "r_min": -peak(-r),
                 "mean": simpson(np.arccos(IZ * r / G), x=t) / HORIZON,
                 "period": period / 2 if (np.sign(r) == np.sign(w[2])).all() else period,
-            }  # fmt: skip
+            }
             out[i, k]["r_scale"] = max(abs(out[i, k]["r_max"]), abs(out[i, k]["r_min"]))
             out[i, k]["theta"] = np.arccos(IZ * np.array([out[i, k]["r_max"], out[i, k]["r_min"]]) / G)
     return out
@@ -67,11 +68,13 @@ def summary_errors(dt, summary_every, reference):
             [
                 abs(res.r_period[i, 0, k] / ref["period"] - 1),
                 abs(res.r_amplitude[i, 0, k] - 0.5 * (ref["r_max"] - ref["r_min"])) / ref["r_scale"],
-                max(abs(res.nutation_min[i, 0, k] - ref["theta"][0]),
-                    abs(res.nutation_max[i, 0, k] - ref["theta"][1])),
+                max(
+                    abs(res.nutation_min[i, 0, k] - ref["theta"][0]),
+                    abs(res.nutation_max[i, 0, k] - ref["theta"][1]),
+                ),
                 abs(res.nutation_mean[i, 0, k] - ref["mean"]),
             ]
-        )  # fmt: skip
+        )
     return res, np.max(errors, axis=0)
 
 
@@ -194,15 +197,28 @@ SHARDED = textwrap.dedent(
     res = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]),
                    dt=1.0, n_steps=1003, chunk_size=5)
     res.save(sys.argv[1])
+    orbit = aj.CircularOrbit(np.linspace(7e6, 8e6, 7)[:, None, None])  # batched: sharded with the bodies
+    res = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=503,
+                   chunk_size=5, torque=aj.GravityGradient(orbit), rotor_momentum=[0.0, 0.0, 1e-3])
+    res.save(sys.argv[2])
     """
 )
 
 
 def test_two_devices_give_identical_results(tmp_path):
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
-    subprocess.run([sys.executable, "-c", SHARDED, str(tmp_path / "two.npz")], env=env, check=True)
-    two = aj.SweepResult.load(tmp_path / "two.npz")
+    paths = [str(tmp_path / "two.npz"), str(tmp_path / "two_torqued.npz")]
+    subprocess.run([sys.executable, "-c", SHARDED, *paths], env=env, check=True)
+    two = aj.SweepResult.load(paths[0])
     one = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=1003)
+    for name in aj.SUMMARY_FIELDS:
+        assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
+    two = aj.SweepResult.load(paths[1])
+    orbit = aj.CircularOrbit(np.linspace(7e6, 8e6, 7)[:, None, None])
+    one = aj.sweep(
+        np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=503,
+        chunk_size=5, torque=aj.GravityGradient(orbit), rotor_momentum=[0.0, 0.0, 1e-3],
+    )  # fmt: skip
     for name in aj.SUMMARY_FIELDS:
         assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
 
@@ -220,8 +236,14 @@ def test_checkpoint_resumes_and_refuses_other_parameters(tmp_path):
     (tmp_path / "chunks" / "00002.npz").write_bytes(b"truncated")
     (tmp_path / "chunks" / ".00001.npz.tmp-12345").write_bytes(b"partial")
     calls.clear()
-    again = aj.sweep(*args, checkpoint=tmp_path, progress=lambda d, n: calls.append((d, n)), chunk_size=None,
-                     dt=1.0, n_steps=400)  # fmt: skip
+    again = aj.sweep(
+        *args,
+        checkpoint=tmp_path,
+        progress=lambda d, n: calls.append((d, n)),
+        chunk_size=None,
+        dt=1.0,
+        n_steps=400,
+    )
     assert calls == [(2, 6), (4, 6), (6, 6)]
     assert not list((tmp_path / "chunks").glob(".*"))
     for name in aj.SUMMARY_FIELDS:
@@ -258,8 +280,98 @@ def test_checkpoint_resumes_and_refuses_other_parameters(tmp_path):
     ],
 )
 def test_bad_parameters_are_refused_before_any_work(tmp_path, change, message):
-    kwargs = dict(iy_ix=[0.9], iz_ix=IZ, omega0=[[0.0246, 0.01, 0.0]], dt=1.0, n_steps=100,
-                  checkpoint=tmp_path / "out") | change  # fmt: skip
+    kwargs = (
+        dict(
+            iy_ix=[0.9],
+            iz_ix=IZ,
+            omega0=[[0.0246, 0.01, 0.0]],
+            dt=1.0,
+            n_steps=100,
+            checkpoint=tmp_path / "out",
+        )
+        | change
+    )
     with pytest.raises(ValueError, match=message):
         aj.sweep(**kwargs)
     assert not (tmp_path / "out").exists()
+
+
+# --- torques and rotors ----------------------------------------------------------------
+GG = aj.GravityGradient(aj.CircularOrbit(7.0e6))
+TORQUED = dict(iy_ix=[0.9, 1.1], iz_ix=IZ, omega0=aj.rate_ratio_grid([0.0, 0.5], p0=0.004, q0=0.002))
+
+
+def refined_extremes(t, x):
+    """Max and min of a densely sampled smooth ``x``, each refined by its parabola."""
+    return peak(x), -peak(-x)
+
+
+def test_torqued_summaries_follow_the_actual_momentum():
+    """Under gravity gradient |G| changes, so the nutation comes from the actual momentum:
+    against a dense (every step) run of the same bodies, with parabola-refined extremes."""
+    res = aj.sweep(**TORQUED, dt=1.0, n_steps=3000, torque=GG, record=[(0, 0, 0), (1, 0, 1)], record_every=1)
+    for (i, j, k), (t, traj) in res.trajectories.items():
+        inertia = aj.Inertia(1.0, res.iy_ix[i], res.iz_ix[j])
+        M = np.asarray(aj.angular_momentum_body(traj, inertia))
+        theta = np.arccos(M[:, 2] / np.linalg.norm(M, axis=-1))
+        hi, lo = refined_extremes(t, theta)
+        # Hermite extremes at h = 10 s against parabolas through 1 s samples: both O(1e-8)
+        assert abs(res.nutation_max[i, j, k] - hi) < 1e-7 and abs(res.nutation_min[i, j, k] - lo) < 1e-7
+        assert abs(res.nutation_mean[i, j, k] - simpson(theta, x=t) / t[-1]) < 1e-8
+        # |G| itself is not conserved here (the torque-free test conserves it to 1e-9)
+        G = np.linalg.norm(M, axis=-1)
+        assert np.ptp(G) / G[0] > 1e-4
+        # the final state is that of the same RK4 run: the drifts follow from it
+        energy = np.asarray(aj.kinetic_energy(traj, inertia))
+        assert abs(abs(energy[-1] / energy[0] - 1) - res.energy_drift[i, j, k]) < 3000 * np.finfo(float).eps
+
+
+def test_general_nutation_form_equals_the_conserved_one_without_torque():
+    """A zero rotor momentum takes the general (actual-momentum) form; torque-free it must
+    give what the conserved-|G| form gives, to the Hermite rule's error."""
+    kwargs = dict(dt=1.0, n_steps=3000)
+    rigid = aj.sweep(**TORQUED, **kwargs)
+    general = aj.sweep(**TORQUED, rotor_momentum=np.zeros(3), **kwargs)
+    for name in ("nutation_min", "nutation_max", "nutation_mean"):
+        np.testing.assert_allclose(general.summaries[name], rigid.summaries[name], rtol=0, atol=1e-7)
+    # the same RK4 run: the zero rotor terms change the compiled program, not the values
+    # beyond rounding (n_steps eps)
+    rounding = 3000 * np.finfo(float).eps
+    for name in ("r_amplitude", "r_period"):
+        np.testing.assert_allclose(general.summaries[name], rigid.summaries[name], rtol=rounding)
+    for name in ("energy_drift", "momentum_drift"):  # themselves rounding-sized: absolute
+        np.testing.assert_allclose(general.summaries[name], rigid.summaries[name], rtol=0, atol=rounding)
+    for name in ("r_maxima", "regime", "flips", "spin_axis"):
+        np.testing.assert_array_equal(general.summaries[name], rigid.summaries[name])
+    assert np.isnan(general.separatrix_margin).all()
+
+
+def test_torques_batched_over_the_grid_equal_single_sweeps(tmp_path):
+    radii = np.array([7.0e6, 9.0e6])[:, None, None]  # one orbit per Iy/Ix
+    kwargs = dict(dt=1.0, n_steps=1000)
+    both = aj.sweep(
+        **TORQUED, torque=aj.GravityGradient(aj.CircularOrbit(radii)), checkpoint=tmp_path, **kwargs
+    )
+    for i, radius in enumerate(radii.ravel()):
+        one = aj.sweep(
+            TORQUED["iy_ix"][i],
+            IZ,
+            TORQUED["omega0"],
+            torque=aj.GravityGradient(aj.CircularOrbit(radius)),
+            **kwargs,
+        )
+        # a batched orbit compiles its sines per body, a single one once: rounding apart
+        rounding = 1000 * np.finfo(float).eps
+        for name in aj.SUMMARY_FIELDS:
+            np.testing.assert_allclose(
+                one.summaries[name][0],
+                both.summaries[name][i],
+                rtol=rounding,
+                atol=rounding if name.endswith("drift") else 0,
+                err_msg=name,
+            )
+    # the checkpoint pins the torque: another orbit is refused
+    with pytest.raises(ValueError, match="different parameters.*\n  torque: "):
+        aj.sweep(**TORQUED, torque=aj.GravityGradient(aj.CircularOrbit(8.0e6)), checkpoint=tmp_path, **kwargs)
+    with pytest.raises(ValueError, match=r"batch shapes do not broadcast"):
+        aj.sweep(**TORQUED, torque=aj.GravityGradient(aj.CircularOrbit(np.ones(3) * 7e6)), **kwargs)

@@ -44,6 +44,11 @@ def test_non_physical_inertia(moments, message):
         aj.Inertia(*moments)
 
 
+def test_complex_moments_are_refused_at_construction():
+    with pytest.raises(ValueError, match=r"Inertia.Ix must be real, got \(1\+1j\)"):
+        aj.Inertia(1 + 1j, 1.0, 1.0)
+
+
 def test_flat_plate_is_allowed():
     aj.Inertia(1.0, 2.0, 3.0)  # Ix + Iy = Iz exactly: a lamina
 

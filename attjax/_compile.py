@@ -1,0 +1,59 @@
+"""How the integration loop is compiled on a CPU: the one place with XLA options.
+
+Measured on a 2-core AVX-512 CPU with B1/B2 of scripts/bench.py: letting XLA use 512-bit
+vectors and unrolling the steps between two samples take RK4 from 6.3e7 to 1.1e8
+body-steps/s. Unrolling the scan that stacks samples, or differentiating unrolled loops,
+multiplies compile time by 30 (0.3 s -> 9 s), so neither is done. XLA accepts compiler
+options only on a top-level jit: under the caller's ``jit``, ``grad`` or ``vmap`` (any
+traced input) the plain program runs, without unrolling.
+"""
+
+import functools
+
+import jax
+
+_CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
+
+
+@functools.cache
+def cpu_compiler_options():
+    """``_CPU_OPTIONS`` where the backend is a CPU and this jaxlib accepts them, else ``{}``."""
+    if jax.default_backend() == "cpu":
+        try:
+            jax.jit(lambda x: x + 1, compiler_options=_CPU_OPTIONS).lower(1.0).compile()
+            return _CPU_OPTIONS
+        except Exception:  # an XLA without the option: plain compilation is correct, only slower
+            pass
+    return {}
+
+
+def unroll_for(every, most):
+    """Steps unrolled between two samples: the largest divisor of ``every`` up to ``most``
+    (an unroll that divides the loop is best: 5 beats 4 for 10 steps)."""
+    return max(d for d in range(1, most + 1) if every % d == 0)
+
+
+def is_traced(tree):
+    return any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
+
+
+class LoopCompiler:
+    """``fn`` jitted twice: plainly (``plain``) and with the CPU options (``tuned()``)."""
+
+    def __init__(self, fn, static_argnames):
+        self.fn, self.static_argnames = fn, static_argnames
+        self.plain = jax.jit(fn, static_argnames=static_argnames)
+
+    @functools.cached_property
+    def _tuned(self):
+        options = cpu_compiler_options()
+        if not options:
+            return self.plain
+        return jax.jit(self.fn, static_argnames=self.static_argnames, compiler_options=options)
+
+    def __call__(self, *args, every, most, **static):
+        """Run ``fn(*args, unroll=..., **static)``: tuned and unrolled (``unroll_for(every,
+        most)``) at top level, plain and not unrolled inside the caller's transformations."""
+        if is_traced(args):
+            return self.plain(*args, unroll=1, **static)
+        return self._tuned(*args, unroll=unroll_for(every, most), **static)

@@ -1,0 +1,79 @@
+"""Independent references for torqued bodies: Basilisk (the AVS Lab's simulator: hub with
+products of inertia and its GravityGradientEffector on the same orbit) and scipy DOP853."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from test_torques import INCLINED, TENSOR, TUMBLE
+
+import attjax as aj
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+import basilisk_reference  # noqa: E402
+
+HORIZON = 6000.0
+SAMPLES = np.arange(0.0, HORIZON + 1, 600.0)
+
+
+def dop853_reference():
+    """Euler's equations and q' = Omega(omega) q / 2 with the torque from the position
+    (3 mu / |r|^5 r_B x J r_B), written here in numpy, at rtol 2.5e-14 (the torques notes: 1e-14 relative)."""
+    J = np.asarray(TENSOR.matrix)
+    J_inverse = np.linalg.inv(J)
+    position = lambda t: np.asarray(INCLINED.position(t))  # noqa: E731
+
+    def f(t, y):
+        w, q = y[:3], y[3:]
+        A = np.asarray(aj.quaternion_to_matrix(q / np.linalg.norm(q)))
+        r = A @ position(t)
+        tau = 3 * aj.EARTH_MU / np.linalg.norm(r) ** 5 * np.cross(r, J @ r)
+        p, qq, rr = w
+        Omega = np.array([[0, rr, -qq, p], [-rr, 0, p, qq], [qq, -p, 0, rr], [-p, -qq, -rr, 0]])
+        return np.concatenate([J_inverse @ (tau - np.cross(w, J @ w)), 0.5 * Omega @ q])
+
+    y0 = np.concatenate([TUMBLE.omega, TUMBLE.q])
+    sol = solve_ivp(f, (0, HORIZON), y0, method="DOP853", t_eval=SAMPLES, rtol=2.5e-14, atol=1e-18)
+    return sol.y[:3].T, np.asarray(aj.quaternion_to_matrix(sol.y[3:].T))
+
+
+@pytest.mark.skipif(not basilisk_reference.available(), reason="Basilisk (bsk) is not installed")
+def test_attjax_matches_basilisk_and_dop853_under_gravity_gradient():
+    omega_ref, A_ref = dop853_reference()
+    orbit = dict(radius=7.0e6, inclination=0.5, raan=0.3, arg_lat0=0.1)
+    # Basilisk's RKF78 restarts at the task step, which sets its accuracy (torques notes)
+    t_b, omega_b, A_b, _ = basilisk_reference.simulate(
+        TENSOR.matrix,
+        TUMBLE.omega,
+        aj.quaternion_to_matrix(TUMBLE.q),
+        dt=0.5,
+        n_steps=12_000,
+        save_every=1200,
+        integrator="rkf78",
+        **orbit,
+    )
+    np.testing.assert_allclose(t_b, SAMPLES)
+    t, traj = aj.propagate(
+        TUMBLE, TENSOR, dt=0.5, n_steps=12_000, save_every=1200, torque=aj.GravityGradient(INCLINED)
+    )
+    A = np.asarray(aj.attitude_matrix(traj))
+    basilisk_error = np.abs(A_b - A_ref).max()
+    attjax_error = np.abs(A - A_ref).max()
+    # Basilisk at this task step: 1e-13 in the notes, measured 7e-14 (its flown orbit stays
+    # within 4e-7 m of the analytic one); attjax's RK4 at 0.5 s: 1.1e-12 at 1 s / 2^4 = 7e-14,
+    # measured 6e-14. Both sit at the rounding floor of 12,000 steps.
+    assert basilisk_error < 2e-13
+    assert attjax_error < 2e-13
+    np.testing.assert_allclose(A, A_b, rtol=0, atol=basilisk_error + attjax_error)
+    np.testing.assert_allclose(traj.omega, omega_b, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(traj.omega, omega_ref, rtol=0, atol=1e-15)
+
+
+def test_mrp_conversions_round_trip(rng):
+    for q in rng.normal(size=(5, 4)):
+        A = np.asarray(aj.quaternion_to_matrix(q / np.linalg.norm(q)))
+        np.testing.assert_allclose(
+            basilisk_reference.mrp_to_matrix(basilisk_reference.matrix_to_mrp(A)), A, atol=1e-14
+        )
