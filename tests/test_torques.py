@@ -135,7 +135,7 @@ def test_jacobi_integral_drifts_only_at_rk4_order():
     order = np.polyfit(np.log(dts), np.log(worst), 1)[0]
     secular_order = np.polyfit(np.log(dts), np.log(np.abs(slopes)), 1)[0]
     # RK4's global order is 4; on this near-linear libration its energy error is O(h^5)
-    # (|R(i w h)|^2 = 1 - (w h)^6 / 72): measured 4.6-4.9 for both
+    # (|R(i w h)|^2 = 1 - (w h)^6 / 72): measured 4.84 and 4.89
     assert 3.8 < order < 5.2, order
     assert 3.8 < secular_order < 5.2, secular_order
     assert worst[-1] < 1e-8
@@ -172,7 +172,7 @@ def test_three_representations_agree_under_gravity_gradient():
     _, euler = aj.propagate(aj.to_euler(TUMBLE), TENSOR, **kw)
     _, andoyer = aj.propagate(aj.to_andoyer(TUMBLE, TENSOR), TENSOR, **kw)
     A = aj.attitude_matrix(quaternion)
-    # three integrations of one motion at dt = 1 s over 6000 s: measured 7e-12 apart
+    # three integrations of one motion at dt = 1 s over 6000 s: measured 5e-12 apart
     for other in (euler, aj.to_quaternion(andoyer, TENSOR)):
         np.testing.assert_allclose(aj.attitude_matrix(other), A, rtol=0, atol=1e-9)
         np.testing.assert_allclose(other.omega, quaternion.omega, rtol=0, atol=1e-12)
@@ -300,10 +300,12 @@ def test_batched_orbits_equal_single_runs():
     kw = dict(dt=2.0, n_steps=500, save_every=500)
     _, batch = aj.propagate(TUMBLE, TENSOR, torque=aj.GravityGradient(orbits), **kw)
     assert batch.omega.shape == (3, 2, 3)
+    mapped = jax.jit(jax.vmap(_final_for_radius))(jnp.asarray(radii))  # the caller's jit and vmap
     for i, radius in enumerate(radii):
         single = _final_for_radius(radius)
         np.testing.assert_allclose(batch.omega[i, -1], single[:3], rtol=0, atol=1e-16)
         np.testing.assert_allclose(batch.q[i, -1], single[3:], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(mapped[i], single, rtol=0, atol=1e-14)
 
 
 # --- diffrax -------------------------------------------------------------------------
