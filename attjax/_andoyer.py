@@ -39,7 +39,7 @@ from ._checks import first_bad, where_text
 from ._inertia import Inertia, validate_inertia
 from ._pytree import pytree_dataclass
 from ._quaternion import QuaternionState
-from ._rotations import quaternion_to_matrix, rotation_chain
+from ._rotations import components, quaternion_to_matrix, rotation_chain
 from ._state import (
     Representation,
     State,
@@ -53,7 +53,7 @@ from ._state import (
     validate_fields,
 )
 from ._tensor import InertiaTerms, principal_axes, to_body, to_principal
-from ._vector_field import as_dynamics, evaluate_rhs, sum_potentials, sum_torques
+from ._vector_field import TorqueTerms, as_dynamics, evaluate_rhs
 
 FIELDS = ("G", "L", "H", "g", "l", "h")
 
@@ -127,16 +127,10 @@ class AndoyerTerms:
         self.dynamics, self.axes, self.n = dynamics, axes, n
         self.principal, self.frame = _principal(dynamics.inertia)
         self.inverse = (1 / self.principal.Ix, 1 / self.principal.Iy, 1 / self.principal.Iz)
-        # each torque is a potential or a force, evaluated on rows (built-ins) or vmap-ed
-        self.potentials, self.forces = ([], []), ([], [])
+        # each torque enters as a potential (when it has one) or a force
         inertia = InertiaTerms(dynamics.inertia)
-        if dynamics.torque is not None:
-            for term, term_axes in zip(dynamics.torque.terms, axes.torque.terms, strict=True):
-                kind = self.potentials if hasattr(term, "potential") else self.forces
-                if hasattr(term, "rows"):
-                    kind[0].append(term.rows(inertia))
-                else:
-                    kind[1].append((term, term_axes))
+        self.potentials = TorqueTerms.of(dynamics, axes, n, inertia, lambda term: hasattr(term, "potential"))
+        self.forces = TorqueTerms.of(dynamics, axes, n, inertia, lambda term: not hasattr(term, "potential"))
 
     def body_state(self, state):
         """The body-frame ``QuaternionState`` (stacked fields) of Andoyer variables."""
@@ -145,21 +139,13 @@ class AndoyerTerms:
     def potential(self, t, state):
         """The total potential of the conservative torques, ``(n,)``."""
         body = self.body_state(state)
-        q = tuple(body.q[..., i] for i in range(4))
-        total = sum(term.potential(t, q) for term in self.potentials[0])
-        if self.potentials[1]:
-            total = total + sum_potentials(self.potentials[1], t, body, self.dynamics, self.axes)
-        return total
+        return self.potentials.potential(t, lambda: components(body.q), lambda: body)
 
     def force(self, t, state):
         """The total non-conservative torque in body components, ``(n, 3)``."""
         body = self.body_state(state)
-        q = tuple(body.q[..., i] for i in range(4))
-        omega = tuple(body.omega[..., i] for i in range(3))
-        total = [term(t, omega, q) for term in self.forces[0]]
-        if self.forces[1]:
-            total.append(sum_torques(self.forces[1], t, body, self.dynamics, self.axes, self.n))
-        return jnp.stack([sum(parts) for parts in zip(*total, strict=True)], -1)
+        tau = self.forces.torque(t, components(body.omega), lambda: components(body.q), lambda: body)
+        return jnp.stack(tau, -1)
 
 
 def _principal(inertia):
@@ -178,7 +164,7 @@ def _body_state(state, principal, frame):
 
 def _derivative(t, state, terms):
     rates = list(_free_derivative(state, terms.inverse))
-    if any(terms.potentials):
+    if terms.potentials:
 
         def potential(*fields):
             return jnp.sum(
@@ -191,7 +177,7 @@ def _derivative(t, state, terms):
         for k in range(3):
             rates[k] = rates[k] - dV[k + 3]
             rates[k + 3] = rates[k + 3] + dV[k]
-    if any(terms.forces):
+    if terms.forces:
         tau = terms.force(t, state)
         momentum = terms.principal.moments * _rates_of(state, terms.principal)
         attitude = quaternion_to_matrix(_quaternion_of(state))

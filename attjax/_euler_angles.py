@@ -23,7 +23,7 @@ import numpy as np
 from ._checks import first_bad, where_text
 from ._pytree import pytree_dataclass
 from ._quaternion import QuaternionState
-from ._rotations import matrix_to_zxz, quaternion_to_matrix, zxz_to_matrix, zxz_to_quaternion
+from ._rotations import components, matrix_to_zxz, quaternion_to_matrix, zxz_to_matrix, zxz_to_quaternion
 from ._state import (
     Representation,
     State,
@@ -87,8 +87,7 @@ def _derivative(t, state, terms):
     phi_dot = _precession_rate(state.omega, state.angles)
 
     def quaternion():
-        q = zxz_to_quaternion(jnp.stack(state.angles, -1))
-        return tuple(q[..., i] for i in range(4))
+        return components(zxz_to_quaternion(jnp.stack(state.angles, -1)))
 
     def body_state():
         return unchecked(QuaternionState, omega=jnp.stack(state.omega, -1), q=jnp.stack(quaternion(), -1))

@@ -48,6 +48,7 @@ from ._inertia import validate_inertia
 from ._numerics import safe_div, safe_sqrt
 from ._quaternion import QuaternionState, validate_quaternion_state
 from ._rotations import (
+    components,
     matrix_to_quaternion,
     multiply_components,
     quaternion_to_matrix,
@@ -172,7 +173,6 @@ def _exact(omega0, q0, moments, t):
     alpha, beta = jnp.sqrt(J1 / jnp.abs(J31)), jnp.sqrt(J2 / jnp.abs(J32))
     psi0 = jnp.arctan2(alpha * jnp.cos(phi0), beta * jnp.sin(phi0))
     Z_0 = zxz_to_matrix(jnp.stack([jnp.zeros_like(theta0), theta0, psi0], -1))
-    components = lambda x: tuple(x[..., i] for i in range(x.shape[-1]))  # noqa: E731
     body = dict(
         k2=k2,
         kp2=kp2,

@@ -151,10 +151,6 @@ class SweepSummaries:
     partial_block = True
     max_unroll = 10  # measured on B3: 10 unrolled steps per sample cost 1.25x the bare run, 5 cost 1.48x
 
-    @staticmethod
-    def _rigid(terms):
-        return terms.free
-
     def _nutation(self, terms, omega, rates, t):
         """``(theta, theta')`` from the total momentum ``M = J omega + h`` and ``M'``."""
         I = terms.dynamics.inertia
@@ -186,7 +182,7 @@ class SweepSummaries:
         if h0 is not None:
             M0 = tuple(m + x for m, x in zip(M0, h0, strict=True))
         acc["M0"] = jnp.sqrt(sum(g * g for g in M0))
-        if self._rigid(terms):
+        if terms.free:
             acc["cos_scale"] = cos_scale = I.Iz / acc["M0"]
             acc["theta"] = jnp.arccos(jnp.clip(cos_scale * r, -1, 1))
             acc["theta_rate"] = -safe_div(cos_scale * f[2], safe_sqrt(1 - (cos_scale * r) ** 2))
@@ -207,7 +203,7 @@ class SweepSummaries:
         count = acc["r_maxima"] + is_max
         terms = field.terms
         out = {"M0": acc["M0"]}
-        if self._rigid(terms):
+        if terms.free:
             out["cos_scale"] = cos_scale = acc["cos_scale"]
             theta = jnp.arccos(jnp.clip(cos_scale * rn, -1, 1))
             theta_rate = -safe_div(cos_scale * f, safe_sqrt(1 - (cos_scale * rn) ** 2))
@@ -272,7 +268,7 @@ class SweepSummaries:
             a - b
             for a, b in zip(total_inertial(y.omega, y.q, h_end), total_inertial(omega0, q0, h0), strict=True)
         ]
-        if self._rigid(terms):
+        if terms.free:
             cos_scale = acc["cos_scale"]
             nutation_min = jnp.arccos(jnp.clip(cos_scale * acc["r_max"], -1, 1))
             nutation_max = jnp.arccos(jnp.clip(cos_scale * acc["r_min"], -1, 1))

@@ -105,6 +105,12 @@ def matrix_to_zxz(A):
     return jnp.stack([phi, theta, psi], axis=-1)
 
 
+def components(x):
+    """The components of ``x`` along its last axis, as a tuple of arrays."""
+    x = jnp.asarray(x)
+    return tuple(x[..., i] for i in range(x.shape[-1]))
+
+
 def quaternion_multiply(a, b):
     """Quaternion product with ``A(a * b) = A(a) @ A(b)`` (scalar-last).
 
@@ -112,7 +118,6 @@ def quaternion_multiply(a, b):
     >>> quaternion_multiply(jnp.array([0.0, 0, 0, 1]), jnp.array([0.6, 0, 0, 0.8])).tolist()
     [0.6, 0.0, 0.0, 0.8]
     """
-    components = lambda q: tuple(q[..., i] for i in range(4))  # noqa: E731
     return jnp.stack(multiply_components(components(a), components(b)), -1)
 
 

@@ -317,27 +317,29 @@ def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, reco
 
 
 def _dynamics_description(spec):
-    """What pins the torques and rotor momentum in a checkpoint's manifest: their structure
-    (function names included) and a fingerprint of every array."""
+    """What pins the torques and rotor momentum in a checkpoint's manifest: the terms by name
+    (functions by their qualified name: a different function refuses to resume, the same one
+    in a new process resumes) and every array by its path and fingerprint."""
     out = {}
     for name in ("torque", "rotor_momentum"):
         value = getattr(spec, name)
         if value is None:
             continue
-        leaves, treedef = jax.tree_util.tree_flatten(value)
+        terms = value.terms if hasattr(value, "terms") else (value,)
+        leaves = jax.tree_util.tree_flatten_with_path(value)[0]
         out[name] = {
-            "structure": _describe(treedef, value),
-            "arrays": [fingerprint(np.asarray(x)) for x in leaves],
+            "terms": [_qualified_name(term) for term in terms],
+            "arrays": {jax.tree_util.keystr(path): fingerprint(np.asarray(x)) for path, x in leaves},
         }
     return out
 
 
-def _describe(treedef, value):
-    names = [
-        f"{getattr(t, '__module__', '')}.{getattr(t, '__qualname__', type(t).__name__)}"
-        for t in (value.terms if hasattr(value, "terms") else (value,))
-    ]
-    return f"{treedef}; terms: {', '.join(names)}"
+def _qualified_name(obj):
+    """``module.qualname`` of a function, of a model's class, or of a partial's function."""
+    target = getattr(obj, "func", obj)
+    if not hasattr(target, "__qualname__"):
+        target = type(target)
+    return f"{target.__module__}.{target.__qualname__}"
 
 
 def _devices(devices):

@@ -10,7 +10,7 @@ import numpy as np
 from ._checks import check_finite, concrete, first_bad, where_text
 from ._inertia import BodyInertia, Inertia
 from ._pytree import pytree_dataclass, unchecked
-from ._rotations import matrix_to_quaternion, multiply_components, quaternion_to_matrix
+from ._rotations import components, matrix_to_quaternion, multiply_components, quaternion_to_matrix
 
 SYMMETRY_TOLERANCE = 1e-12  # |J - J^T| relative to the largest component
 
@@ -94,7 +94,7 @@ def validate_tensor(tensor):
         )
 
 
-def symmetric_components(matrix):
+def symmetriccomponents(matrix):
     """``(xx, yy, zz, xy, xz, yz)`` of the symmetric part of ``matrix`` ``(..., 3, 3)``."""
     J = jnp.asarray(matrix)
     off = lambda i, j: 0.5 * (J[..., i, j] + J[..., j, i])  # noqa: E731
@@ -122,7 +122,7 @@ class InertiaTerms:
             Ix, Iy, Iz = self.moments
             self.differences = (Iz - Iy, Ix - Iz, Iy - Ix)
         else:
-            self.tensor = symmetric_components(inertia.matrix)
+            self.tensor = symmetriccomponents(inertia.matrix)
 
     def times(self, v):
         if self.principal:
@@ -180,7 +180,7 @@ def principal_axes(inertia):
         return inertia, identity
     if not isinstance(inertia, InertiaTensor):
         raise TypeError(f"expected an attjax.Inertia or attjax.InertiaTensor, got {type(inertia).__name__}")
-    xx, yy, zz, xy, xz, yz = symmetric_components(inertia.matrix)
+    xx, yy, zz, xy, xz, yz = symmetriccomponents(inertia.matrix)
     J = jnp.stack([jnp.stack(r, -1) for r in ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))], -2)
     w, V = jnp.linalg.eigh(J)  # J = V diag(w) V^T; columns are the principal axes
     candidates = V[..., :, _PERMUTATIONS]  # (..., 3, 6, 3): column k of candidate c
@@ -204,17 +204,13 @@ def principal_axes(inertia):
     ), matrix_to_quaternion(R)
 
 
-def _components(x):
-    return tuple(x[..., i] for i in range(x.shape[-1]))
-
-
 def to_principal(frame, omega, q):
     """Body-frame ``(omega, q)`` in the principal frame of ``principal_axes``' ``frame``:
     ``omega_P = A(frame) omega``, ``q_P = frame * q`` (any batch; either may be ``None``)."""
     if omega is not None:
         omega = jnp.einsum("...ij,...j->...i", quaternion_to_matrix(frame), omega)
     if q is not None:
-        q = jnp.stack(multiply_components(_components(frame), _components(q)), -1)
+        q = jnp.stack(multiply_components(components(frame), components(q)), -1)
     return omega, q
 
 
@@ -224,5 +220,5 @@ def to_body(frame, omega, q):
         omega = jnp.einsum("...ji,...j->...i", quaternion_to_matrix(frame), omega)
     if q is not None:
         conj = frame * jnp.array([-1.0, -1.0, -1.0, 1.0], frame.dtype)
-        q = jnp.stack(multiply_components(_components(conj), _components(q)), -1)
+        q = jnp.stack(multiply_components(components(conj), components(q)), -1)
     return omega, q

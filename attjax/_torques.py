@@ -36,14 +36,10 @@ import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_last_axis, concrete, first_bad, where_text
 from ._pytree import batch_shape_of, flatten_batch, is_pytree, pytree_dataclass
-from ._rotations import cross_components, rotate_components
+from ._rotations import components, rotate_components
 from ._tensor import InertiaTerms
 
 EARTH_MU = 3.986004418e14  # m^3 / s^2
-
-
-def _cross(a, b):
-    return jnp.stack(cross_components(_components(a), _components(b)), -1)
 
 
 class TorqueModel:
@@ -87,14 +83,16 @@ class TorqueSum(TorqueModel):
         return broadcast_batch({_name(term): batch_shape_of(term) for term in self.terms})
 
     def flatten_batch(self, batch, n):
-        pairs = [flatten_batch(term, batch, n) if is_pytree(term) else (term, None) for term in self.terms]
-        return TorqueSum([p[0] for p in pairs]), TorqueSum.axes([p[1] for p in pairs], self)
+        """``(rows, axes)`` (see ``_pytree.flatten_batch``); a static term stands for itself in both."""
+        pairs = [flatten_batch(term, batch, n) if is_pytree(term) else (term, term) for term in self.terms]
+        return _sum_of(p[0] for p in pairs), _sum_of(p[1] for p in pairs)
 
-    @staticmethod
-    def axes(term_axes, like):
-        axes = object.__new__(TorqueSum)
-        axes.terms = tuple(a if is_pytree(t) else t for a, t in zip(term_axes, like.terms, strict=True))
-        return axes
+
+def _sum_of(terms):
+    """A ``TorqueSum`` of ``terms`` as they are (no checks: the axes trees of ``flatten_batch``)."""
+    total = object.__new__(TorqueSum)
+    total.terms = tuple(terms)
+    return total
 
 
 def _flatten_sum(total):
@@ -104,9 +102,7 @@ def _flatten_sum(total):
 
 
 def _unflatten_sum(static, dynamic):
-    total = object.__new__(TorqueSum)
-    total.terms = tuple(s if s is not None else d for s, d in zip(static, dynamic, strict=True))
-    return total
+    return _sum_of(s if s is not None else d for s, d in zip(static, dynamic, strict=True))
 
 
 jax.tree_util.register_pytree_node(TorqueSum, _flatten_sum, _unflatten_sum)
@@ -192,7 +188,7 @@ class CircularOrbit:
     def velocity(self, t):
         """Velocity (m/s, inertial), ``R n h_hat x r_hat``, ``(..., 3)``."""
         scale = (jnp.asarray(self.radius) * self.mean_motion)[..., None]
-        return scale * _cross(jnp.broadcast_to(self.normal(), self.radial(t).shape), self.radial(t))
+        return scale * jnp.cross(jnp.broadcast_to(self.normal(), self.radial(t).shape), self.radial(t))
 
     def frame(self, t):
         """The local orbit frame's attitude ``A_ON`` (inertial to orbit), ``(..., 3, 3)``: rows
@@ -200,12 +196,7 @@ class CircularOrbit:
         (nadir, yaw). A body whose attitude is ``A_BO A_ON`` has ``A_BO`` relative to it."""
         r = self.radial(t)
         h = jnp.broadcast_to(self.normal(), r.shape)
-        return jnp.stack([_cross(h, r), -h, -r], -2)
-
-
-def _components(x):
-    x = jnp.asarray(x)
-    return tuple(x[..., i] for i in range(x.shape[-1]))
+        return jnp.stack([jnp.cross(h, r), -h, -r], -2)
 
 
 def _orbit_plane(orbit):
@@ -277,13 +268,13 @@ class GravityGradient(TorqueModel):
 
 def _unit(q):
     q = jnp.asarray(q)
-    return _components(q / jnp.linalg.norm(q, axis=-1, keepdims=True))
+    return components(q / jnp.linalg.norm(q, axis=-1, keepdims=True))
 
 
 class _ConstantTorqueRows:
     def __init__(self, model):
-        self.body = None if model.body is None else _components(model.body)
-        self.inertial = None if model.inertial is None else _components(model.inertial)
+        self.body = None if model.body is None else components(model.body)
+        self.inertial = None if model.inertial is None else components(model.inertial)
 
     def __call__(self, t, omega, q):
         total = (0.0, 0.0, 0.0)

@@ -18,7 +18,7 @@ import numpy as np
 from ._checks import broadcast_batch, check_finite, check_last_axis, concrete
 from ._inertia import Inertia, euler_coefficients, euler_equations, validate_inertia
 from ._pytree import flatten_batch
-from ._rotations import cross_components
+from ._rotations import components, cross_components
 from ._state import from_rows, representation_of, to_rows
 from ._tensor import InertiaTerms
 from ._torques import as_torque, check_torque_output
@@ -48,7 +48,7 @@ class Dynamics:
         self.inertia = inertia
         self.torque = as_torque(torque)
         self.rotor_momentum = _rotor(rotor_momentum)
-        self.batch_shape  # noqa: B018 (shapes must broadcast)
+        broadcast_batch(self.batch_shapes)  # the parts' batch shapes must broadcast
 
     @property
     def batch_shapes(self):
@@ -125,7 +125,7 @@ def _rows(x, batch, n):
     x = jnp.asarray(x)
     if x.shape[:-1] != ():
         x = jnp.broadcast_to(x, (*batch, 3)).reshape(n, 3)
-    return tuple(x[..., i] for i in range(3))
+    return components(x)
 
 
 class EulerTerms:
@@ -141,17 +141,10 @@ class EulerTerms:
     def __init__(self, dynamics, axes, batch, n):
         self.dynamics, self.axes, self.batch, self.n = dynamics, axes, batch, n
         self.inertia = InertiaTerms(dynamics.inertia)
-        self.principal = self.inertia.principal
         self.free = dynamics.torque is None and dynamics.rotor_momentum is None
-        if self.principal:
+        if self.inertia.principal:
             self.coefficients = euler_coefficients(dynamics.inertia)
-        self.fast, self.vmapped = [], []
-        if dynamics.torque is not None:
-            for term, term_axes in zip(dynamics.torque.terms, axes.torque.terms, strict=True):
-                if hasattr(term, "rows"):
-                    self.fast.append(term.rows(self.inertia))
-                else:
-                    self.vmapped.append((term, term_axes))
+        self.torques = TorqueTerms.of(dynamics, axes, n, self.inertia)
 
     def rotor(self, t):
         """``(h, h')`` at ``t`` as component tuples, or ``(None, None)``."""
@@ -166,27 +159,12 @@ class EulerTerms:
             raise ValueError(f"rotor_momentum(t) must return shape (..., 3), got shape {np.shape(value)}")
         return _rows(value, self.batch, self.n), _rows(rate, self.batch, self.n)
 
-    def torque(self, t, omega, quaternion, body_state):
-        """The total torque as a component tuple, or ``None`` without torques."""
-        if self.dynamics.torque is None:
-            return None
-        total = None
-        if self.fast:
-            q = quaternion()
-            for term in self.fast:
-                tau = term(t, omega, q)
-                total = tau if total is None else tuple(a + b for a, b in zip(total, tau, strict=True))
-        if self.vmapped:
-            tau = sum_torques(self.vmapped, t, body_state(), self.dynamics, self.axes, self.n)
-            total = tau if total is None else tuple(a + b for a, b in zip(total, tau, strict=True))
-        return total
-
     def omega_dot(self, t, omega, quaternion, body_state):
-        if self.free and self.principal:
+        if self.free and self.inertia.principal:
             return euler_equations(omega, self.coefficients)
-        tau = self.torque(t, omega, quaternion, body_state)
+        tau = self.torques.torque(t, omega, quaternion, body_state) if self.torques else None
         h, h_rate = self.rotor(t)
-        if self.principal:
+        if self.inertia.principal:
             # the rigid body's part as in the torque-free case, then (tau - omega x h - h') / I
             rhs = [] if tau is None else [tau]
             if h is not None:
@@ -205,6 +183,43 @@ class EulerTerms:
         if h_rate is not None:
             rhs = tuple(a - b for a, b in zip(rhs, h_rate, strict=True))
         return self.inertia.inverse_times(rhs)
+
+
+class TorqueTerms:
+    """Torques of one run on ``n`` bodies: the built-ins on component rows (their ``rows``),
+    the others ``vmap``-ed over the bodies with each body's own ``Dynamics`` as ``args``."""
+
+    def __init__(self, pairs, inertia, dynamics, axes, n):
+        self.fast = [term.rows(inertia) for term, _ in pairs if hasattr(term, "rows")]
+        self.vmapped = [(term, a) for term, a in pairs if not hasattr(term, "rows")]
+        self.dynamics, self.axes, self.n = dynamics, axes, n
+
+    @classmethod
+    def of(cls, dynamics, axes, n, inertia, keep=lambda term: True):
+        """The ``keep``-ing terms of ``dynamics.torque``, or ``None`` when there are none."""
+        if dynamics.torque is None:
+            return None
+        pairs = [
+            (term, a) for term, a in zip(dynamics.torque.terms, axes.torque.terms, strict=True) if keep(term)
+        ]
+        return cls(pairs, inertia, dynamics, axes, n) if pairs else None
+
+    def torque(self, t, omega, quaternion, body_state):
+        """The total torque as a component tuple; ``quaternion()`` and ``body_state()`` give the
+        attitude as components and the stacked ``QuaternionState``, each made only if needed."""
+        q = quaternion() if self.fast else None
+        parts = [term(t, omega, q) for term in self.fast]
+        if self.vmapped:
+            parts.append(sum_torques(self.vmapped, t, body_state(), self.dynamics, self.axes, self.n))
+        return tuple(sum(c) for c in zip(*parts, strict=True))
+
+    def potential(self, t, quaternion, body_state):
+        """The total potential ``(n,)`` of terms that have one."""
+        q = quaternion() if self.fast else None
+        total = sum(term.potential(t, q) for term in self.fast)
+        if self.vmapped:
+            total = total + sum_potentials(self.vmapped, t, body_state(), self.dynamics, self.axes)
+        return total
 
 
 def unroll_cap(dynamics, representation):

@@ -375,3 +375,33 @@ def test_torques_batched_over_the_grid_equal_single_sweeps(tmp_path):
         aj.sweep(**TORQUED, torque=aj.GravityGradient(aj.CircularOrbit(8.0e6)), checkpoint=tmp_path, **kwargs)
     with pytest.raises(ValueError, match=r"batch shapes do not broadcast"):
         aj.sweep(**TORQUED, torque=aj.GravityGradient(aj.CircularOrbit(np.ones(3) * 7e6)), **kwargs)
+
+
+def test_checkpoint_with_a_function_torque_resumes_in_a_new_process(tmp_path):
+    """The manifest names a function torque by its qualified name, not its address."""
+    script = textwrap.dedent(
+        """
+        import sys, jax
+        jax.config.update("jax_enable_x64", True)
+        import jax.numpy as jnp, attjax as aj
+
+        def drag(t, state, args):
+            return -1e-4 * state.omega
+
+        res = aj.sweep([0.9, 1.1], 0.26, [[0.0246, 0.01, 0.0]], dt=1.0, n_steps=200, chunk_size=1,
+                       torque=drag, checkpoint=sys.argv[1])
+        print(float(res.r_amplitude[1, 0, 0]))
+        """
+    )
+
+    def run():
+        done = subprocess.run(
+            [sys.executable, "-c", script, str(tmp_path)], check=True, capture_output=True, text=True
+        )
+        return done.stdout
+
+    first = run()
+    (tmp_path / "chunks" / "00001.npz").unlink()
+    assert run() == first  # resumed (a refused manifest would raise)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["parameters"]["torque"]["terms"] == ["__main__.drag"]
