@@ -202,21 +202,24 @@ def cast_inputs(dtype, state, dynamics):
 
 def check_step(dt):
     """A concrete step as a numpy scalar, or ``ValueError`` unless it is one finite positive number."""
-    dt = np.asarray(dt)
-    if dt.shape != ():
-        raise ValueError(f"dt must be a scalar, got shape {dt.shape}")
-    check_finite("dt", dt)
+    dt = check_scalar("dt", np.asarray(dt))
     if not dt > 0:
         raise ValueError(f"dt must be positive, got dt={dt}")
     return dt
 
 
 def check_time(name, value):
+    """``ValueError`` unless a concrete ``value`` is one finite number (traced ones pass)."""
     values = concrete(value)
     if values is not None:
-        if values[0].shape != ():
-            raise ValueError(f"{name} must be a scalar, got shape {values[0].shape}")
-        check_finite(name, values[0])
+        check_scalar(name, values[0])
+
+
+def check_scalar(name, value):
+    if value.shape != ():
+        raise ValueError(f"{name} must be a scalar, got shape {value.shape}")
+    check_finite(name, value)
+    return value
 
 
 def positive_int(name, value):

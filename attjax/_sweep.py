@@ -21,7 +21,6 @@ from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._solvers import RK4
 from ._state import representation_of
-from ._torques import as_torque
 from ._vector_field import Dynamics, unchecked_dynamics
 
 SWEEP_FORMAT = "attjax.sweep"
@@ -311,7 +310,7 @@ def _validate(iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, reco
     # The grid with no summaries yet: what every chunk reads its bodies from.
     spec = SweepResult(
         iy, iz, omega, q, float(dt_value), n_steps, summary_every, summaries={},
-        torque=as_torque(torque), rotor_momentum=probe.rotor_momentum,
+        torque=probe.torque, rotor_momentum=probe.rotor_momentum,
     )  # fmt: skip
     return spec, record
 

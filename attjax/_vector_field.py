@@ -121,7 +121,8 @@ def _rotor(h):
 
 
 def _rows(x, batch, n):
-    """Components of ``x`` ``(..., 3)``: scalars when unbatched, else ``(n,)`` rows."""
+    """Components of ``x`` ``(..., 3)`` (a rotor function's value): scalars when unbatched,
+    else broadcast to ``batch`` and flattened to ``(n,)`` rows."""
     x = jnp.asarray(x)
     if x.shape[:-1] != ():
         x = jnp.broadcast_to(x, (*batch, 3)).reshape(n, 3)
@@ -152,7 +153,7 @@ class EulerTerms:
         if h is None:
             return None, None
         if not callable(h):
-            return _rows(h, self.batch, self.n), None
+            return components(h), None  # already laid out by Dynamics.flatten_batch
         t = jnp.asarray(t)
         value, rate = jax.jvp(h, (t,), (jnp.ones_like(t),))
         if np.shape(value)[-1:] != (3,):

@@ -82,6 +82,10 @@ def test_batched_rotor_momenta_equal_single_runs(rng):
         _, one = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=h[i], **kw)
         np.testing.assert_allclose(batch.omega[i], one.omega, rtol=0, atol=1e-16)
         np.testing.assert_allclose(batch.q[i], one.q, rtol=0, atol=1e-14)
+    # a two-axis batch: the rotor momentum is laid out with the state's batch
+    _, grid = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=np.stack([h, -h]), **kw)
+    assert grid.omega.shape == (2, 3, 4, 3)
+    np.testing.assert_allclose(grid.omega[0], batch.omega, rtol=0, atol=1e-16)
 
 
 def _final(h):
