@@ -55,6 +55,7 @@ from ._rotations import zxz_to_quaternion as zxz_to_quaternion
 from ._solvers import RK4 as RK4
 from ._solvers import AbstractSolver as AbstractSolver
 from ._solvers import rk4_step as rk4_step
+from ._splitting import Splitting as Splitting
 from ._state import attitude_matrix as attitude_matrix
 from ._state import body_rates as body_rates
 from ._state import to_andoyer as to_andoyer
@@ -96,6 +97,7 @@ __all__ = [
     "RK4",
     "SINGULAR_AMPLIFICATION",
     "SUMMARY_FIELDS",
+    "Splitting",
     "SweepResult",
     "TorqueSum",
     "andoyer_hamiltonian",

@@ -204,6 +204,15 @@ def _exact(omega0, q0, moments, t):
     return _in_chunks(_evaluate_any, jax.tree.map(lambda x: x[:, None], body), t)
 
 
+def free_flow(omega, q, moments, h):
+    """The exact torque-free map over a time ``h`` (a scalar, of either sign) of ``n`` bodies in
+    their principal frames: ``omega (n, 3)``, ``q (n, 4)``, ``moments (n, 3)``. The returned
+    quaternion keeps the sign nearer ``q``, so a sequence of maps stays continuous."""
+    omega_h, q_h = _exact(omega, q, moments, jnp.reshape(h, (1,)))
+    q_h = q_h[:, 0]
+    return omega_h[:, 0], jnp.where(jnp.sum(q_h * q, -1, keepdims=True) < 0, -q_h, q_h)
+
+
 CHUNK_STATES = 65_536  # states evaluated per loop step: their intermediates stay in cache
 
 

@@ -92,11 +92,12 @@ LOOP = LoopCompiler(_loop, ("rep", "solver", "observer", "n_steps", "batch", "un
 def run(state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None):
     """The compiled loop on ``state0`` (any state type) and a ``Dynamics``, cast and laid out."""
     rep = representation_of(state0)
-    cap = unroll_cap(dynamics, rep)
-    most = observer.max_unroll if cap is None else min(observer.max_unroll, cap)
+    solver = solver or RK4()
+    caps = [c for c in (unroll_cap(dynamics, rep), solver.max_unroll) if c is not None]
+    most = min([observer.max_unroll, *caps])
     return LOOP(
         state0, dynamics, t0, dt, every=observer.every, most=most, rep=rep,
-        solver=solver or RK4(), observer=observer, n_steps=n_steps, batch=batch,
+        solver=solver, observer=observer, n_steps=n_steps, batch=batch,
     )  # fmt: skip
 
 
@@ -125,7 +126,8 @@ def propagate(
 
     Steps run from ``t0``; every ``save_every``-th state is saved, ``t0`` included:
     ``n_saved = n_steps // save_every + 1`` (steps after the last saved sample are not
-    taken). ``save_every=n_steps`` keeps the final state only. ``solver`` is ``RK4()``.
+    taken). ``save_every=n_steps`` keeps the final state only. ``solver`` is ``RK4()`` (the default)
+    or ``Splitting(scheme)``, the exact free flow composed with torque kicks, for long horizons.
 
     Returns ``(t, states)``: ``t`` of shape ``(n_saved,)`` and a state of the same type
     with fields of shape ``(*batch, n_saved, ...)``. The float dtype is that of the
@@ -148,8 +150,10 @@ def propagate(
     if dt_value is not None:
         dt_value = check_step(dt_value[0])
     check_time("t0", t0)
-    if solver is not None and not isinstance(solver, AbstractSolver):
-        raise TypeError(f"solver must be an attjax solver such as attjax.RK4(), got {solver!r}")
+    if solver is not None:
+        if not isinstance(solver, AbstractSolver):
+            raise TypeError(f"solver must be an attjax solver such as attjax.RK4(), got {solver!r}")
+        solver.check(state0)
     dynamics = as_dynamics(inertia, torque, rotor_momentum)
     if rep.check is not None:
         rep.check(state0, dt_value if dt_value is not None else np.nan)

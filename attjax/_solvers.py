@@ -16,6 +16,10 @@ class AbstractSolver:
     """Base of the solvers: ``order`` (of the global error), ``init`` and ``step``."""
 
     order: ClassVar[int]
+    max_unroll: ClassVar[int | None] = None  # the most steps the loop may unroll (None: no cap)
+
+    def check(self, state0):
+        """Raise if this solver cannot propagate ``state0`` (a concrete or traced state)."""
 
     def init(self, field, t0, y0, args, dt):
         return None

@@ -94,7 +94,7 @@ def validate_tensor(tensor):
         )
 
 
-def symmetriccomponents(matrix):
+def symmetric_components(matrix):
     """``(xx, yy, zz, xy, xz, yz)`` of the symmetric part of ``matrix`` ``(..., 3, 3)``."""
     J = jnp.asarray(matrix)
     off = lambda i, j: 0.5 * (J[..., i, j] + J[..., j, i])  # noqa: E731
@@ -122,7 +122,7 @@ class InertiaTerms:
             Ix, Iy, Iz = self.moments
             self.differences = (Iz - Iy, Ix - Iz, Iy - Ix)
         else:
-            self.tensor = symmetriccomponents(inertia.matrix)
+            self.tensor = symmetric_components(inertia.matrix)
 
     def times(self, v):
         if self.principal:
@@ -180,7 +180,7 @@ def principal_axes(inertia):
         return inertia, identity
     if not isinstance(inertia, InertiaTensor):
         raise TypeError(f"expected an attjax.Inertia or attjax.InertiaTensor, got {type(inertia).__name__}")
-    xx, yy, zz, xy, xz, yz = symmetriccomponents(inertia.matrix)
+    xx, yy, zz, xy, xz, yz = symmetric_components(inertia.matrix)
     J = jnp.stack([jnp.stack(r, -1) for r in ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))], -2)
     w, V = jnp.linalg.eigh(J)  # J = V diag(w) V^T; columns are the principal axes
     candidates = V[..., :, _PERMUTATIONS]  # (..., 3, 6, 3): column k of candidate c

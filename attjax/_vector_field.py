@@ -160,29 +160,40 @@ class EulerTerms:
             raise ValueError(f"rotor_momentum(t) must return shape (..., 3), got shape {np.shape(value)}")
         return _rows(value, self.batch, self.n), _rows(rate, self.batch, self.n)
 
+    @property
+    def kick_uses_rates(self):
+        """Whether ``kick_rate`` depends on ``omega``: a rotor's ``omega x h`` does, and so may a
+        torque of one's own; the built-in torques depend on the attitude and time only."""
+        return self.dynamics.rotor_momentum is not None or bool(self.torques and self.torques.vmapped)
+
+    def kick_rate(self, t, omega, quaternion, body_state):
+        """``J^-1 (tau - omega x h - h')``: ``omega'`` from all but the free rigid body (the
+        splittings' kick), as a component tuple, or ``None`` when torque-free and rotor-free."""
+        drive = self.drive(t, omega, quaternion, body_state)
+        return None if drive is None else self.inertia.inverse_times(drive)
+
+    def drive(self, t, omega, quaternion, body_state):
+        """``tau - omega x h - h'`` as a component tuple, or ``None`` when there is none."""
+        tau = self.torques.torque(t, omega, quaternion, body_state) if self.torques else None
+        h, h_rate = self.rotor(t)
+        parts = [] if tau is None else [tau]
+        if h is not None:
+            parts.append(tuple(-x for x in cross_components(omega, h)))
+        if h_rate is not None:
+            parts.append(tuple(-x for x in h_rate))
+        return tuple(sum(p) for p in zip(*parts, strict=True)) if parts else None
+
     def omega_dot(self, t, omega, quaternion, body_state):
         if self.free and self.inertia.principal:
             return euler_equations(omega, self.coefficients)
-        tau = self.torques.torque(t, omega, quaternion, body_state) if self.torques else None
-        h, h_rate = self.rotor(t)
+        drive = self.drive(t, omega, quaternion, body_state)
         if self.inertia.principal:
             # the rigid body's part as in the torque-free case, then (tau - omega x h - h') / I
-            rhs = [] if tau is None else [tau]
-            if h is not None:
-                rhs.append(tuple(-x for x in cross_components(omega, h)))
-            if h_rate is not None:
-                rhs.append(tuple(-x for x in h_rate))
-            rhs = tuple(sum(parts) for parts in zip(*rhs, strict=True))
             base = euler_equations(omega, self.coefficients)
-            return tuple(b + c * k for b, c, k in zip(base, rhs, self.inertia.inverse, strict=True))
-        momentum = self.inertia.times(omega)
-        if h is not None:
-            momentum = tuple(m + x for m, x in zip(momentum, h, strict=True))
-        rhs = tuple(-x for x in cross_components(omega, momentum))
-        if tau is not None:
-            rhs = tuple(a + b for a, b in zip(rhs, tau, strict=True))
-        if h_rate is not None:
-            rhs = tuple(a - b for a, b in zip(rhs, h_rate, strict=True))
+            return tuple(b + c * k for b, c, k in zip(base, drive, self.inertia.inverse, strict=True))
+        rhs = tuple(-x for x in self.inertia.cross_times(omega))
+        if drive is not None:
+            rhs = tuple(a + b for a, b in zip(rhs, drive, strict=True))
         return self.inertia.inverse_times(rhs)
 
 

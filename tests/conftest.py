@@ -7,6 +7,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
 
 import attjax as aj  # noqa: E402
 
@@ -47,3 +48,33 @@ def seed_asymmetric():
 
 def as_state(omega, q):
     return aj.QuaternionState(jnp.asarray(omega, jnp.float64), jnp.asarray(q, jnp.float64))
+
+
+def attitude_matrix_np(q):
+    """``A(q)`` (inertial to body) of a scalar-last unit quaternion, in numpy (for references)."""
+    v, s = q[:3], q[3]
+    cross = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return (s * s - v @ v) * np.eye(3) + 2 * np.outer(v, v) - 2 * s * cross
+
+
+def dop853_reference(state, J, orbit, samples, rotor=None, damping=0.0):
+    """scipy DOP853 at rtol 2.5e-14 (the torques notes: 1e-14 relative) on Euler's equations,
+    ``J w' = tau - w x (J w + h)`` with ``q' = Omega(w) q / 2``, written here in numpy: gravity
+    gradient from the position (``3 mu / |r|^5 r_B x J r_B``) on ``orbit``, a constant rotor
+    momentum ``h`` and a damping torque ``-damping w``. Returns ``(omega, A)`` at ``samples``."""
+    J = np.asarray(J, float)
+    J_inverse = np.linalg.inv(J)
+    h = np.zeros(3) if rotor is None else np.asarray(rotor, float)
+    times = np.asarray(samples, float)
+
+    def f(t, y):
+        w, q = y[:3], y[3:]
+        r = attitude_matrix_np(q / np.linalg.norm(q)) @ np.asarray(orbit.position(t))
+        tau = 3 * aj.EARTH_MU / np.linalg.norm(r) ** 5 * np.cross(r, J @ r) - damping * w
+        p, qq, rr = w
+        Omega = np.array([[0, rr, -qq, p], [-rr, 0, p, qq], [qq, -p, 0, rr], [-p, -qq, -rr, 0]])
+        return np.concatenate([J_inverse @ (tau - np.cross(w, J @ w + h)), 0.5 * Omega @ q])
+
+    y0 = np.concatenate([np.asarray(state.omega), np.asarray(state.q)])
+    sol = solve_ivp(f, (0, times[-1]), y0, method="DOP853", t_eval=times, rtol=2.5e-14, atol=1e-18)
+    return sol.y[:3].T, np.stack([attitude_matrix_np(q / np.linalg.norm(q)) for q in sol.y[3:].T])

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from test_torques import INCLINED, TENSOR, TUMBLE
 
 import attjax as aj
+from conftest import dop853_reference
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import basilisk_reference  # noqa: E402
@@ -18,30 +18,9 @@ HORIZON = 6000.0
 SAMPLES = np.arange(0.0, HORIZON + 1, 600.0)
 
 
-def dop853_reference():
-    """Euler's equations and q' = Omega(omega) q / 2 with the torque from the position
-    (3 mu / |r|^5 r_B x J r_B), written here in numpy, at rtol 2.5e-14 (the torques notes: 1e-14 relative)."""
-    J = np.asarray(TENSOR.matrix)
-    J_inverse = np.linalg.inv(J)
-    position = lambda t: np.asarray(INCLINED.position(t))  # noqa: E731
-
-    def f(t, y):
-        w, q = y[:3], y[3:]
-        A = np.asarray(aj.quaternion_to_matrix(q / np.linalg.norm(q)))
-        r = A @ position(t)
-        tau = 3 * aj.EARTH_MU / np.linalg.norm(r) ** 5 * np.cross(r, J @ r)
-        p, qq, rr = w
-        Omega = np.array([[0, rr, -qq, p], [-rr, 0, p, qq], [qq, -p, 0, rr], [-p, -qq, -rr, 0]])
-        return np.concatenate([J_inverse @ (tau - np.cross(w, J @ w)), 0.5 * Omega @ q])
-
-    y0 = np.concatenate([TUMBLE.omega, TUMBLE.q])
-    sol = solve_ivp(f, (0, HORIZON), y0, method="DOP853", t_eval=SAMPLES, rtol=2.5e-14, atol=1e-18)
-    return sol.y[:3].T, np.asarray(aj.quaternion_to_matrix(sol.y[3:].T))
-
-
 @pytest.mark.skipif(not basilisk_reference.available(), reason="Basilisk (bsk) is not installed")
 def test_attjax_matches_basilisk_and_dop853_under_gravity_gradient():
-    omega_ref, A_ref = dop853_reference()
+    omega_ref, A_ref = dop853_reference(TUMBLE, TENSOR.matrix, INCLINED, SAMPLES)
     orbit = dict(radius=7.0e6, inclination=0.5, raan=0.3, arg_lat0=0.1)
     # Basilisk's RKF78 restarts at the task step, which sets its accuracy (torques notes)
     t_b, omega_b, A_b, _ = basilisk_reference.simulate(

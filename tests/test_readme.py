@@ -31,18 +31,24 @@ def test_sweep_example_runs():
     assert (namespace["res"].regime != 0).sum() > 0.95 * namespace["res"].regime.size
 
 
-def test_torque_and_diffrax_examples_run():
+def test_torque_diffrax_and_splitting_examples_run():
     quickstart = re.search(r"## Quickstart\n\n```python\n(.*?)```", README, re.S).group(1)
     torques = re.search(
         r"## Torques, inertia tensors and gyrostats\n.*?```python\n(.*?)```", README, re.S
     ).group(1)
     events = re.search(r"### diffrax interoperability\n.*?```python\n(.*?)```", README, re.S).group(1)
+    splitting = re.search(
+        r"### Long horizons: splitting solvers\n.*?```python\n(.*?)```", README, re.S
+    ).group(1)
     out = io.StringIO()
     namespace = {}
     with contextlib.redirect_stdout(out):
-        for name, code in (("quickstart", quickstart), ("torques", torques), ("events", events)):
+        blocks = dict(quickstart=quickstart, torques=torques, events=events, splitting=splitting)
+        for name, code in blocks.items():
             exec(compile(code, f"README {name}", "exec"), namespace)
     printed = out.getvalue().split("\n")[2:]
+    # the splitting's loop prints RK4's Jacobi error, then its own
+    assert printed[4:6] == ["2e-01", "2e-07"], printed
     # each line prints what its comment says
     expected = [line.split("# ")[-1] for line in (torques + events).splitlines() if line.startswith("print(")]
     assert printed[:4] == ["[0.8967 1.0054 0.4979]", "(11, 3) 1e-12", "1e-12", "5583.74"]

@@ -1,0 +1,147 @@
+"""Splitting solvers: the exact free rigid-body flow composed with torque kicks.
+
+The body's equations split into two exactly solvable parts (Celledoni, Fassò, Säfström and
+Zanna, SIAM J. Sci. Comput. 30(4), 2008):
+
+- the free flow, ``J omega' = -omega x J omega`` with ``q' = Omega(omega) q / 2``, solved in
+  Jacobi elliptic functions by ``attjax.exact`` (in the principal frame of a tensor); the
+  time ``t`` advances with it, as nothing in it depends on ``t``;
+- the kick, ``omega' = J^-1 (tau(t, q) - omega x h - h'(t))`` at fixed attitude and fixed
+  ``t``. For the built-in torques (gravity gradient, constant torques) with no rotor the
+  right-hand side does not depend on ``omega``, so the kick ``omega += s J^-1 tau`` is exact
+  and the method is symplectic: energy and the Jacobi integral stay bounded, with no drift.
+  A rotor momentum (``omega x h``) or a torque of one's own (which may read ``omega``) is
+  kicked by one RK4 step over the sub-step instead: the scheme keeps its order, not its
+  symplecticity.
+
+Schemes (``A`` the kick, ``B`` the free flow; each symmetric):
+
+- ``"strang"``: ``A(1/2) B(1) A(1/2)``, order 2, one free flow per step;
+- ``"yoshida"``: Yoshida's triple jump of Strang steps, order 4, three free flows per step;
+- ``"blanes-moan"``: Blanes and Moan's ``S6`` (J. Comput. Appl. Math. 142, 2002), order 4 with
+  an error constant hundreds of times smaller than Yoshida's, six free flows per step.
+
+Torque-free and rotor-free, every scheme is one exact free flow per step: it equals
+``attjax.exact`` to rounding at any step size.
+"""
+
+import dataclasses
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from ._exact import free_flow
+from ._pytree import unchecked
+from ._quaternion import QuaternionState
+from ._solvers import AbstractSolver, rk4_step
+from ._tensor import principal_axes, to_body, to_principal
+
+
+def _yoshida():
+    w1 = 1 / (2 - 2 ** (1 / 3))
+    w0 = 1 - 2 * w1
+    return 4, (w1 / 2, (w1 + w0) / 2, (w1 + w0) / 2, w1 / 2), (w1, w0, w1)
+
+
+def _blanes_moan():
+    a1, a2, a3 = 0.0792036964311957, 0.353172906049774, -0.0420650803577195
+    b1, b2 = 0.209515106613362, -0.143851773179818
+    a4, b3 = 1 - 2 * (a1 + a2 + a3), 0.5 - (b1 + b2)
+    return 4, (a1, a2, a3, a4, a3, a2, a1), (b1, b2, b3, b3, b2, b1)
+
+
+# scheme: (order, kicks, free flows), the step being kick(a_0) [free(b_i) kick(a_i+1)] for
+# i = 0 .. m-1; each scheme is symmetric, and both rows of coefficients sum to 1
+SCHEMES = {
+    "strang": (2, (0.5, 0.5), (1.0,)),
+    "yoshida": _yoshida(),
+    "blanes-moan": _blanes_moan(),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Splitting(AbstractSolver):
+    """The exact free flow composed with torque kicks (see the module docstring): ``scheme``
+    is ``"blanes-moan"`` (order 4, the default), ``"yoshida"`` (order 4) or ``"strang"``
+    (order 2). Propagates a ``QuaternionState``.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    >>> inertia = aj.Inertia(0.39499, 0.95 * 0.39499, 0.10307)
+    >>> _, traj = aj.propagate(s0, inertia, dt=1e3, n_steps=10, save_every=10, solver=aj.Splitting())
+    >>> err = jnp.abs(aj.attitude_matrix(traj)[-1] - aj.attitude_matrix(aj.exact(s0, inertia, 1e4)))
+    >>> bool(err.max() < 1e-12)  # torque-free: exact at any step
+    True
+    """
+
+    scheme: str = "blanes-moan"
+    max_unroll: ClassVar[int] = 1  # one step is already a large program
+
+    def __post_init__(self):
+        if self.scheme not in SCHEMES:
+            known = ", ".join(map(repr, SCHEMES))
+            raise ValueError(f"Splitting scheme must be one of {known}, got {self.scheme!r}")
+
+    @property
+    def order(self):
+        return SCHEMES[self.scheme][0]
+
+    def check(self, state0):
+        if not isinstance(state0, QuaternionState):
+            raise TypeError(
+                f"Splitting propagates a QuaternionState, got {type(state0).__name__}; "
+                "convert it with attjax.to_quaternion"
+            )
+
+    def init(self, field, t0, y0, args, dt):
+        """The principal moments ``(n, 3)`` and, for a tensor, its principal frame ``(n, 4)``."""
+        terms = field.terms
+        n = terms.n
+        moments, frame = principal_axes(terms.dynamics.inertia)
+        moments = jnp.broadcast_to(moments.moments, (n, 3))
+        return moments, None if terms.inertia.principal else jnp.broadcast_to(frame, (n, 4))
+
+    def step(self, field, t, y, args, dt, state):
+        terms, (moments, frame) = field.terms, state
+        if terms.free:  # the kicks are the identity: the composition is one exact flow
+            omega, q = _free(y.omega, y.q, moments, frame, dt)
+            return unchecked(QuaternionState, omega=omega, q=q), state
+        _, kicks, frees = SCHEMES[self.scheme]
+        kicks, frees = (jnp.asarray(c, dt.dtype) * dt for c in (kicks, frees))
+
+        def stage(i, carry):  # free(b_i) kick(a_i+1): one copy of the free flow in the program
+            t, omega, q = carry
+            omega, q = _free(omega, q, moments, frame, frees[i])
+            t = t + frees[i]
+            return t, _kick(terms, t, omega, q, kicks[i + 1]), q
+
+        carry = (t, _kick(terms, t, y.omega, y.q, kicks[0]), y.q)
+        _, omega, q = jax.lax.fori_loop(0, len(frees), stage, carry) if len(frees) > 1 else stage(0, carry)
+        return unchecked(QuaternionState, omega=omega, q=q), state
+
+
+def _free(omega, q, moments, frame, h):
+    """The exact free flow over ``h`` on component rows (body frame in and out)."""
+    omega, q = jnp.stack(omega, -1), jnp.stack(q, -1)
+    if frame is not None:
+        omega, q = to_principal(frame, omega, q)
+    omega, q = free_flow(omega, q, moments, h)
+    if frame is not None:
+        omega, q = to_body(frame, omega, q)
+    return tuple(omega[:, i] for i in range(3)), tuple(q[:, i] for i in range(4))
+
+
+def _kick(terms, t, omega, q, s):
+    """``omega`` after the kick over ``s`` at fixed attitude ``q`` and time ``t``: exact when its
+    rate does not depend on ``omega``, else one RK4 step."""
+
+    def rate(_, w, __):
+        def body_state():
+            return unchecked(QuaternionState, omega=jnp.stack(w, -1), q=jnp.stack(q, -1))
+
+        return terms.kick_rate(t, w, lambda: q, body_state)
+
+    if terms.kick_uses_rates:
+        return rk4_step(rate, t, omega, s, None)
+    return tuple(w + s * k for w, k in zip(omega, rate(t, omega, None), strict=True))

@@ -1,0 +1,166 @@
+"""Splitting solvers (the exact free flow and torque kicks): observed order against DOP853,
+exactness torque-free, bounded Jacobi integral over long horizons, gyrostats and
+rate-dependent torques, batches, gradients, float32 and bad input.
+
+Each run of the exact flow is a large program (about 8 s to compile here), so the order
+runs share one: ``n_steps = 4N`` saving every ``N`` steps, run at ``h``, ``h/2`` and ``h/4``,
+reaches ``T = N h`` at its first, second and fourth sample.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from test_torques import INCLINED, ORBIT, TENSOR, TUMBLE
+
+import attjax as aj
+from conftest import as_state, dop853_reference
+
+HORIZON = 6000.0
+ROTOR = np.array([0.0005, -0.0003, 0.001])  # kg m^2 rad/s, about half of J omega
+DAMPING = 1e-4  # N m s: a time constant of about 1e4 s
+STRANG = aj.Splitting("strang")
+
+
+def damping(t, state, args):
+    return -DAMPING * state.omega
+
+
+def state_error(omega, A, omega_ref, A_ref):
+    """The larger of the relative rate error and the attitude matrix error."""
+    return max(np.abs(omega - omega_ref).max() / np.abs(omega_ref).max(), np.abs(A - A_ref).max())
+
+
+def errors_at_horizon(solver, n, **dynamics):
+    """State errors at ``HORIZON`` with steps ``h, h/2, h/4`` (``h = HORIZON / n``), one program."""
+    omega_ref, A_ref = dop853_reference(
+        TUMBLE, TENSOR.matrix, INCLINED, [HORIZON], rotor=dynamics.get("rotor_momentum"),
+        damping=DAMPING if "torque" in dynamics else 0.0,
+    )  # fmt: skip
+    torque = [aj.GravityGradient(INCLINED), *dynamics.pop("torque", [])]
+    errors = []
+    for refine, sample in ((1, 1), (2, 2), (4, 4)):
+        _, traj = aj.propagate(
+            TUMBLE, TENSOR, dt=HORIZON / (n * refine), n_steps=4 * n, save_every=n, torque=torque,
+            solver=solver, **dynamics,
+        )  # fmt: skip
+        omega, A = np.asarray(traj.omega[sample]), np.asarray(aj.attitude_matrix(traj)[sample])
+        errors.append(state_error(omega, A, omega_ref[-1], A_ref[-1]))
+    return np.array(errors)
+
+
+def observed_orders(errors):
+    return np.log2(errors[:-1] / errors[1:])
+
+
+@pytest.mark.parametrize("scheme, n", [("strang", 40), ("yoshida", 80), ("blanes-moan", 64)])
+def test_observed_order_against_dop853(scheme, n):
+    """A tumbler with products of inertia under gravity gradient: order 2 or 4, measured
+    2.02 / 2.00, 3.97 / 3.99 and 4.05 / 4.01 (steps from 150, 75 and 94 s, where the errors
+    are 9e-3, 6e-5 and 1.4e-7: Blanes-Moan's error constant is about 500 times Yoshida's
+    smaller), all far above DOP853's 1e-13."""
+    solver = aj.Splitting(scheme)
+    errors = errors_at_horizon(solver, n)
+    assert errors[-1] > 1e-10, errors  # the reference's error is not what is measured
+    np.testing.assert_allclose(observed_orders(errors), solver.order, atol=0.1)
+
+
+def test_gyrostat_and_rate_dependent_torque_keep_the_order():
+    """A rotor momentum (omega x h) and a damping torque of one's own make the kick depend on
+    omega: one RK4 step per kick keeps the scheme's order (measured 4.05 / 4.01 here, and
+    2.01 / 2.00 with Strang's)."""
+    solver = aj.Splitting("blanes-moan")
+    errors = errors_at_horizon(solver, 64, rotor_momentum=ROTOR, torque=[damping])
+    assert errors[-1] > 1e-10, errors
+    np.testing.assert_allclose(observed_orders(errors), solver.order, atol=0.1)
+
+
+@functools.cache
+def free_case():
+    """Three tumblers with products of inertia, and ``exact`` at 11 samples 2000 s apart."""
+    q = np.random.default_rng(12).normal(size=(3, 4))
+    state = as_state(
+        [[0.002, -0.001, 0.0015], [0.01, 0.0, 0.0], [0.004, 0.004, -0.001]],
+        q / np.linalg.norm(q, axis=-1, keepdims=True),
+    )
+    return state, aj.exact(state, TENSOR, 2000.0 * np.arange(11))
+
+
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_torque_free_equals_exact_at_any_step(dtype):
+    """No torque, no rotor: each step is the exact flow, so 10 steps of 2000 s (several radians
+    of phase each, about 200 in all) are ``exact`` to rounding, for a tensor and a batch, and
+    |q| stays 1. Rounding grows with the phase: measured 470 and 950 eps at the horizon; the
+    bound is 2000 eps (the float32 run is compared with the float64 solution)."""
+    state, reference = free_case()
+    state = jax.tree.map(lambda x: jnp.asarray(x, dtype), state)
+    inertia = aj.InertiaTensor(jnp.asarray(TENSOR.matrix, dtype))
+    _, traj = aj.propagate(state, inertia, dt=2000.0, n_steps=10, solver=aj.Splitting("strang"))
+    assert traj.q.dtype == dtype
+    tolerance = 2000 * float(jnp.finfo(dtype).eps)
+    A, A_ref = aj.attitude_matrix(traj), aj.attitude_matrix(reference)
+    np.testing.assert_allclose(A, A_ref, rtol=0, atol=tolerance)
+    np.testing.assert_allclose(traj.omega, reference.omega, rtol=0, atol=tolerance * 0.01)  # |omega| <= 0.01
+    np.testing.assert_allclose(jnp.linalg.norm(traj.q, axis=-1), 1.0, rtol=0, atol=tolerance)
+
+
+def test_jacobi_integral_stays_bounded_where_rk4_drifts():
+    """200 orbits (1.2e6 s) at 200 s steps under gravity gradient: RK4's Jacobi error grows
+    (measured 0.057 in the first half, 0.14 in the second), the splitting's does not (3.7e-6
+    in both halves, slope 5e-15 per s); |q| = 1 to rounding."""
+    n_steps = round(200 * float(ORBIT.period) / 200.0)
+    runs = {}
+    for name, solver in (("rk4", aj.RK4()), ("splitting", aj.Splitting())):
+        t, traj = aj.propagate(
+            TUMBLE, TENSOR, dt=200.0, n_steps=n_steps, save_every=n_steps // 100,
+            torque=aj.GravityGradient(ORBIT), solver=solver,
+        )  # fmt: skip
+        E = np.asarray(aj.jacobi_integral(traj, TENSOR, ORBIT, t))
+        runs[name] = np.abs(E / E[0] - 1), traj
+    rk4, _ = runs["rk4"]
+    split, traj = runs["splitting"]
+    assert rk4[50:].max() > 2 * rk4[:50].max()  # RK4 drifts
+    assert split[50:].max() < 1.1 * split[:50].max()  # no trend
+    assert split.max() < 1e-3 * rk4.max()
+    np.testing.assert_allclose(jnp.linalg.norm(traj.q, axis=-1), 1.0, rtol=0, atol=1e-14)
+
+
+def test_batch_equals_single_runs(rng):
+    omega = rng.normal(size=(2, 3)) * 0.003
+    q = rng.normal(size=(2, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    kw = dict(dt=100.0, n_steps=6, save_every=3, torque=aj.GravityGradient(INCLINED), solver=STRANG)
+    _, batch = aj.propagate(as_state(omega, q), TENSOR, **kw)
+    for i in range(2):
+        _, one = aj.propagate(as_state(omega[i], q[i]), TENSOR, **kw)
+        np.testing.assert_allclose(batch.omega[i], one.omega, rtol=1e-14, atol=1e-18)
+        np.testing.assert_allclose(batch.q[i], one.q, rtol=0, atol=1e-14)
+
+
+def test_derivative_matches_central_differences():
+    """d(final omega)/d(omega0) through two exact flows and three kicks (forward mode)."""
+    kw = dict(dt=300.0, n_steps=2, save_every=2, torque=aj.GravityGradient(INCLINED), solver=STRANG)
+
+    def final(omega0):
+        _, traj = aj.propagate(aj.QuaternionState(omega0, TUMBLE.q), TENSOR, **kw)
+        return traj.omega[-1]
+
+    omega0 = jnp.asarray(TUMBLE.omega)
+    jacobian = jax.jacfwd(final)(omega0)
+    step = 1e-4 * jnp.abs(omega0).max()
+    central = jnp.stack(
+        [(final(omega0 + step * e) - final(omega0 - step * e)) / (2 * step) for e in jnp.eye(3)], -1
+    )
+    # central differences: O(step^2) = 1e-8 relative truncation, O(eps / 1e-4) rounding
+    np.testing.assert_allclose(jacobian, central, rtol=0, atol=1e-7 * np.abs(jacobian).max())
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="'rk5'"):
+        aj.Splitting("rk5")
+    euler = aj.EulerState([0.0, 0.0, 0.1], [0.1, 0.5, 0.2])
+    with pytest.raises(TypeError, match="QuaternionState, got EulerState"):
+        aj.propagate(euler, TENSOR, dt=1.0, n_steps=2, solver=aj.Splitting())
+    assert (aj.Splitting().order, aj.Splitting("yoshida").order, aj.Splitting("strang").order) == (4, 4, 2)
