@@ -98,8 +98,8 @@ class Splitting(AbstractSolver):
         """The principal moments ``(n, 3)`` and, for a tensor, its principal frame ``(n, 4)``."""
         terms = field.terms
         n = terms.n
-        moments, frame = principal_axes(terms.dynamics.inertia)
-        moments = jnp.broadcast_to(moments.moments, (n, 3))
+        principal, frame = principal_axes(terms.dynamics.inertia)
+        moments = jnp.broadcast_to(principal.moments, (n, 3))
         return moments, None if terms.inertia.principal else jnp.broadcast_to(frame, (n, 4))
 
     def step(self, field, t, y, args, dt, state):

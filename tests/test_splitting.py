@@ -33,20 +33,21 @@ def state_error(omega, A, omega_ref, A_ref):
     return max(np.abs(omega - omega_ref).max() / np.abs(omega_ref).max(), np.abs(A - A_ref).max())
 
 
-def errors_at_horizon(solver, n, **dynamics):
-    """State errors at ``HORIZON`` with steps ``h, h/2, h/4`` (``h = HORIZON / n``), one program."""
+def errors_at_horizon(solver, n, gyrostat=False):
+    """State errors at ``HORIZON`` with steps ``h, h/2, h/4`` (``h = HORIZON / n``), one program:
+    under gravity gradient, and with ``gyrostat`` also ``ROTOR`` and the ``damping`` torque."""
+    rotor = ROTOR if gyrostat else None
     omega_ref, A_ref = dop853_reference(
-        TUMBLE, TENSOR.matrix, INCLINED, [HORIZON], rotor=dynamics.get("rotor_momentum"),
-        damping=DAMPING if "torque" in dynamics else 0.0,
-    )  # fmt: skip
-    torque = [aj.GravityGradient(INCLINED), *dynamics.pop("torque", [])]
+        TUMBLE, TENSOR.matrix, INCLINED, [HORIZON], rotor=rotor, damping=DAMPING if gyrostat else 0.0
+    )
+    torque = [aj.GravityGradient(INCLINED), *([damping] if gyrostat else [])]
     errors = []
-    for refine, sample in ((1, 1), (2, 2), (4, 4)):
+    for refine in (1, 2, 4):  # the refine-th sample is at HORIZON
         _, traj = aj.propagate(
             TUMBLE, TENSOR, dt=HORIZON / (n * refine), n_steps=4 * n, save_every=n, torque=torque,
-            solver=solver, **dynamics,
+            rotor_momentum=rotor, solver=solver,
         )  # fmt: skip
-        omega, A = np.asarray(traj.omega[sample]), np.asarray(aj.attitude_matrix(traj)[sample])
+        omega, A = np.asarray(traj.omega[refine]), np.asarray(aj.attitude_matrix(traj)[refine])
         errors.append(state_error(omega, A, omega_ref[-1], A_ref[-1]))
     return np.array(errors)
 
@@ -72,7 +73,7 @@ def test_gyrostat_and_rate_dependent_torque_keep_the_order():
     omega: one RK4 step per kick keeps the scheme's order (measured 4.05 / 4.01 here, and
     2.01 / 2.00 with Strang's)."""
     solver = aj.Splitting("blanes-moan")
-    errors = errors_at_horizon(solver, 64, rotor_momentum=ROTOR, torque=[damping])
+    errors = errors_at_horizon(solver, 64, gyrostat=True)
     assert errors[-1] > 1e-10, errors
     np.testing.assert_allclose(observed_orders(errors), solver.order, atol=0.1)
 
