@@ -44,6 +44,7 @@ import jax
 import jax.numpy as jnp
 
 from ._checks import broadcast_batch
+from ._exact_forms import carlson_forms, forms_tangent, materialise, theta_forms
 from ._inertia import validate_inertia
 from ._numerics import safe_div, safe_sqrt
 from ._quaternion import QuaternionState, validate_quaternion_state
@@ -56,20 +57,7 @@ from ._rotations import (
 )
 from ._state import broadcast_fields, insert_time_axes, unchecked
 from ._tensor import InertiaTensor, principal_axes, to_body, to_principal
-from .elliptic import (
-    M1_MIN,
-    ellipf,
-    ellipj,
-    ellipk,
-    ellippi,
-    landen_moduli,
-    legendre_f_pi,
-    pi_coefficients,
-    pi_periodic,
-    reduce_half_turns,
-    sincos_reduced,
-    sncndn_landen,
-)
+from .elliptic import M1_MIN, ellipf, ellipk, ellippi
 
 SPHERICAL_TOLERANCE = 1e-12  # relative spread of the moments treated as a sphere
 
@@ -96,6 +84,12 @@ def _relabel(moments, m0):
     J = jnp.take_along_axis(moments, order, -1)
     ms = jnp.einsum("...ij,...j->...i", P, m0)
     return P, J, ms
+
+
+def _unit_interval(x):
+    """``x`` clamped to ``[0, 1]`` (against rounding) with derivative 1 at the ends, where
+    ``jnp.clip`` halves it (axisymmetric bodies have ``k^2 = 0`` and ``k'^2 = 1`` exactly)."""
+    return jnp.where(x < 0, 0.0, jnp.where(x > 1, 1.0, x))
 
 
 def exact(state0, inertia, t):
@@ -157,8 +151,8 @@ def _exact(omega0, q0, moments, t):
     # then k^2 = 0, k'^2 = 1, lambda = 0 and omega is constant. (D1 < 0 in the minor regime.)
     flat = D1 == 0
     D1s = jnp.where(flat, 1.0, D1)
-    k2 = jnp.clip((J2 - J1) * -D3 / (J32 * D1s), 0.0, 1.0)
-    kp2 = jnp.where(flat, 1.0, jnp.clip(J31 * D2 / (J32 * D1s), 0.0, 1.0))
+    k2 = _unit_interval((J2 - J1) * -D3 / (J32 * D1s))
+    kp2 = jnp.where(flat, 1.0, _unit_interval(J31 * D2 / (J32 * D1s)))
     lam = s3 * jnp.sign(J32) * safe_sqrt(J32 * D1 / (J1 * J2 * J3))
     spin = (a == 0) | (b == 0)  # pure spin about the major or minor axis
     phi0 = jnp.where(spin, 0.0, jnp.arctan2(safe_div(m2, b), safe_div(m1, a)))
@@ -249,20 +243,45 @@ def _chunk_size(total, target):
     return next((size for size in range(target, target // 2, -1) if total % size == 0), target)
 
 
+@jax.custom_jvp
 def _evaluate_any(body, t):
     """Elementary forms per time where every body allows them, else Carlson's (any ``k'^2``)."""
     return jax.lax.cond(
         jnp.all(body["fast"]),
-        functools.partial(_evaluate, forms=_theta_forms),
-        functools.partial(_evaluate, forms=_carlson_forms),
+        functools.partial(_evaluate, forms=theta_forms),
+        functools.partial(_evaluate, forms=carlson_forms),
         body,
         t,
     )
 
 
+@_evaluate_any.defjvp
+def _evaluate_any_jvp(primals, tangents):
+    """The per-time forms' tangent from their partial derivatives (``attjax._exact_forms``),
+    computed in the same conditional as plain values; the rest by automatic differentiation."""
+    (body, t), (body_dot, t_dot) = primals, tangents
+    forms, partials = jax.lax.cond(
+        jnp.all(body["fast"]),
+        functools.partial(theta_forms, partials=True),
+        functools.partial(carlson_forms, partials=True),
+        body,
+        t,
+    )
+    forms_dot = forms_tangent(forms, partials, body, body_dot, t, t_dot)
+    assemble = functools.partial(_assemble, tangents=True)
+    return jax.jvp(assemble, (body, t, forms), (body_dot, t_dot, forms_dot))
+
+
 def _evaluate(body, t, forms):
-    """The state at times ``t`` from the per-body constants, one component array at a time."""
-    sn, cn, dn, per_rate = _materialise(*forms(body, t))
+    """The state at times ``t`` from the per-body constants."""
+    return _assemble(body, t, materialise(*forms(body, t)))
+
+
+def _assemble(body, t, forms, tangents=False):
+    """The state from ``sn, cn, dn`` of the phase and the precession integral, one component
+    array at a time; ``tangents``: it is differentiated (in forward mode), so the quaternion
+    is stored before its last uses (a cost in the plain evaluation)."""
+    sn, cn, dn, per_rate = forms
     ms_t = (body["a"] * cn, body["b"] * sn, body["c"] * dn)
     omega = [
         sum(coefficient * m for coefficient, m in zip(row, ms_t, strict=True))
@@ -277,34 +296,17 @@ def _evaluate(body, t, forms):
     uniform = body["uniform"]
     secular, periodic = body["precession"]
     half_phi = jnp.where(uniform, body["half_rate"] * t, 0.5 * (secular * t + periodic * per_rate))
-    cf, sf = _materialise(jnp.cos(half_phi), jnp.sin(half_phi))
+    cf, sf = materialise(jnp.cos(half_phi), jnp.sin(half_phi))
     q = multiply_components(
         multiply_components(body["left"], _zxz_quaternion((cf, sf), half_theta, half_psi)), body["right"]
     )
+    if tangents:  # else each component's tangent recomputes the chain (jvp 10x slower)
+        q = materialise(*q)
     q_uniform = multiply_components((*(sf * e for e in body["axis"]), cf), body["q0"])
     q = [jnp.where(uniform, u, v) for u, v in zip(q_uniform, q, strict=True)]
     flip = jnp.where(q[3] < 0, -1.0, 1.0)
     omega = [jnp.where(uniform, w0, w) for w0, w in zip(body["omega0"], omega, strict=True)]
     return jnp.stack(omega, -1), jnp.stack([flip * x for x in q], -1)
-
-
-def _materialise(*arrays):
-    """``arrays`` (broadcast to one shape), each computed once and stored.
-
-    Two XLA CPU behaviours make this necessary, both measured: a value used by several
-    fusions is either recomputed in each (a sine once per output component) or stored at
-    every step of a chain (Landen's ascent to three outputs ran 7x slower than to one).
-    A conditional's operand is always stored, and a stacked operand is one loop: so the
-    arrays are stacked into a conditional whose predicate is always true (XLA cannot fold
-    it; ``optimization_barrier`` does not survive on CPU, and a conditional that only
-    passes its operands through is removed). ``lax.split`` unstacks them, as its
-    transpose is one concatenation (indexing transposes to a padded copy per array).
-    """
-    arrays = jnp.broadcast_arrays(*arrays)
-    first = arrays[0][(0,) * arrays[0].ndim]
-    keep = (first == first) | (first != first)
-    stacked = jax.lax.cond(keep, jnp.stack, jnp.stack, arrays)
-    return tuple(x[0] for x in jax.lax.split(stacked, [1] * len(arrays)))
 
 
 def _half_angle(x, y):
@@ -326,33 +328,3 @@ def _zxz_quaternion(half_phi, half_theta, half_psi):
         ct * (sf * cp + cf * sp),
         ct * (cf * cp - sf * sp),
     )
-
-
-def _theta_forms(body, t):
-    """``sn, cn, dn`` of ``tau`` and ``(Pi(-n; am tau) - Pi(-n; am u0)) / lambda``, elementary per time.
-
-    With ``x = pi tau / (2K)``: Landen's ascent from ``sin x, cos x`` and the theta form
-    of the third kind (``elliptic.pi_periodic``); valid for ``k'^2 >= M1_MIN``.
-    """
-    k2, kp2, K, lam, u0 = body["k2"], body["kp2"], body["K"], body["lam"], body["u0"]
-    to_x = jnp.pi / (2 * K)
-    x = to_x * (lam * t + u0)
-    reduced, sign = reduce_half_turns(x)  # sn and cn change sign with each half period, dn does not
-    sin_x, cos_x = _materialise(*sincos_reduced(reduced))
-    sn, cn, dn = sncndn_landen(sin_x, cos_x, landen_moduli(kp2))
-    periodic = pi_coefficients(body["n"], k2, kp2, K)
-    x0 = to_x * u0
-    change = pi_periodic(sin_x, cos_x, periodic) - pi_periodic(jnp.sin(x0), jnp.cos(x0), periodic)
-    per_rate = body["Pi_complete"] / K * t + safe_div(change, lam)
-    return sign * sn, sign * cn, dn, per_rate
-
-
-def _carlson_forms(body, t):
-    """As ``_theta_forms``, from the AGM and Carlson's ``RF`` and ``RJ`` per time: any ``k'^2 >= 0``."""
-    k2, kp2, K, lam, n = body["k2"], body["kp2"], body["K"], body["lam"], body["n"]
-    sn, cn, dn, am = ellipj(lam * t + body["u0"], k2, kp2, K)
-    _, Pi_t = legendre_f_pi(am, -n, k2, kp2, K, body["Pi_complete"])
-    _, Pi_0 = legendre_f_pi(body["phi0"], -n, k2, kp2, K, body["Pi_complete"])
-    sn0 = jnp.sin(body["phi0"])
-    per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), safe_div(Pi_t - Pi_0, lam))
-    return sn, cn, dn, per_rate

@@ -302,12 +302,19 @@ def run_c(kernel, Iy, y0, steps, save_every, repeats):
 def run_b4(n, n_times, repeats):
     """States per second of ``exact`` at ``n_times`` times for ``n`` bodies, against RK4
     producing the same samples (dt = 1 s, every 10th step), and the cost of derivatives in
-    Iy: reverse mode (``grad`` of a loss over all states) and forward mode (one ``jvp``)."""
+    Iy: reverse mode (``grad`` of a loss over all rates, and over all rates and attitudes)
+    and forward mode (one ``jvp`` of the whole state)."""
     Iy = jnp.linspace(0.8, 1.0, n) * IX
     state0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0.0, 0.0, 1.0]))
     t = jnp.arange(n_times) * 10.0
     forward = jax.jit(lambda Iy: aj.exact(state0, aj.Inertia(IX, Iy, IZ), t))
     gradient = jax.jit(jax.grad(lambda Iy: jnp.sum(aj.exact(state0, aj.Inertia(IX, Iy, IZ), t).omega ** 2)))
+
+    def state_loss(Iy):
+        states = aj.exact(state0, aj.Inertia(IX, Iy, IZ), t)
+        return jnp.sum(states.omega**2) + jnp.sum(aj.attitude_matrix(states)[..., 0, :])
+
+    state_gradient = jax.jit(jax.grad(state_loss))
     rows = {}
     t0 = time.perf_counter()
     exact = jax.block_until_ready(forward(Iy))
@@ -318,6 +325,8 @@ def run_b4(n, n_times, repeats):
     )
     grad_seconds = best_time(lambda: jax.block_until_ready(gradient(Iy)), repeats)
     rows["attjax exact"]["gradient_cost_vs_forward"] = grad_seconds / seconds
+    grad_seconds = best_time(lambda: jax.block_until_ready(state_gradient(Iy)), repeats)
+    rows["attjax exact"]["state_gradient_cost_vs_forward"] = grad_seconds / seconds
     tangent = jax.jit(
         lambda Iy: jax.jvp(lambda x: aj.exact(state0, aj.Inertia(IX, x, IZ), t), (Iy,), (Iy,))[1]
     )
@@ -1157,8 +1166,10 @@ def report_b4(n, steps, repeats, quick):
             + ("" if extra is None else f"   max |dA| vs exact {extra:.1e}")
         )
     print(
-        f"  gradient (d/dIy of a loss over all states) costs {rows['attjax exact']['gradient_cost_vs_forward']:.2f}x"
-        f" the forward evaluation, a jvp {rows['attjax exact']['jvp_cost_vs_forward']:.2f}x; target 1e7 states/s"
+        f"  gradient (d/dIy of a loss over all rates) costs {rows['attjax exact']['gradient_cost_vs_forward']:.2f}x"
+        f" the forward evaluation (over rates and attitudes"
+        f" {rows['attjax exact']['state_gradient_cost_vs_forward']:.2f}x), a jvp"
+        f" {rows['attjax exact']['jvp_cost_vs_forward']:.2f}x; target 1e7 states/s"
     )
     return rows
 

@@ -215,6 +215,70 @@ def test_gradients_are_finite_for_axisymmetric_and_pure_spin_bodies():
     for ratios, omega0 in [((1.0, 0.26), (0.0246, 0.01, 0.003)), ((0.8, 0.5), (0.0, 0.0, 0.02))]:
         jac = jax.jacfwd(_final, argnums=(0, 1))(jnp.array(ratios), jnp.array(omega0), "exact")
         assert all(np.isfinite(j).all() for j in jac)
+    # at (and near) the axisymmetric point, where k^2 = n = 0, the derivative rule takes its
+    # limits; central differences straddle it (the motion is smooth in Iy there)
+    omega0 = jnp.array([0.0246, 0.01, 0.003])
+    for Iy in (1.0, 1.0 + 1e-7, 1.0 - 1e-4):
+        ratios = jnp.array([Iy, 0.26])
+        jac = jax.jacfwd(_final)(ratios, omega0, "exact")[:, 0]
+        fd = (
+            _final(ratios.at[0].add(1e-6), omega0, "exact") - _final(ratios.at[0].add(-1e-6), omega0, "exact")
+        ) / 2e-6
+        np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-6 * np.abs(fd).max())
+
+
+@pytest.mark.parametrize("carlson", [False, True])
+def test_derivative_rule_equals_automatic_differentiation(rng, exact_module, monkeypatch, carlson):
+    """The per-time forms' derivative rule (attjax._exact_forms) against automatic
+    differentiation through the evaluation it replaces, in both evaluations, in forward and
+    reverse mode (random directions in every input: moments, rates, with both regimes and
+    near-axisymmetric bodies, and times); and the time derivative is Euler's equations and
+    the quaternion kinematics."""
+    state, _ = bodies(rng)
+    moments = np.concatenate([MOMENTS, [(1.0, 1.0 + 1e-6, 0.5), (0.5, 1.0, 1.0 - 1e-9)]])
+    rates = np.concatenate([RATES, [(0.02, -0.01, 0.015), (0.01, 0.02, -0.01)]])
+    q0 = np.concatenate([np.asarray(state.q), random_unit_quaternions(rng, 2)])
+    args = (jnp.asarray(moments), jnp.asarray(rates), jnp.linspace(0, 2e4, 9))
+
+    def states(moments, rates, t):
+        out = aj.exact(aj.QuaternionState(rates, q0), aj.Inertia(*moments.T), t)
+        return jnp.concatenate([out.omega, out.q], -1)
+
+    directions = (rng.normal(size=moments.shape), 0.01 * rng.normal(size=rates.shape), rng.normal(size=9))
+    cotangent = rng.normal(size=(len(moments), 9, 7))
+
+    if carlson:
+        monkeypatch.setattr(exact_module, "M1_MIN", 2.0)  # Carlson's forms everywhere
+    out, tangent = jax.jvp(states, args, directions)
+    cotangents = jax.vjp(states, *args)[1](cotangent)
+    monkeypatch.setattr(exact_module, "_evaluate_any", exact_module._evaluate_any.fun)
+    exact_module._exact.clear_cache()
+    traced = jax.jvp(states, args, directions)[1]
+    # both exact to rounding; derivatives grow like t (phases of 5e2 rad at 2e4 s)
+    np.testing.assert_allclose(tangent, traced, rtol=0, atol=1e-11 * np.abs(traced).max())
+    # reverse mode is the transposed rule: <c, J v> = <J^T c, v>
+    adjoint = sum(float(jnp.sum(c * v)) for c, v in zip(cotangents, directions, strict=True))
+    np.testing.assert_allclose(adjoint, float(jnp.sum(cotangent * tangent)), rtol=1e-12)
+    # d/dt: Euler's equations and q' = (omega, 0) q / 2 (scalar last)
+    zeros = [jnp.zeros_like(x) for x in args[:2]]
+    d_dt = jax.jvp(states, args, (*zeros, jnp.ones(9)))[1]
+    omega, q = out[..., :3], out[..., 3:]
+    J = jnp.asarray(moments)[:, None, :]
+    w1, w2, w3 = (omega[..., k] for k in range(3))
+    q1, q2, q3, q4 = (q[..., k] for k in range(4))
+    kinematics = 0.5 * jnp.stack(
+        [
+            w1 * q4 + w3 * q2 - w2 * q3,
+            w2 * q4 + w1 * q3 - w3 * q1,
+            w3 * q4 + w2 * q1 - w1 * q2,
+            -(w1 * q1 + w2 * q2 + w3 * q3),
+        ],
+        -1,
+    )
+    # rounding of ~1e-13 relative in the per-time forms, at rates up to 0.03 rad/s
+    bound = 1e-13 * np.abs(RATES).max()
+    np.testing.assert_allclose(d_dt[..., :3], jnp.cross(J * omega, omega) / J, rtol=0, atol=bound)
+    np.testing.assert_allclose(d_dt[..., 3:], kinematics, rtol=0, atol=bound)
 
 
 @pytest.fixture
@@ -296,3 +360,14 @@ def test_float32_keeps_its_dtype_and_accuracy(rng):
     np.testing.assert_allclose(ex32.omega, ex64.omega, rtol=0, atol=bound * np.abs(RATES).max())
     np.testing.assert_allclose(aj.attitude_matrix(ex32), aj.attitude_matrix(ex64), rtol=0, atol=bound)
     np.testing.assert_allclose(np.linalg.norm(ex32.q, axis=-1), 1, rtol=0, atol=4 * EPS32)
+
+    # the derivative rule keeps the dtype, and its tangents carry the same relative rounding
+    # (measured 1.8e-6 of the largest)
+    def tangent(state, moments):  # in Iy (all moments scaled together would change nothing)
+        direction = moments * jnp.asarray([0.0, 1.0, 0.0], moments.dtype)
+        evaluate = lambda m: aj.exact(state, aj.Inertia(*m.T), jnp.asarray(t, m.dtype)).omega  # noqa: E731
+        return jax.jvp(evaluate, (moments,), (direction,))[1]
+
+    tangents = [tangent(state, jnp.asarray(MOMENTS)), tangent(s32, jnp.asarray(MOMENTS, jnp.float32))]
+    assert tangents[1].dtype == jnp.float32
+    np.testing.assert_allclose(tangents[1], tangents[0], rtol=0, atol=bound * np.abs(tangents[0]).max())
