@@ -29,6 +29,9 @@ Jacobi's theta form ``(Pi(-n) / K) tau + scale * arg theta_4(x + i y)`` (``ellip
 elementary operations only, no iteration. Bodies within ``k'^2 < elliptic.M1_MIN`` (1e-18)
 of the separatrix take the AGM and Carlson's ``RJ`` per time instead (a chunk at a time).
 The attitude is assembled from half-angle cosines and sines, with no inverse trigonometry.
+Derivatives (both modes) take the per-time functions' derivative rule of
+``attjax._exact_forms`` and differentiate the rest (per-body constants, the assembly)
+automatically.
 
 Special cases: axisymmetric bodies need none (``k^2 = n = 0``; the relabelling always puts
 the equal pair first; spinning in the equal-moment plane gives ``D1 = lambda = 0``, where the

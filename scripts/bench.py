@@ -15,6 +15,7 @@ same vector field, numpy and Basilisk. B7: the splitting solvers' cost per step 
 (see ``run_b7``). B8: the work-precision diagram (see ``run_b8``). B9: derivatives over a
 long scan, checkpointed and plain reverse mode against forward mode (see ``run_b9``). B10:
 where the splittings start to beat RK4, in ``epsilon / omega^2`` and horizon (``run_b10``).
+B11: the tumbler's Jacobi integral at 1e7 and 1e8 s (``run_b11``; over an hour).
 
 B1: float64 quaternion + omega, 10,000 bodies with Iy/Ix evenly in [0.8, 1.0],
 Iz/Ix = 0.10307/0.39499, the seed's rates, identity attitude, 2,000 RK4 steps of
@@ -683,6 +684,58 @@ def run_b10(n, quick):
     return results
 
 
+def run_b11(n, horizons):
+    """B11: B10's 0.1 rad/s tumbler over long horizons, the Jacobi integral only (no state
+    reference: a DOP853 run of 1e8 s is out of reach). RK4 at three steps and Strang at its
+    coarsest step of B10; Blanes-Moan too below 1e8 s (its 1e8 s run alone takes an hour)."""
+    orbit = aj.CircularOrbit(**WP_ORBIT)
+    J, _, _ = b6_problem(1, seed=8)
+    inertia, torque = aj.InertiaTensor(jnp.asarray(J[0])), aj.GravityGradient(orbit)
+    direction = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
+    spread = 1 + 1e-3 * np.linspace(0, 1, n)[:, None]
+    rate = 0.1
+    state = aj.QuaternionState(
+        jnp.asarray(rate * direction * spread), jnp.tile(jnp.array([0.0, 0, 0, 1]), (n, 1))
+    )
+    base = 2 * np.pi / rate / 12
+    results = {}
+    for horizon in horizons:
+        methods = [(f"RK4 h={base / 4 * k:.3g}", aj.RK4(), base / 4 * k) for k in (1, 4)]
+        methods += [] if horizon >= 1e8 else [(f"RK4 h={base / 16:.3g}", aj.RK4(), base / 16)]
+        methods += [(f"Strang h={base:.3g}", aj.Splitting("strang"), base)]
+        methods += [] if horizon >= 1e8 else [(f"Blanes-Moan h={4 * base:.3g}", aj.Splitting(), 4 * base)]
+        key = f"tumbler {horizon:.0e} s"
+        print(f"  {key}", flush=True)
+        rows = {}
+        for label, solver, dt in methods:
+            n_steps = max(100, int(round(horizon / dt / 100)) * 100)
+            traj, seconds = wp_timed(state, inertia, horizon / n_steps, n_steps, torque, solver)
+            E = np.asarray(aj.jacobi_integral(traj, inertia, orbit, jnp.array([0.0, horizon])))
+            rows[label] = dict(
+                seconds_per_body=seconds / n,
+                steps=n_steps,
+                jacobi_error=float(np.median(np.abs(E[:, -1] / E[:, 0] - 1))),
+            )
+            print(f"    {label:24s} {rows[label]['seconds_per_body']:9.2e} s/body  Jacobi error"
+                  f" {rows[label]['jacobi_error']:8.1e}  ({n_steps} steps)", flush=True)  # fmt: skip
+        advantage = {}
+        for family in ("Strang", "Blanes-Moan"):
+            subset = {k: r for k, r in rows.items() if k.startswith(("RK4", family))}
+            if any(k.startswith(family) for k in subset):
+                ratio = wp_advantage(subset, "jacobi_error")
+                advantage[family] = None if ratio is None else float(ratio)
+        results[key] = dict(rows=rows, jacobi_advantage_vs_rk4=advantage)
+        print(
+            f"    best Jacobi error ratio to RK4 at equal wall time: {advantage} (None: out of RK4's range)"
+        )
+    return results
+
+
+def report_b11(n, steps, repeats, quick):
+    print("\nB11: the tumbler's Jacobi integral over long horizons, 64 tumblers, float64")
+    return run_b11(64, (1e5,) if quick else (1e7, 1e8))
+
+
 def report_b10(n, steps, repeats, quick):
     print("\nB10: crossover of the splittings and RK4, 64 tumblers under gravity gradient, float64")
     results = run_b10(64, quick)
@@ -1271,7 +1324,7 @@ def report_b9(n, steps, repeats, quick):
     return rows
 
 
-CASES = ("B1", "B2", "B3", "B4", "B5", "B6", "B7", "B8", "B9", "B10")
+CASES = ("B1", "B2", "B3", "B4", "B5", "B6", "B7", "B8", "B9", "B10", "B11")
 RUNNERS = {
     "B3": report_b3,
     "B4": report_b4,
@@ -1280,6 +1333,7 @@ RUNNERS = {
     "B7": report_b7,
     "B9": report_b9,
     "B10": report_b10,
+    "B11": report_b11,
 }
 
 
