@@ -15,7 +15,8 @@ same vector field, numpy and Basilisk. B7: the splitting solvers' cost per step 
 (see ``run_b7``). B8: the work-precision diagram (see ``run_b8``). B9: derivatives over a
 long scan, checkpointed and plain reverse mode against forward mode (see ``run_b9``). B10:
 where the splittings start to beat RK4, in ``epsilon / omega^2`` and horizon (``run_b10``).
-B11: the tumbler's Jacobi integral at 1e7 and 1e8 s (``run_b11``; over an hour).
+B11: the Jacobi integral at 1e7 and 1e8 s, on the tumbler (``run_b11``, over an hour) and on the
+libration (``run_b11_libration``).
 
 B1: float64 quaternion + omega, 10,000 bodies with Iy/Ix evenly in [0.8, 1.0],
 Iz/Ix = 0.10307/0.39499, the seed's rates, identity attitude, 2,000 RK4 steps of
@@ -731,9 +732,43 @@ def run_b11(n, horizons):
     return results
 
 
+def run_b11_libration(n, horizon, dt=200.0):
+    """B8's gravity-gradient libration over ``horizon`` at steps of ``dt`` (where RK4 drifts):
+    the Jacobi error (median over the bodies, relative to ``t = 0``) at its worst in the
+    first and in the second half of the run, and the quaternion's largest departure from
+    unit norm, for RK4 and the splittings."""
+    orbit, problems = wp_problems(n)
+    state, inertia = problems["libration"]
+    n_steps = int(round(horizon / dt / 100)) * 100
+    t = np.arange(101) * (n_steps // 100) * (horizon / n_steps)
+    rows = {}
+    for label, solver in (
+        ("RK4", aj.RK4()),
+        ("Strang", aj.Splitting("strang")),
+        ("Blanes-Moan", aj.Splitting()),
+    ):
+        _, traj = aj.propagate(state, inertia, dt=horizon / n_steps, n_steps=n_steps, save_every=n_steps // 100,
+                               torque=aj.GravityGradient(orbit), solver=solver)  # fmt: skip
+        E = np.asarray(aj.jacobi_integral(traj, inertia, orbit, jnp.asarray(t)))
+        error = np.median(np.abs(E / E[:, :1] - 1), axis=0)
+        rows[label] = dict(
+            jacobi_error_first_half=float(error[:51].max()), jacobi_error_second_half=float(error[50:].max()),
+            unit_norm_error=float(np.abs(np.linalg.norm(np.asarray(traj.q), axis=-1) - 1).max()),
+        )  # fmt: skip
+        print(f"    libration, h = {dt:g} s: {label:12s} Jacobi error {rows[label]['jacobi_error_first_half']:8.1e}"
+              f" (first half), {rows[label]['jacobi_error_second_half']:8.1e} (second half);"
+              f"  ||q| - 1| <= {rows[label]['unit_norm_error']:.1e}", flush=True)  # fmt: skip
+    return rows
+
+
 def report_b11(n, steps, repeats, quick):
-    print("\nB11: the tumbler's Jacobi integral over long horizons, 64 tumblers, float64")
-    return run_b11(64, (1e5,) if quick else (1e7, 1e8))
+    print("\nB11: the Jacobi integral over long horizons, 64 tumblers and 64 librating bodies, float64")
+    horizons = (1e5,) if quick else (1e7, 1e8)
+    results = run_b11(64, horizons)
+    for horizon in horizons:
+        print(f"  libration {horizon:.0e} s")
+        results[f"libration {horizon:.0e} s"] = run_b11_libration(64, horizon)
+    return results
 
 
 def report_b10(n, steps, repeats, quick):
