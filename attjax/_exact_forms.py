@@ -40,6 +40,7 @@ from .elliptic import (
     carlson_rj,
     ellipj,
     ellipk,
+    fourier_sums,
     landen_moduli,
     legendre_f_pi,
     pi_coefficients,
@@ -94,17 +95,15 @@ def theta_forms(body, t, partials=False):
     # e = c1 tau + Z / m and Q = q1 tau - periodic / n (at n = 0: Q = tau - e)
     rd0 = carlson_rd(0.0, kp2, 1.0)
     c1 = 1 - rd0 / (3 * K)
-    q1 = jnp.where(n > 0, carlson_rj(0.0, kp2, 1.0, 1 + n) / (3 * K), 1 - c1)
+    q1 = carlson_rj(0.0, kp2, 1.0, 1 + n) / (3 * K)
     zeta = _zeta_coefficients(k2, kp2, K)
 
     def e_and_q(tau, sin_x, cos_x, periodic):
         e = c1 * tau + _zeta_over_m(sin_x, cos_x, zeta)
         return e, jnp.where(n > 0, q1 * tau - safe_div(periodic, n), tau - e)
 
-    phi0 = body["phi0"]
-    sn0, cn0 = jnp.sin(phi0), jnp.cos(phi0)
     at_t = (tau, sn, cn, dn, *e_and_q(tau, sin_x, cos_x, periodic_t))
-    at_0 = (u0, sn0, cn0, jnp.sqrt(kp2 + k2 * cn0 * cn0), *e_and_q(u0, sin_x0, cos_x0, periodic_0))
+    at_0 = (u0, *_jacobi_at_u0(body), *e_and_q(u0, sin_x0, cos_x0, periodic_0))
     return forms, _partials(body, t, per_rate, at_t, at_0)
 
 
@@ -114,33 +113,39 @@ def carlson_forms(body, t, partials=False):
     k2, kp2, K, lam, n = (body[key] for key in ("k2", "kp2", "K", "lam", "n"))
     sn, cn, dn, am = ellipj(lam * t + body["u0"], k2, kp2, K)
     phi0 = body["phi0"]
-    sn0 = jnp.sin(phi0)
-    if not partials:
+    if partials:
+        rd0_third = carlson_rd(0.0, kp2, 1.0) / 3
+        rj0_third = carlson_rj(0.0, kp2, 1.0, 1 + n) / 3
+
+        def legendre(phi):
+            """``(tau, e, Q, Pi)`` at amplitude ``phi``, from one ``RF``, ``RD`` and ``RJ``."""
+            turns = jnp.round(phi / jnp.pi)
+            s, c = jnp.sin(phi - turns * jnp.pi), jnp.cos(phi - turns * jnp.pi)
+            c2 = c * c
+            d2 = c2 + kp2 * s * s
+            rf, s3 = s * carlson_rf(c2, d2, 1.0), s * s * s
+            tau = rf + 2 * turns * K
+            e = rf - s3 * carlson_rd(c2, d2, 1.0) / 3 + 2 * turns * (K - rd0_third)
+            Q = s3 * carlson_rj(c2, d2, 1.0, 1 + n * s * s) / 3 + 2 * turns * rj0_third
+            return tau, e, Q, tau - n * Q
+
+        (tau, e, Q, Pi_t), (tau0, e0, Q0, Pi_0) = legendre(am), legendre(phi0)
+    else:
         _, Pi_t = legendre_f_pi(am, -n, k2, kp2, K, body["Pi_complete"])
         _, Pi_0 = legendre_f_pi(phi0, -n, k2, kp2, K, body["Pi_complete"])
-        per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), safe_div(Pi_t - Pi_0, lam))
-        return sn, cn, dn, per_rate
-    rd0_third = carlson_rd(0.0, kp2, 1.0) / 3
-    rj0_third = carlson_rj(0.0, kp2, 1.0, 1 + n) / 3
-
-    def legendre(phi):
-        """``(tau, e, Q, Pi)`` at amplitude ``phi``, from one ``RF``, ``RD`` and ``RJ``."""
-        turns = jnp.round(phi / jnp.pi)
-        s, c = jnp.sin(phi - turns * jnp.pi), jnp.cos(phi - turns * jnp.pi)
-        c2 = c * c
-        d2 = c2 + kp2 * s * s
-        rf, s3 = s * carlson_rf(c2, d2, 1.0), s * s * s
-        tau = rf + 2 * turns * K
-        e = rf - s3 * carlson_rd(c2, d2, 1.0) / 3 + 2 * turns * (K - rd0_third)
-        Q = s3 * carlson_rj(c2, d2, 1.0, 1 + n * s * s) / 3 + 2 * turns * rj0_third
-        return tau, e, Q, tau - n * Q
-
-    tau, e, Q, Pi_t = legendre(am)
-    tau0, e0, Q0, Pi_0 = legendre(phi0)
+    jacobi_0 = _jacobi_at_u0(body)
+    sn0 = jacobi_0[0]
     per_rate = jnp.where(lam == 0, t / (1 + n * sn0 * sn0), safe_div(Pi_t - Pi_0, lam))
-    cn0 = jnp.cos(phi0)
-    at_0 = (tau0, sn0, cn0, jnp.sqrt(kp2 + k2 * cn0 * cn0), e0, Q0)
-    return (sn, cn, dn, per_rate), _partials(body, t, per_rate, (tau, sn, cn, dn, e, Q), at_0)
+    forms = (sn, cn, dn, per_rate)
+    if not partials:
+        return forms
+    return forms, _partials(body, t, per_rate, (tau, sn, cn, dn, e, Q), (tau0, *jacobi_0, e0, Q0))
+
+
+def _jacobi_at_u0(body):
+    """``sn, cn, dn`` of the initial phase ``u0``, from its amplitude ``phi0``."""
+    sn0, cn0 = jnp.sin(body["phi0"]), jnp.cos(body["phi0"])
+    return sn0, cn0, jnp.sqrt(body["kp2"] + body["k2"] * cn0 * cn0)
 
 
 def _partials(body, t, per_rate, at_t, at_0):
@@ -207,11 +212,11 @@ def _zeta_coefficients(m, m1, K):
     eps_over_m = 1 / (2 * (1 + kp) * (1 + jnp.sqrt(kp)) ** 2)
     eps4 = (m * eps_over_m) ** 4
     small = m <= EPSILON_M_MAX
-    q_series = m * eps_over_m * (1 + eps4 * (2 + eps4 * (15 + 150 * eps4)))
+    series_over_m = eps_over_m * (1 + eps4 * (2 + eps4 * (15 + 150 * eps4)))
     Kp = ellipk(jnp.where(small, 0.5, m1), jnp.where(small, 0.5, m))
     q_large = jnp.exp(-jnp.pi * Kp / K)
-    q = jnp.where(small, q_series, q_large)
-    q_over_m = jnp.where(small, eps_over_m * (1 + eps4 * (2 + eps4 * (15 + 150 * eps4))), q_large / m)
+    q = jnp.where(small, m * series_over_m, q_large)
+    q_over_m = jnp.where(small, series_over_m, q_large / m)
     powers = [q**j for j in range(1, THETA_TERMS)]  # q^j; q^(j^2) = (q^j)^j stays finite at q = 0
     scale = 4 * q_over_m * jnp.pi / (2 * K)
     sine = [scale * (-1) ** (j + 1) * j * (powers[j - 1] * q) ** (j - 1) for j in range(1, THETA_TERMS)]
@@ -220,13 +225,7 @@ def _zeta_coefficients(m, m1, K):
 
 
 def _zeta_over_m(sin_x, cos_x, coefficients):
-    """``Z / m`` at ``x`` from :func:`_zeta_coefficients`, by Clenshaw's recurrence."""
+    """``Z / m`` at ``x`` from :func:`_zeta_coefficients`."""
     sine, cosine = coefficients
-    cos_2x = 1 - 2 * sin_x * sin_x
-    two_cos = 2 * cos_2x
-    b1c = b2c = b1s = b2s = jnp.zeros_like(sin_x)
-    for j in range(len(sine), 0, -1):
-        b1c, b2c = cosine[j - 1] + two_cos * b1c - b2c, b1c
-        b1s, b2s = sine[j - 1] + two_cos * b1s - b2s, b1s
-    # sum_j a_j cos(2jx) = b1 cos 2x - b2 ; sum_j a_j sin(2jx) = b1 sin 2x
-    return b1s * 2 * sin_x * cos_x / (1 + b1c * cos_2x - b2c)
+    cosines, sines = fourier_sums(cosine, sine, 2 * sin_x * cos_x, 1 - 2 * sin_x * sin_x)
+    return sines / (1 + cosines)

@@ -344,12 +344,16 @@ def pi_periodic(sin_x, cos_x, coefficients):
     s2 = sin_x * sin_x
     sin_2x, cos_2x = 2 * sin_x * cos_x, 1 - 2 * s2
     near = jnp.arctan2(rho * sin_2x, co["one_minus_rho"] + 2 * rho * s2)
-    # Clenshaw sums of sum_j alpha_j cos(2jx) and sum_j beta_j sin(2jx)
+    cosines, imag = fourier_sums(co["alpha"][1:], co["beta"], sin_2x, cos_2x)
+    return co["scale"] * (near + jnp.arctan2(imag, co["alpha"][0] + cosines))
+
+
+def fourier_sums(cosine, sine, sin_2x, cos_2x):
+    """``(sum_j a_j cos 2jx, sum_j b_j sin 2jx)`` over ``j = 1..N`` (the coefficient lists start
+    at ``j = 1``) from ``sin 2x`` and ``cos 2x``, by Clenshaw's recurrence."""
     two_cos = 2 * cos_2x
-    b1c = b2c = b1s = b2s = jnp.zeros_like(sin_x)
-    for j in range(THETA_TERMS - 1, 0, -1):
-        b1c, b2c = co["alpha"][j] + two_cos * b1c - b2c, b1c
-        b1s, b2s = co["beta"][j - 1] + two_cos * b1s - b2s, b1s
-    real = co["alpha"][0] + b1c * cos_2x - b2c
-    imag = b1s * sin_2x
-    return co["scale"] * (near + jnp.arctan2(imag, real))
+    b1c = b2c = b1s = b2s = jnp.zeros_like(sin_2x)
+    for a, b in zip(reversed(cosine), reversed(sine), strict=True):
+        b1c, b2c = a + two_cos * b1c - b2c, b1c
+        b1s, b2s = b + two_cos * b1s - b2s, b1s
+    return b1c * cos_2x - b2c, b1s * sin_2x

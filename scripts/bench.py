@@ -650,12 +650,6 @@ def run_b10(n, quick):
     and 1e5 s, and 0.01 rad/s over 1e5 s). Steps are fractions of the tumbling period, as in
     B8. Returns, per point, each splitting family's best error ratio to RK4 at equal wall
     time (above 1 it wins)."""
-    orbit = aj.CircularOrbit(**WP_ORBIT)
-    J, _, _ = b6_problem(1, seed=8)
-    inertia = aj.InertiaTensor(jnp.asarray(J[0]))
-    epsilon = 3 * float(orbit.mean_motion) ** 2
-    direction = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
-    spread = 1 + 1e-3 * np.linspace(0, 1, n)[:, None]
     if quick:
         points = [(0.1, 1e4), (0.1, 1e5), (0.01, 1e5)]
     else:
@@ -663,9 +657,8 @@ def run_b10(n, quick):
     scales = (1, 2) if quick else (0.5, 1, 2, 4)
     results = {}
     for rate, horizon in points:
-        state = aj.QuaternionState(
-            jnp.asarray(rate * direction * spread), jnp.tile(jnp.array([0.0, 0, 0, 1]), (n, 1))
-        )
+        orbit, inertia, state = wp_tumblers(n, rate)
+        epsilon = 3 * float(orbit.mean_motion) ** 2
         base = 2 * np.pi / rate / 12
         # RK4 also at finer steps, so that its wall times span the splittings' (which cost more a step)
         ours = [(f"RK4 h={base / 4 * k:.3g}", aj.RK4(), base / 4 * k) for k in (1 / 16, 1 / 4, *scales)]
@@ -689,15 +682,8 @@ def run_b11(n, horizons):
     """B11: B10's 0.1 rad/s tumbler over long horizons, the Jacobi integral only (no state
     reference: a DOP853 run of 1e8 s is out of reach). RK4 at three steps and Strang at its
     coarsest step of B10; Blanes-Moan too below 1e8 s (its 1e8 s run alone takes an hour)."""
-    orbit = aj.CircularOrbit(**WP_ORBIT)
-    J, _, _ = b6_problem(1, seed=8)
-    inertia, torque = aj.InertiaTensor(jnp.asarray(J[0])), aj.GravityGradient(orbit)
-    direction = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
-    spread = 1 + 1e-3 * np.linspace(0, 1, n)[:, None]
     rate = 0.1
-    state = aj.QuaternionState(
-        jnp.asarray(rate * direction * spread), jnp.tile(jnp.array([0.0, 0, 0, 1]), (n, 1))
-    )
+    orbit, inertia, state = wp_tumblers(n, rate)
     base = 2 * np.pi / rate / 12
     results = {}
     for horizon in horizons:
@@ -707,18 +693,7 @@ def run_b11(n, horizons):
         methods += [] if horizon >= 1e8 else [(f"Blanes-Moan h={4 * base:.3g}", aj.Splitting(), 4 * base)]
         key = f"tumbler {horizon:.0e} s"
         print(f"  {key}", flush=True)
-        rows = {}
-        for label, solver, dt in methods:
-            n_steps = max(100, int(round(horizon / dt / 100)) * 100)
-            traj, seconds = wp_timed(state, inertia, horizon / n_steps, n_steps, torque, solver)
-            E = np.asarray(aj.jacobi_integral(traj, inertia, orbit, jnp.array([0.0, horizon])))
-            rows[label] = dict(
-                seconds_per_body=seconds / n,
-                steps=n_steps,
-                jacobi_error=float(np.median(np.abs(E[:, -1] / E[:, 0] - 1))),
-            )
-            print(f"    {label:24s} {rows[label]['seconds_per_body']:9.2e} s/body  Jacobi error"
-                  f" {rows[label]['jacobi_error']:8.1e}  ({n_steps} steps)", flush=True)  # fmt: skip
+        rows = wp_case(state, inertia, orbit, horizon, methods, [], reference=False)
         advantage = {}
         for family in ("Strang", "Blanes-Moan"):
             subset = {k: r for k, r in rows.items() if k.startswith(("RK4", family))}
@@ -882,13 +857,8 @@ def wp_problems(n):
     satellite: ``epsilon / omega^2 = n_orbit^2 / omega^2 ~ 1e-4``), and a gravity-gradient
     libration about the stable equilibrium (roll 0.1, pitch 0.3, yaw 0.1 rad; the torque
     dominates)."""
-    orbit = aj.CircularOrbit(**WP_ORBIT)
-    J, _, _ = b6_problem(1, seed=8)
+    orbit, tensor, tumbler = wp_tumblers(n)
     spread = 1 + 1e-3 * np.linspace(0, 1, n)[:, None]
-    direction = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
-    tumbler = aj.QuaternionState(
-        jnp.asarray(0.1 * direction * spread), jnp.tile(jnp.array([0.0, 0, 0, 1]), (n, 1))
-    )
 
     def rotation(axis, angle):
         c, s = np.cos(angle), np.sin(angle)
@@ -902,9 +872,21 @@ def wp_problems(n):
     omega = A_BO @ np.array([0.0, -float(orbit.mean_motion), 0.0])
     libration = aj.QuaternionState(jnp.asarray(omega * spread), jnp.tile(aj.matrix_to_quaternion(A), (n, 1)))
     return orbit, {
-        "tumbler": (tumbler, aj.InertiaTensor(jnp.asarray(J[0]))),
+        "tumbler": (tumbler, tensor),
         "libration": (libration, aj.Inertia(0.9, 1.0, 0.5)),
     }
+
+
+def wp_tumblers(n, rate=0.1):
+    """B8's orbit, its tumbler's tensor (products of inertia) and ``n`` tumblers at ``rate``
+    rad/s about one direction, their rates spread by 1e-3 relative."""
+    J, _, _ = b6_problem(1, seed=8)
+    direction = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
+    spread = 1 + 1e-3 * np.linspace(0, 1, n)[:, None]
+    state = aj.QuaternionState(
+        jnp.asarray(rate * direction * spread), jnp.tile(jnp.array([0.0, 0, 0, 1]), (n, 1))
+    )
+    return aj.CircularOrbit(**WP_ORBIT), aj.InertiaTensor(jnp.asarray(J[0])), state
 
 
 def wp_methods(case, quick, only=None):
@@ -945,13 +927,16 @@ def run_b8(n, horizons, quick, only=None):
     return results
 
 
-def wp_case(state, inertia, orbit, horizon, ours, theirs):
+def wp_case(state, inertia, orbit, horizon, ours, theirs, reference=True):
     """The diagram's points of one case and horizon: ``ours`` as ``(label, solver, step)``,
-    ``theirs`` as ``(label, diffrax solver name, rtol)``."""
+    ``theirs`` as ``(label, diffrax solver name, rtol)``; ``reference=False``: no DOP853
+    reference run, and no state error (the Jacobi error needs none)."""
     n = state.omega.shape[0]
     torque = aj.GravityGradient(orbit)
-    ref, _, _ = wp_diffrax(state, inertia, torque, horizon, "Dopri8", 1e-13, 1)
-    A_ref = np.asarray(aj.attitude_matrix(ref))[0, -1]
+    A_ref = None
+    if reference:
+        ref, _, _ = wp_diffrax(state, inertia, torque, horizon, "Dopri8", 1e-13, 1)
+        A_ref = np.asarray(aj.attitude_matrix(ref))[0, -1]
     rows = {}
     for label, solver, dt in ours:
         n_steps = max(100, int(round(horizon / dt / 100)) * 100)  # 100 samples, the last at the horizon
@@ -1032,14 +1017,15 @@ def wp_row(traj, seconds, bodies, inertia, orbit, horizon, A_ref, steps):
     E = np.asarray(aj.jacobi_integral(traj, inertia, orbit, jnp.array([0.0, horizon])))
     return dict(
         seconds_per_body=seconds / bodies, bodies=bodies, steps=steps,
-        state_error=float(np.abs(A[0, -1] - A_ref).max()),
+        state_error=None if A_ref is None else float(np.abs(A[0, -1] - A_ref).max()),
         jacobi_error=float(np.median(np.abs(E[:, -1] / E[:, 0] - 1))),
     )  # fmt: skip
 
 
 def wp_print(label, row):
+    attitude = "" if row["state_error"] is None else f"  attitude error {row['state_error']:8.1e}"
     print(
-        f"    {label:30s} {row['seconds_per_body']:9.2e} s/body  attitude error {row['state_error']:8.1e}"
+        f"    {label:30s} {row['seconds_per_body']:9.2e} s/body{attitude}"
         f"  Jacobi error {row['jacobi_error']:8.1e}  ({row['steps']} steps)",
         flush=True,
     )
