@@ -30,8 +30,9 @@ elementary operations only, no iteration. Bodies within ``k'^2 < elliptic.M1_MIN
 of the separatrix take the AGM and Carlson's ``RJ`` per time instead (a chunk at a time).
 The attitude is assembled from half-angle cosines and sines, with no inverse trigonometry.
 Derivatives (both modes) take the per-time functions' derivative rule of
-``attjax._exact_forms`` and differentiate the rest (per-body constants, the assembly)
-automatically.
+``attjax._exact_forms``, and the per-body integrals' rules of ``elliptic`` (``RF`` and the
+complete ``Pi(-n | m)``), so no iteration is differentiated; the assembly (omega, the
+quaternion) is differentiated automatically.
 
 Special cases: axisymmetric bodies need none (``k^2 = n = 0``; the relabelling always puts
 the equal pair first; spinning in the equal-moment plane gives ``D1 = lambda = 0``, where the
@@ -60,7 +61,7 @@ from ._rotations import (
 )
 from ._state import broadcast_fields, insert_time_axes, unchecked
 from ._tensor import InertiaTensor, principal_axes, to_body, to_principal
-from .elliptic import M1_MIN, ellipf, ellipk, ellippi
+from .elliptic import M1_MIN, ellipf, ellipk, ellippi_minus
 
 SPHERICAL_TOLERANCE = 1e-12  # relative spread of the moments treated as a sphere
 
@@ -160,7 +161,7 @@ def _exact(omega0, q0, moments, t):
     spin = (a == 0) | (b == 0)  # pure spin about the major or minor axis
     phi0 = jnp.where(spin, 0.0, jnp.arctan2(safe_div(m2, b), safe_div(m1, a)))
     n = J3 * (J2 - J1) / (J1 * J32)
-    K, Pi_complete = ellipk(k2, kp2), ellippi(-n, k2, kp2)  # once per body
+    K, Pi_complete = ellipk(k2, kp2), ellippi_minus(n, k2, kp2)  # once per body
     u0 = ellipf(phi0, k2, kp2)
     # A sphere, and any body spinning about one principal axis (the intermediate one too:
     # that equilibrium sits on the separatrix, at tau = infinity), rotates uniformly about

@@ -21,6 +21,7 @@ Whittaker & Watson, "A Course of Modern Analysis", 22.74 (the third kind in thet
 
 import jax
 import jax.numpy as jnp
+from jax.custom_derivatives import SymbolicZero
 
 from ._numerics import safe_sqrt
 
@@ -42,14 +43,35 @@ def _duplicate(*args):
 
 
 def carlson_rf(x, y, z):
-    """``RF(x, y, z) = (1/2) int_0^inf dt / sqrt((t+x)(t+y)(t+z))``; ``x, y, z >= 0``, at most one zero."""
-    x, y, z = _as_arrays(x, y, z)
+    """``RF(x, y, z) = (1/2) int_0^inf dt / sqrt((t+x)(t+y)(t+z))``; ``x, y, z >= 0``, at most one zero.
+
+    Differentiable by its known partials, ``d RF / dx = -RD(y, z, x) / 6`` (DLMF 19.18.1, by
+    symmetry), not through the duplication steps.
+    """
+    return _rf(*_as_arrays(x, y, z))
+
+
+@jax.custom_jvp
+def _rf(x, y, z):
     (x, y, z), _ = jax.lax.scan(lambda c, _: (_duplicate(*c)[0], None), (x, y, z), None, length=RF_STEPS)
     a = (x + y + z) / 3
     X, Y = 1 - x / a, 1 - y / a
     Z = -(X + Y)
     e2, e3 = X * Y - Z * Z, X * Y * Z
     return (1 - e2 / 10 + e3 / 14 + e2 * e2 / 24 - 3 * e2 * e3 / 44) / jnp.sqrt(a)
+
+
+def _rf_jvp(primals, tangents):
+    x, y, z = primals
+    tangent = jnp.zeros_like(x)
+    # only arguments that vary: a constant zero argument would give RD(., ., 0) = inf
+    for first, second, own, dot in ((y, z, x, tangents[0]), (x, z, y, tangents[1]), (x, y, z, tangents[2])):
+        if not isinstance(dot, SymbolicZero):
+            tangent = tangent - carlson_rd(first, second, own) / 6 * dot
+    return _rf(x, y, z), tangent
+
+
+_rf.defjvp(_rf_jvp, symbolic_zeros=True)
 
 
 def carlson_rd(x, y, z):
@@ -130,6 +152,37 @@ def ellippi(n, m, m1=None):
     """Complete integral of the third kind ``Pi(n | m)``, for ``n < 1``."""
     m1 = 1 - jnp.asarray(m) if m1 is None else m1
     return carlson_rf(0.0, m1, 1.0) + n / 3 * carlson_rj(0.0, m1, 1.0, 1 - n)
+
+
+@jax.custom_jvp
+def ellippi_minus(n, m, m1):
+    """``Pi(-n | m)`` for ``n >= 0`` (the torque-free precession integral's), with ``m1 = 1 - m``.
+
+    Differentiable by its known partials (DLMF 19.4.4), written with ``D = RD(0, m1, 1) / 3``
+    and ``P = RJ(0, m1, 1, 1 + n) / 3`` so that nothing cancels as ``m, n -> 0``:
+    ``d/dn = ((n^2 - m) P - m D - n K) / (2 (m + n)(1 + n))`` and
+    ``d/dm = (m (K - D) / m1 + n P) / (2 (m + n))``, with the limits ``-pi / 4`` and
+    ``pi / 8`` at ``m = n = 0``.
+
+    >>> round(float(ellippi_minus(0.5, 0.3, 0.7)), 12) == round(float(ellippi(-0.5, 0.3)), 12)
+    True
+    """
+    return ellippi(-n, m, m1)
+
+
+@ellippi_minus.defjvp
+def _ellippi_minus_jvp(primals, tangents):
+    n, m, m1 = _as_arrays(*primals)
+    n_dot, _, m1_dot = _as_arrays(*tangents)  # the value depends on m1 and n only
+    K = carlson_rf(0.0, m1, 1.0)
+    D = carlson_rd(0.0, m1, 1.0) / 3
+    rj = carlson_rj(0.0, m1, 1.0, 1 + n)
+    P = rj / 3
+    axisymmetric = (m + n) == 0
+    mn = jnp.where(axisymmetric, 1.0, 2 * (m + n))
+    d_n = jnp.where(axisymmetric, -jnp.pi / 4, ((n * n - m) * P - m * D - n * K) / (mn * (1 + n)))
+    d_m = jnp.where(axisymmetric, jnp.pi / 8, (m * (K - D) / m1 + n * P) / mn)
+    return K + -n / 3 * rj, d_n * n_dot - d_m * m1_dot  # the value as ellippi computes it
 
 
 def legendre_f_pi(phi, n, m, m1, K=None, Pi_complete=None):

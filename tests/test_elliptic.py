@@ -108,6 +108,57 @@ def test_derivatives_stay_finite_at_the_edges():
         assert np.isfinite(grads).all()
 
 
+def test_derivative_rules_match_mpmath():
+    """RF's and Pi(-n | m)'s derivative rules against 30-digit numerical derivatives, across
+    regimes: near-axisymmetric (m, n -> 0, with the limit at 0), generic, near the separatrix."""
+
+    def partial(f, args, i):
+        """d f / d args[i] to 30 digits (one-sided at 0, the domain's edge)."""
+        x = args[i]
+        d = mp.diff(lambda v: f(*args[:i], v, *args[i + 1 :]), x, direction=1 if x == 0 else 0)
+        return float(d)
+
+    rf_grad = jax.grad(E.carlson_rf, argnums=(0, 1, 2))
+    for args in ((0.3, 0.7, 1.2), (0.0, 1e-6, 1.0), (2.0, 1e-3, 5.0)):
+        varying = [i for i, x in enumerate(args) if x > 0]  # RF's x-derivative is infinite at x = 0
+        got = rf_grad(*args)
+        want = [partial(mp.elliprf, args, i) for i in varying]
+        np.testing.assert_allclose([got[i] for i in varying], want, rtol=1e-13)
+
+    pi_grad = jax.grad(lambda n, m: E.ellippi_minus(n, m, 1 - m), argnums=(0, 1))
+    pi_minus = lambda n, m: mp.ellippi(-n, m)  # noqa: E731
+    for args in ((0.3, 0.4), (1e-9, 2e-9), (0.0, 0.3), (0.5, 0.0), (0.0, 0.0), (2.0, 1 - 1e-6)):
+        want = [partial(pi_minus, args, i) for i in (0, 1)]
+        np.testing.assert_allclose(pi_grad(*args), want, rtol=1e-12)
+
+
+def test_derivative_rules_equal_differentiating_the_iterations():
+    """The rules give what automatic differentiation through the duplication steps gives, in
+    both modes, and in float32 to float32's rounding."""
+    x, y = np.linspace(0.1, 2.0, 5), np.geomspace(1e-8, 3.0, 5)
+    for dtype, rtol in ((np.float64, 1e-12), (np.float32, 2e-5)):
+        args = (x.astype(dtype), y.astype(dtype), np.ones(5, dtype))
+        got = jax.vmap(jax.grad(E.carlson_rf, argnums=(0, 1, 2)))(*args)
+        want = jax.vmap(jax.grad(E._rf.fun, argnums=(0, 1, 2)))(*args)
+        assert got[0].dtype == dtype
+        np.testing.assert_allclose(got, want, rtol=rtol)
+        n, m = x.astype(dtype), (y / 3.5).astype(dtype)
+        tangents = (jnp.ones_like(n), -jnp.ones_like(m), jnp.ones_like(m))
+        got = jax.jvp(E.ellippi_minus, (n, m, 1 - m), tangents)[1]
+        want = jax.jvp(E.ellippi_minus.fun, (n, m, 1 - m), tangents)[1]
+        assert got.dtype == dtype
+        np.testing.assert_allclose(got, want, rtol=rtol)
+    # what exact computes once per body: its linearisation holds no iteration
+    constants = lambda n, m, phi: (  # noqa: E731
+        E.ellipk(m, 1 - m),
+        E.ellippi_minus(n, m, 1 - m),
+        E.ellipf(phi, m, 1 - m),
+        E.pi_coefficients(n, m, 1 - m)["alpha"],
+    )
+    linear = jax.linearize(constants, x, y / 3.5, x)[1]
+    assert "scan" not in str(jax.make_jaxpr(linear)(x, y, x))
+
+
 # --- the elementary per-argument forms used by exact -------------------------------------
 @jax.jit
 def _landen_and_theta(u, n, m, m1):
