@@ -19,7 +19,8 @@ after every kick. So this step needs no per-body constant and no iteration:
   ``G h / J3 + G (J3 - J1) / (J1 J3) (Pi(u + v) - Pi(u)) / lambda``), in the labelled body
   frame and rotated back out of it.
 
-Rational operations, three square roots and one ``atan2`` per doubling: no modulus-dependent
+Rational operations, three square roots and one ``atan2`` per doubling, and only as many
+doublings as the batch's largest phase needs (none for a short step): no modulus-dependent
 iteration, and no loss at the separatrix (``k -> 1``, where ``sn -> tanh``). The series is
 accurate while ``|v| sqrt(1 + n + k^2) <= 2^N W_MAX``; a larger phase (a step of many
 periods) takes ``attjax.exact``'s map instead, for the whole batch.
@@ -51,14 +52,14 @@ def free_step(omega, q, moments, h, coefficients=None):
     says it fits; ``coefficients`` are :func:`phase`'s, when already computed.
     """
     coefficients = _phase(omega, moments, h) if coefficients is None else coefficients
-    (labelled, J, major), G, (a, b, c, k2, n, lam, uniform), _ = coefficients
+    (labelled, J, major), G, (a, b, c, k2, n, lam, uniform), extent = coefficients
     J1, J2, J3 = J
     m1, m2, m3 = labelled
     su = safe_div(m2, b)
     cu = jnp.where(a > 0, safe_div(m1, a), 1.0)
     du = jnp.where(c != 0, safe_div(m3, c), 1.0)
     rho = jnp.sqrt(n * (k2 + n) * (1 + n))
-    sv, cv, dv, Pv = _doubled(lam * h, k2, n, rho)
+    sv, cv, dv, Pv = _doubled(lam * h, k2, n, rho, _doublings(extent))
     den = 1 / (1 - k2 * su * su * sv * sv)
     S = (su * cv * dv + sv * cu * du) * den
     C = (cu * cv - su * du * sv * dv) * den
@@ -175,15 +176,29 @@ def _series(w, k2, n):
     return w * horner(s), versed(c), versed(d), w * horner(P)
 
 
-def _doubled(v, k2, n, rho):
-    """``sn, cn, dn`` and ``Pi`` at ``v``: the series at ``v / 2^N``, doubled ``N`` times.
+def _doublings(extent):
+    """The fewest doublings ``N <= DOUBLINGS`` that bring every body's phase within the series'
+    reach (``extent / 2^N <= W_MAX``), one for the batch: a short step takes none."""
+    needed = jnp.ceil(jnp.log2(jnp.max(extent) / W_MAX))
+    return jnp.clip(needed, 0, DOUBLINGS).astype(jnp.int32)
+
+
+def _doubled(v, k2, n, rho, doublings):
+    """``sn, cn, dn`` and ``Pi`` at ``v``: the series at ``v / 2^N``, doubled ``N`` times, with
+    ``N = doublings`` (traced; one compiled branch per count, as each doubling costs about
+    a tenth of the step: measured, 0 instead of 6 doublings cut a Blanes-Moan step by 30-50%).
 
     ``1 - cn`` and ``1 - dn`` are carried instead of ``cn`` and ``dn``: their duplication
     formulas, ``1 - cn(2w) = 2 sn^2 dn^2 / (1 - k^2 sn^4)`` and
     ``1 - dn(2w) = 2 k^2 sn^2 cn^2 / (1 - k^2 sn^4)``, have no cancellation, where doubling
     ``cn`` itself near 1 would double its rounding error at each step.
     """
-    s, cm, dm, P = _series(v * 2.0**-DOUBLINGS, k2, n)
+    branches = [lambda args, count=count: _doubled_times(count, *args) for count in range(DOUBLINGS + 1)]
+    return jax.lax.switch(doublings, branches, (v, k2, n, rho))
+
+
+def _doubled_times(count, v, k2, n, rho):
+    s, cm, dm, P = _series(v * 2.0**-count, k2, n)
     scale = safe_div(n, rho)
 
     def double(_, carry):
@@ -195,5 +210,5 @@ def _doubled(v, k2, n, rho):
         P = 2 * P - scale * jnp.arctan2(rho * s2 * S, 1 + n * S * S - n * s2 * C * D)
         return S, Cm, Dm, P
 
-    s, cm, dm, P = jax.lax.fori_loop(0, DOUBLINGS, double, (s, cm, dm, P))
+    s, cm, dm, P = jax.lax.fori_loop(0, count, double, (s, cm, dm, P))
     return s, 1 - cm, 1 - dm, P

@@ -679,31 +679,32 @@ def run_b10(n, quick):
 
 
 def run_b11(n, horizons):
-    """B11: B10's 0.1 rad/s tumbler over long horizons, the Jacobi integral only (no state
-    reference: a DOP853 run of 1e8 s is out of reach). RK4 at three steps and Strang at its
-    coarsest step of B10; Blanes-Moan too below 1e8 s (its 1e8 s run alone takes an hour)."""
+    """B11: B10's 0.1 rad/s tumbler over long horizons. RK4 at three steps, Strang at its
+    coarsest step of B10 and Blanes-Moan at 4x that. Below 1e8 s also RK4 at a 4x finer step,
+    and the state error against RK4 at 1/64 of the tumbling period on body 0, its own error
+    bounded by a run at twice the step. At 1e8 s the Jacobi integral only: no reference is
+    affordable there (B8's Dopri8 at rtol 1e-12 takes 2.4 s per body over 1e6 s)."""
     rate = 0.1
     orbit, inertia, state = wp_tumblers(n, rate)
     base = 2 * np.pi / rate / 12
     results = {}
     for horizon in horizons:
-        methods = [(f"RK4 h={base / 4 * k:.3g}", aj.RK4(), base / 4 * k) for k in (1, 4)]
-        methods += [] if horizon >= 1e8 else [(f"RK4 h={base / 16:.3g}", aj.RK4(), base / 16)]
+        scales = (1, 2, 4) if horizon >= 1e8 else (1 / 4, 1, 4)
+        methods = [(f"RK4 h={base / 4 * k:.3g}", aj.RK4(), base / 4 * k) for k in scales]
         methods += [(f"Strang h={base:.3g}", aj.Splitting("strang"), base)]
-        methods += [] if horizon >= 1e8 else [(f"Blanes-Moan h={4 * base:.3g}", aj.Splitting(), 4 * base)]
+        methods += [(f"Blanes-Moan h={4 * base:.3g}", aj.Splitting(), 4 * base)]
         key = f"tumbler {horizon:.0e} s"
         print(f"  {key}", flush=True)
-        rows = wp_case(state, inertia, orbit, horizon, methods, [], reference=False)
+        # RK4's error grows faster than the horizon (its energy drifts), so past 1e7 s even
+        # 1/64 of the period is no reference: the state error is measured below 1e8 s only
+        reference = wp_rk4_reference(state, inertia, orbit, horizon, base / 64) if horizon < 1e8 else False
+        rows = wp_case(state, inertia, orbit, horizon, methods, [], reference=reference)
         advantage = {}
         for family in ("Strang", "Blanes-Moan"):
             subset = {k: r for k, r in rows.items() if k.startswith(("RK4", family))}
-            if any(k.startswith(family) for k in subset):
-                ratio = wp_advantage(subset, "jacobi_error")
-                advantage[family] = None if ratio is None else float(ratio)
-        results[key] = dict(rows=rows, jacobi_advantage_vs_rk4=advantage)
-        print(
-            f"    best Jacobi error ratio to RK4 at equal wall time: {advantage} (None: out of RK4's range)"
-        )
+            advantage[family] = {m: wp_advantage(subset, m) for m in ("state_error", "jacobi_error")}
+        results[key] = dict(rows=rows, advantage_vs_rk4=advantage)
+        print(f"    best error ratio to RK4 at equal wall time: {advantage} (None: out of RK4's range)")
     return results
 
 
@@ -736,11 +737,13 @@ def run_b11_libration(n, horizon, dt=200.0):
     return rows
 
 
-def report_b11(n, steps, repeats, quick):
-    print("\nB11: the Jacobi integral over long horizons, 64 tumblers and 64 librating bodies, float64")
-    horizons = (1e5,) if quick else (1e7, 1e8)
+def report_b11(horizons, quick, figure, libration=True):
+    print("\nB11: long horizons, 64 tumblers and 64 librating bodies, float64")
+    horizons = (1e5,) if quick else horizons
     results = run_b11(64, horizons)
-    for horizon in horizons:
+    wp_figure({key: point["rows"] for key, point in results.items()}, figure)
+    print(f"  wrote {figure} (the tumbler's panels)")
+    for horizon in horizons if libration else ():
         print(f"  libration {horizon:.0e} s")
         results[f"libration {horizon:.0e} s"] = run_b11_libration(64, horizon)
     return results
@@ -910,15 +913,18 @@ def wp_methods(case, quick, only=None):
     return ours, theirs
 
 
-def run_b8(n, horizons, quick, only=None):
+def run_b8(n, horizons, quick, only=None, cases=None):
     """B8: work-precision. For each case and horizon, the state error at the horizon (body 0,
     against diffrax ``Dopri8`` at rtol 1e-13) and the Jacobi-integral error there (median over
     the batch, from its value at ``t = 0``; no reference needed) against wall time per body,
     for RK4 and the splittings at several steps and diffrax ``Tsit5`` / ``Dopri8`` (vmapped, the
-    same vector field, PID control) at several tolerances."""
+    same vector field, PID control) at several tolerances. ``cases``: the problems to run
+    (default both)."""
     orbit, problems = wp_problems(n)
     results = {}
     for case, (state, inertia) in problems.items():
+        if cases and case not in cases:
+            continue
         ours, theirs = wp_methods(case, quick, only)
         for horizon in horizons:
             key = f"{case} {horizon:.0e} s"
@@ -930,14 +936,23 @@ def run_b8(n, horizons, quick, only=None):
 def wp_case(state, inertia, orbit, horizon, ours, theirs, reference=True):
     """The diagram's points of one case and horizon: ``ours`` as ``(label, solver, step)``,
     ``theirs`` as ``(label, diffrax solver name, rtol)``; ``reference=False``: no DOP853
-    reference run, and no state error (the Jacobi error needs none)."""
+    reference run, and no state error (the Jacobi error needs none); ``reference=(A, bound)``:
+    body 0's attitude matrix at the horizon from elsewhere, and a bound on its error."""
     n = state.omega.shape[0]
     torque = aj.GravityGradient(orbit)
     A_ref = None
-    if reference:
+    if isinstance(reference, tuple):
+        A_ref, reference_check = reference
+    elif reference:
         ref, _, _ = wp_diffrax(state, inertia, torque, horizon, "Dopri8", 1e-13, 1)
         A_ref = np.asarray(aj.attitude_matrix(ref))[0, -1]
-    rows = {}
+        # the reference's own error, bounded by its distance from a run at 10x the tolerance
+        check, _, _ = wp_diffrax(state, inertia, torque, horizon, "Dopri8", 1e-12, 1)
+        reference_check = float(np.abs(np.asarray(aj.attitude_matrix(check))[0, -1] - A_ref).max())
+        print(
+            f"    reference (Dopri8 rtol 1e-13) differs from rtol 1e-12 by {reference_check:.1e}", flush=True
+        )
+    rows = {} if A_ref is None else {"reference_check": dict(attitude_error_bound=reference_check)}
     for label, solver, dt in ours:
         n_steps = max(100, int(round(horizon / dt / 100)) * 100)  # 100 samples, the last at the horizon
         traj, seconds = wp_timed(state, inertia, horizon / n_steps, n_steps, torque, solver)
@@ -973,6 +988,27 @@ def wp_diffrax_solver(name, rtol):
         return jax.vmap(one)(omega, q)
 
     return solve
+
+
+def wp_rk4_reference(state, inertia, orbit, horizon, dt):
+    """Body 0's attitude matrix at the horizon by RK4 at steps of ``dt`` (where a DOP853 run is
+    out of reach), and its distance from a run at ``2 dt``: that bounds its own error, about
+    1/15 of it for RK4's ``h^4``. One body costs about 0.3 us a step."""
+    one = jax.tree.map(lambda x: x[:1], state)
+    A = []
+    for h in (2 * dt, dt):
+        n_steps = int(round(horizon / h))
+        t0 = time.perf_counter()
+        _, traj = aj.propagate(one, inertia, dt=horizon / n_steps, n_steps=n_steps, save_every=n_steps,
+                               torque=aj.GravityGradient(orbit))  # fmt: skip
+        A.append(np.asarray(aj.attitude_matrix(traj))[0, -1])
+        print(
+            f"    reference: RK4 h={horizon / n_steps:.3g}, body 0, {time.perf_counter() - t0:.0f} s",
+            flush=True,
+        )
+    bound = float(np.abs(A[1] - A[0]).max())
+    print(f"    reference at h={dt:.3g} differs from h={2 * dt:.3g} by {bound:.1e}", flush=True)
+    return A[1], bound
 
 
 def wp_diffrax(state, inertia, torque, horizon, name, rtol, bodies):
@@ -1056,10 +1092,13 @@ def wp_figure(results, path):
                 points = sorted(
                     (r["seconds_per_body"], max(r[metric], 1e-17))
                     for label, r in results[key].items()
-                    if label.rsplit(" ", 1)[0] == family
+                    if label.rsplit(" ", 1)[0] == family and r[metric] is not None
                 )
                 if points:
                     ax.loglog(*zip(*points, strict=True), style, label=family)
+            bound = results[key].get("reference_check", {}).get("attitude_error_bound")
+            if row == 0 and bound is not None:  # below this line the reference cannot tell
+                ax.axhline(bound, color="grey", linestyle=":", label="reference's own error (bound)")
             ax.set_title(key, fontsize=9)
             ax.set_xlabel("wall time per body (s)")
             ax.set_ylabel("attitude error at the horizon" if row == 0 else "Jacobi integral error")
@@ -1072,13 +1111,21 @@ def wp_figure(results, path):
 def wp_advantage(rows, metric):
     """The splittings' best error ratio to RK4 at equal wall time per body: RK4's error
     interpolated (log-log) at each splitting point within RK4's range of times; ``None``
-    where no splitting point falls in that range. Above 1, the splitting wins."""
-    rk4 = sorted((r["seconds_per_body"], r[metric]) for label, r in rows.items() if label.startswith("RK4"))
+    where no splitting point falls in that range. Above 1, the splitting wins. RK4 runs that
+    diverged (not finite) are left out, which favours RK4."""
+    rk4 = sorted(
+        (r["seconds_per_body"], r[metric])
+        for label, r in rows.items()
+        if label.startswith("RK4") and r[metric] is not None and np.isfinite(r[metric])
+    )
+    if not rk4:
+        return None
     times, errors = (np.log(np.array(x)) for x in zip(*rk4, strict=True))
     ratios = [
         np.exp(np.interp(np.log(r["seconds_per_body"]), times, errors)) / r[metric]
         for label, r in rows.items()
         if label.startswith(("Strang", "Blanes-Moan", "Yoshida"))
+        and r[metric] is not None
         and times[0] <= np.log(r["seconds_per_body"]) <= times[-1]
     ]
     return max(ratios) if ratios else None
@@ -1096,6 +1143,11 @@ def main(argv=None):
     parser.add_argument("--horizons", default="1e6,1e8", help="B8's horizons in seconds (--quick: 1e5)")
     parser.add_argument(
         "--methods", default="", help="B8: comma-separated label prefixes to run besides RK4 (default: all)"
+    )
+    parser.add_argument("--b11-horizons", default="1e7,1e8", help="B11's horizons in seconds (--quick: 1e5)")
+    parser.add_argument("--no-libration", action="store_true", help="B11: the tumbler only")
+    parser.add_argument(
+        "--problems", default="", help="B8: comma-separated subset of tumbler,libration (default: both)"
     )
     parser.add_argument(
         "--cases", default=",".join(CASES), help=f"comma-separated subset of {','.join(CASES)}"
@@ -1200,10 +1252,15 @@ def main(argv=None):
     for case in CASES[2:]:
         if case not in cases:
             continue
-        if case == "B8":
+        if case == "B11":
+            horizons = tuple(float(h) for h in args.b11_horizons.split(","))
+            figure = args.figure.with_name(args.figure.stem + "_long" + args.figure.suffix)
+            results["cases"][case] = report_b11(horizons, args.quick, figure, not args.no_libration)
+        elif case == "B8":
             horizons = (1e5,) if args.quick else tuple(float(h) for h in args.horizons.split(","))
             only = [m.strip() for m in args.methods.split(",") if m.strip()] or None
-            results["cases"][case] = report_b8(horizons, args.quick, args.figure, only)
+            problems = [p.strip() for p in args.problems.split(",") if p.strip()] or None
+            results["cases"][case] = report_b8(horizons, args.quick, args.figure, only, problems)
         else:
             results["cases"][case] = RUNNERS[case](n, steps, repeats, args.quick)
     args.json.write_text(json.dumps(results, indent=2))
@@ -1312,12 +1369,12 @@ def report_b7(n, steps, repeats, quick):
     return rows
 
 
-def report_b8(horizons, quick, figure, only=None):
+def report_b8(horizons, quick, figure, only=None, cases=None):
     bodies = 64
     print(
         f"\nB8: work-precision, {bodies} bodies per case, horizons {', '.join(f'{h:.0e}' for h in horizons)} s"
     )
-    results = run_b8(bodies, horizons, quick, only)
+    results = run_b8(bodies, horizons, quick, only, cases)
     for key, rows in results.items():
         state, jacobi = wp_advantage(rows, "state_error"), wp_advantage(rows, "jacobi_error")
         text = lambda x: "no overlap" if x is None else f"{x:.3g}x"  # noqa: E731
@@ -1354,7 +1411,6 @@ RUNNERS = {
     "B7": report_b7,
     "B9": report_b9,
     "B10": report_b10,
-    "B11": report_b11,
 }
 
 
