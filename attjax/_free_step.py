@@ -26,6 +26,8 @@ accurate while ``|v| sqrt(1 + n + k^2) <= 2^N W_MAX``; a larger phase (a step of
 periods) takes ``attjax.exact``'s map instead, for the whole batch.
 """
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -42,7 +44,7 @@ def phase(omega, moments, h):
     """The step's coefficients per body (labels, moduli, phase rate) for :func:`free_step`,
     and ``fits``: whether every body's phase over ``h`` is within the series' reach."""
     coefficients = _phase(omega, moments, h)
-    return coefficients, jnp.all(coefficients[-1] <= W_MAX * 2**DOUBLINGS)
+    return coefficients, coefficients[-1] <= DOUBLINGS
 
 
 def free_step(omega, q, moments, h, coefficients=None):
@@ -52,14 +54,14 @@ def free_step(omega, q, moments, h, coefficients=None):
     says it fits; ``coefficients`` are :func:`phase`'s, when already computed.
     """
     coefficients = _phase(omega, moments, h) if coefficients is None else coefficients
-    (labelled, J, major), G, (a, b, c, k2, n, lam, uniform), extent = coefficients
+    (labelled, J, major), G, (a, b, c, k2, n, lam, uniform), doublings = coefficients
     J1, J2, J3 = J
     m1, m2, m3 = labelled
     su = safe_div(m2, b)
     cu = jnp.where(a > 0, safe_div(m1, a), 1.0)
     du = jnp.where(c != 0, safe_div(m3, c), 1.0)
     rho = jnp.sqrt(n * (k2 + n) * (1 + n))
-    sv, cv, dv, Pv = _doubled(lam * h, k2, n, rho, _doublings(extent))
+    sv, cv, dv, Pv = _doubled(lam * h, k2, n, rho, jnp.clip(doublings, 0, DOUBLINGS).astype(jnp.int32))
     den = 1 / (1 - k2 * su * su * sv * sv)
     S = (su * cv * dv + sv * cu * du) * den
     C = (cu * cv - su * du * sv * dv) * den
@@ -126,14 +128,17 @@ def _phase(omega, moments, h):
     n = J3 * (J2 - J1) / (J1 * J32)
     s3 = jnp.where(m3 < 0, -1.0, 1.0)
     lam = s3 * jnp.sign(J32) * safe_sqrt(J32 * D1 / (J1 * J2 * J3))
+    # the fewest doublings that bring every body's phase within the series' reach,
+    # |v| sqrt(1 + n + k^2) / 2^N <= W_MAX (at most 0 for a short step; NaN fits nowhere)
     extent = jnp.abs(lam * h) * jnp.sqrt(1 + n + k2)
+    doublings = jnp.ceil(jnp.log2(jnp.max(extent) / W_MAX))
     a = safe_sqrt(J1 * -D3 / J31)
     b = safe_sqrt(J2 * -D3 / J32)
     c = s3 * safe_sqrt(J3 * D1 / J31)
     single_axis = sum(jnp.where(x != 0, 1, 0) for x in omega) <= 1
     uniform = spherical | flat | single_axis
     G = jnp.sqrt(m1 * m1 + m2 * m2 + m3 * m3)
-    return (labelled, J, major), G, (a, b, c, k2, n, lam, uniform), extent
+    return (labelled, J, major), G, (a, b, c, k2, n, lam, uniform), doublings
 
 
 def _unlabel(m, major):
@@ -176,13 +181,6 @@ def _series(w, k2, n):
     return w * horner(s), versed(c), versed(d), w * horner(P)
 
 
-def _doublings(extent):
-    """The fewest doublings ``N <= DOUBLINGS`` that bring every body's phase within the series'
-    reach (``extent / 2^N <= W_MAX``), one for the batch: a short step takes none."""
-    needed = jnp.ceil(jnp.log2(jnp.max(extent) / W_MAX))
-    return jnp.clip(needed, 0, DOUBLINGS).astype(jnp.int32)
-
-
 def _doubled(v, k2, n, rho, doublings):
     """``sn, cn, dn`` and ``Pi`` at ``v``: the series at ``v / 2^N``, doubled ``N`` times, with
     ``N = doublings`` (traced; one compiled branch per count, as each doubling costs about
@@ -193,8 +191,8 @@ def _doubled(v, k2, n, rho, doublings):
     ``1 - dn(2w) = 2 k^2 sn^2 cn^2 / (1 - k^2 sn^4)``, have no cancellation, where doubling
     ``cn`` itself near 1 would double its rounding error at each step.
     """
-    branches = [lambda args, count=count: _doubled_times(count, *args) for count in range(DOUBLINGS + 1)]
-    return jax.lax.switch(doublings, branches, (v, k2, n, rho))
+    branches = [functools.partial(_doubled_times, count) for count in range(DOUBLINGS + 1)]
+    return jax.lax.switch(doublings, branches, v, k2, n, rho)
 
 
 def _doubled_times(count, v, k2, n, rho):

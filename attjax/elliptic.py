@@ -151,7 +151,13 @@ def ellipk(m, m1=None):
 def ellippi(n, m, m1=None):
     """Complete integral of the third kind ``Pi(n | m)``, for ``n < 1``."""
     m1 = 1 - jnp.asarray(m) if m1 is None else m1
-    return carlson_rf(0.0, m1, 1.0) + n / 3 * carlson_rj(0.0, m1, 1.0, 1 - n)
+    return _third_kind_complete(n, m1)[0]
+
+
+def _third_kind_complete(n, m1):
+    """``Pi(n | m)`` with its parts ``K = RF(0, m1, 1)`` and ``RJ(0, m1, 1, 1 - n)``."""
+    K, rj = carlson_rf(0.0, m1, 1.0), carlson_rj(0.0, m1, 1.0, 1 - n)
+    return K + n / 3 * rj, K, rj
 
 
 @jax.custom_jvp
@@ -174,15 +180,13 @@ def ellippi_minus(n, m, m1):
 def _ellippi_minus_jvp(primals, tangents):
     n, m, m1 = _as_arrays(*primals)
     n_dot, _, m1_dot = _as_arrays(*tangents)  # the value depends on m1 and n only
-    K = carlson_rf(0.0, m1, 1.0)
-    D = carlson_rd(0.0, m1, 1.0) / 3
-    rj = carlson_rj(0.0, m1, 1.0, 1 + n)
-    P = rj / 3
+    value, K, rj = _third_kind_complete(-n, m1)
+    D, P = carlson_rd(0.0, m1, 1.0) / 3, rj / 3
     axisymmetric = (m + n) == 0
     mn = jnp.where(axisymmetric, 1.0, 2 * (m + n))
     d_n = jnp.where(axisymmetric, -jnp.pi / 4, ((n * n - m) * P - m * D - n * K) / (mn * (1 + n)))
     d_m = jnp.where(axisymmetric, jnp.pi / 8, (m * (K - D) / m1 + n * P) / mn)
-    return K + -n / 3 * rj, d_n * n_dot - d_m * m1_dot  # the value as ellippi computes it
+    return value, d_n * n_dot - d_m * m1_dot
 
 
 def legendre_f_pi(phi, n, m, m1, K=None, Pi_complete=None):

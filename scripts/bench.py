@@ -941,18 +941,11 @@ def wp_case(state, inertia, orbit, horizon, ours, theirs, reference=True):
     n = state.omega.shape[0]
     torque = aj.GravityGradient(orbit)
     A_ref = None
-    if isinstance(reference, tuple):
-        A_ref, reference_check = reference
-    elif reference:
-        ref, _, _ = wp_diffrax(state, inertia, torque, horizon, "Dopri8", 1e-13, 1)
-        A_ref = np.asarray(aj.attitude_matrix(ref))[0, -1]
-        # the reference's own error, bounded by its distance from a run at 10x the tolerance
-        check, _, _ = wp_diffrax(state, inertia, torque, horizon, "Dopri8", 1e-12, 1)
-        reference_check = float(np.abs(np.asarray(aj.attitude_matrix(check))[0, -1] - A_ref).max())
-        print(
-            f"    reference (Dopri8 rtol 1e-13) differs from rtol 1e-12 by {reference_check:.1e}", flush=True
-        )
-    rows = {} if A_ref is None else {"reference_check": dict(attitude_error_bound=reference_check)}
+    if reference is True:
+        reference = wp_dopri8_reference(state, inertia, torque, horizon)
+    if reference:
+        A_ref, bound = reference
+    rows = {} if A_ref is None else {"reference_check": dict(attitude_error_bound=bound)}
     for label, solver, dt in ours:
         n_steps = max(100, int(round(horizon / dt / 100)) * 100)  # 100 samples, the last at the horizon
         traj, seconds = wp_timed(state, inertia, horizon / n_steps, n_steps, torque, solver)
@@ -990,10 +983,24 @@ def wp_diffrax_solver(name, rtol):
     return solve
 
 
+def wp_dopri8_reference(state, inertia, torque, horizon):
+    """Body 0's attitude matrix at the horizon by diffrax ``Dopri8`` at rtol 1e-13, and its
+    distance from a run at rtol 1e-12, which bounds the reference's own error."""
+    A = [
+        np.asarray(aj.attitude_matrix(wp_diffrax(state, inertia, torque, horizon, "Dopri8", rtol, 1)[0]))[
+            0, -1
+        ]
+        for rtol in (1e-13, 1e-12)
+    ]
+    bound = float(np.abs(A[1] - A[0]).max())
+    print(f"    reference (Dopri8 rtol 1e-13) differs from rtol 1e-12 by {bound:.1e}", flush=True)
+    return A[0], bound
+
+
 def wp_rk4_reference(state, inertia, orbit, horizon, dt):
     """Body 0's attitude matrix at the horizon by RK4 at steps of ``dt`` (where a DOP853 run is
     out of reach), and its distance from a run at ``2 dt``: that bounds its own error, about
-    1/15 of it for RK4's ``h^4``. One body costs about 0.3 us a step."""
+    1/15 of it for RK4's ``h^4``. One body costs about 0.7 us a step."""
     one = jax.tree.map(lambda x: x[:1], state)
     A = []
     for h in (2 * dt, dt):
@@ -1131,6 +1138,11 @@ def wp_advantage(rows, metric):
     return max(ratios) if ratios else None
 
 
+def comma_list(text, item=str.strip):
+    """The non-empty comma-separated items of ``text``, each through ``item``."""
+    return [item(x) for x in text.split(",") if x.strip()]
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer steps and subsets: under a minute")
@@ -1153,7 +1165,7 @@ def main(argv=None):
         "--cases", default=",".join(CASES), help=f"comma-separated subset of {','.join(CASES)}"
     )
     args = parser.parse_args(argv)
-    cases = [c.strip().upper() for c in args.cases.split(",") if c.strip()]
+    cases = comma_list(args.cases, lambda c: c.strip().upper())
     unknown = sorted(set(cases) - set(CASES))
     if unknown:
         parser.error(f"unknown cases {unknown}; choose from {CASES}")
@@ -1253,13 +1265,12 @@ def main(argv=None):
         if case not in cases:
             continue
         if case == "B11":
-            horizons = tuple(float(h) for h in args.b11_horizons.split(","))
+            horizons = tuple(comma_list(args.b11_horizons, float))
             figure = args.figure.with_name(args.figure.stem + "_long" + args.figure.suffix)
             results["cases"][case] = report_b11(horizons, args.quick, figure, not args.no_libration)
         elif case == "B8":
-            horizons = (1e5,) if args.quick else tuple(float(h) for h in args.horizons.split(","))
-            only = [m.strip() for m in args.methods.split(",") if m.strip()] or None
-            problems = [p.strip() for p in args.problems.split(",") if p.strip()] or None
+            horizons = (1e5,) if args.quick else tuple(comma_list(args.horizons, float))
+            only, problems = comma_list(args.methods) or None, comma_list(args.problems) or None
             results["cases"][case] = report_b8(horizons, args.quick, args.figure, only, problems)
         else:
             results["cases"][case] = RUNNERS[case](n, steps, repeats, args.quick)

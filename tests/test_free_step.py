@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from attjax._exact import free_flow
-from attjax._free_step import DOUBLINGS, W_MAX, _doublings, free_step, phase
+from attjax._free_step import DOUBLINGS, W_MAX, free_step, phase
 from attjax._rotations import quaternion_to_matrix
 from conftest import random_unit_quaternions
 
@@ -101,11 +101,12 @@ def test_doublings_follow_the_phase(rng):
     test_free_step_equals_exact)."""
     J, omega, q = bodies(rng)
     components = lambda x: tuple(jnp.asarray(x[:, i]) for i in range(x.shape[1]))  # noqa: E731
-    extent = float(jnp.max(phase(components(omega), components(J), 1.0)[0][-1]))  # per second
+    doublings = lambda h: int(phase(components(omega), components(J), h)[0][-1])  # noqa: E731
+    at_one_second = doublings(1.0)
     counts = set()
     for count in range(DOUBLINGS + 1):
-        h = 0.9 * W_MAX * 2.0**count / extent  # needs exactly `count` doublings
-        counts.add(int(_doublings(phase(components(omega), components(J), h)[0][-1])))
+        h = 2.0 ** (count - at_one_second)  # twice the step, one doubling more
+        counts.add(doublings(h))
         omega_h, q_h = step(*(jnp.asarray(x) for x in (omega, q, J, h)))
         omega_ref, q_ref = free_flow(jnp.asarray(omega), jnp.asarray(q), jnp.asarray(J), jnp.asarray(h))
         rate_error, attitude_error = errors(np.asarray(omega_h), np.asarray(q_h), omega_ref, q_ref)
