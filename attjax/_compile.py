@@ -1,4 +1,5 @@
-"""How the integration loop is compiled on a CPU: the one place with XLA options.
+"""How the integration loop is compiled on a CPU: the one place with XLA options, and the
+layout in which the loop carries the state (``carry_layout``).
 
 Measured on a 2-core AVX-512 CPU with B1/B2 of scripts/bench.py: letting XLA use 512-bit
 vectors and unrolling the steps between two samples take RK4 from 6.3e7 to 1.1e8
@@ -11,6 +12,7 @@ traced input) the plain program runs, without unrolling.
 import functools
 
 import jax
+import jax.numpy as jnp
 
 _CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
 
@@ -60,3 +62,43 @@ class LoopCompiler:
         if is_traced(args):
             return self.plain(*args, unroll=1, **static)
         return self._tuned(*args, unroll=unroll_for(every, most), **{**static, **self.untraced})
+
+
+def carry_layout(y):
+    """``(pack, unpack)``: how the loop carries the state ``y`` (component rows) between steps.
+
+    XLA's CPU backend compiles each array the loop body returns into its own loop over the
+    bodies, and each such loop recomputes, for its one output, every step unrolled before it.
+    Carried two by two as the real and imaginary parts of complex numbers, each field's
+    components make half as many loops: 4 instead of 7 for a ``QuaternionState`` (measured in
+    scripts/bench.py: B1 1.6x, B6 1.5-1.9x). Exact: only the storage changes. Pairs stay within a
+    field, so that a torque-free body's rates, which need no attitude, stay cheap to update.
+    Leaves that are not all real floats of one shape are carried as they are, and so is every
+    state off a CPU (not measured there)."""
+    fields, tree = jax.tree_util.tree_flatten(y, is_leaf=lambda x: isinstance(x, tuple))
+    leaves = jax.tree_util.tree_leaves(y)
+    kinds = {(jnp.shape(x), jnp.result_type(x)) for x in leaves}
+    if jax.default_backend() != "cpu" or len(kinds) != 1 or not jnp.issubdtype(kinds.pop()[1], jnp.floating):
+        return (lambda y: y), (lambda y: y)
+    sizes = [len(f) if isinstance(f, tuple) else None for f in fields]
+
+    def pack(y):
+        fields = jax.tree_util.tree_leaves(y, is_leaf=lambda x: isinstance(x, tuple))
+        return tuple(_pairs(f) if isinstance(f, tuple) else f for f in fields)
+
+    def unpack(packed):
+        fields = [f if size is None else _unpair(f, size) for f, size in zip(packed, sizes, strict=True)]
+        return jax.tree_util.tree_unflatten(tree, fields)
+
+    return pack, unpack
+
+
+def _pairs(x):
+    """``(x0 + i x1, x2 + i x3, ...)``, an odd last component as it is."""
+    pairs = tuple(jax.lax.complex(a, b) for a, b in zip(x[0::2], x[1::2], strict=False))
+    return pairs + tuple(x[len(x) - len(x) % 2 :])
+
+
+def _unpair(z, size):
+    parts = [part for c in z[: size // 2] for part in (jnp.real(c), jnp.imag(c))]
+    return tuple(parts + list(z[size // 2 :]))

@@ -4,7 +4,8 @@
 between two samples (unrolled, see ``_compile``) inside one ``lax.scan`` over the samples,
 and hands each sample to the observer: ``propagate`` keeps every k-th state
 (``SaveEvery``), ``sweep`` accumulates its summaries (``SweepSummaries``), ``fit_inertia``
-calls ``propagate``. Right-hand sides are ``field(t, y, args)``; the loop-invariant terms
+calls ``propagate``. Between steps the state is carried as ``_compile.carry_layout`` packs
+it. Right-hand sides are ``field(t, y, args)``; the loop-invariant terms
 (inertia coefficients, the laid-out torques) are prepared once, before the loop.
 """
 
@@ -17,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, concrete
-from ._compile import LoopCompiler
+from ._compile import LoopCompiler, carry_layout
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
@@ -52,14 +53,16 @@ def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unr
     state0 = solver.init(field, t0, y0, None, dt)
     flag0 = None if monitor is None else jnp.zeros(jnp.shape(jax.tree_util.tree_leaves(y0)[0]), bool)
     carry0 = observer.init(t0, y0, field, field.terms)
+    pack, unpack = carry_layout(y0)
 
     def steps(first, count, state, unroll):
         def one(i, state):
-            y, solver_state, flag = state
+            packed, solver_state, flag = state
+            y = unpack(packed)
             y_next, solver_state = solver.step(field, t0 + (first + i) * dt, y, None, dt, solver_state)
             if flag is not None:
                 flag = flag | monitor(y, y_next, dt)
-            return y_next, solver_state, flag
+            return pack(y_next), solver_state, flag
 
         if count == 1:
             return one(0, state)
@@ -78,18 +81,20 @@ def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unr
     def block(carry, k):
         state, observed = carry
         state = steps(k * every, every, state, unroll)
-        observed, out = observer.update(observed, t0 + (k + 1) * h, h, state[0], state[2], field)
+        observed, out = observer.update(observed, t0 + (k + 1) * h, h, unpack(state[0]), state[2], field)
         return (state, observed), out
 
     if checkpoint:
         block = jax.checkpoint(block, prevent_cse=False)
     (state, observed), outputs = jax.lax.scan(
-        block, ((y0, state0, flag0), carry0), jnp.arange(n_blocks, dtype=dt.dtype)
+        block, ((pack(y0), state0, flag0), carry0), jnp.arange(n_blocks, dtype=dt.dtype)
     )
+    y = unpack(state[0])
     if rest:
         state = steps(n_blocks * every, rest, state, math.gcd(rest, unroll))
-        observed, _ = observer.update(observed, t0 + n_steps * dt, rest * dt, state[0], state[2], field)
-    return observer.finish(observed, outputs, y0, state[0], state[2], field.terms)
+        y = unpack(state[0])
+        observed, _ = observer.update(observed, t0 + n_steps * dt, rest * dt, y, state[2], field)
+    return observer.finish(observed, outputs, y0, y, state[2], field.terms)
 
 
 SEGMENT_MIN = 16  # blocks of more steps than this are checkpointed in segments

@@ -47,9 +47,10 @@ def test_torque_diffrax_and_splitting_examples_run():
         for name, code in blocks.items():
             exec(compile(code, f"README {name}", "exec"), namespace)
     printed = out.getvalue().split("\n")[2:]
-    # the splitting's loop prints RK4's Jacobi error, then its own (1.5e-7: the tumbling is chaotic,
-    # so a change of the flow at rounding level moves this maximum by several per cent)
-    assert printed[4:6] == ["2e-01", "1e-07"], printed
+    # the splitting's loop prints RK4's Jacobi error, then its own. The tumbling is chaotic, so a
+    # change of the flow at rounding level (such as the loop's layout) moves RK4's maximum between
+    # 8e-2 and 2e-1 (measured) and the splitting's 1.5e-7 by several per cent.
+    assert 5e-2 < float(printed[4]) < 3e-1 and printed[5] == "1e-07", printed
     # each line prints what its comment says
     expected = [line.split("# ")[-1] for line in (torques + events).splitlines() if line.startswith("print(")]
     assert printed[:4] == ["[0.8967 1.0054 0.4979]", "(11, 3) 1e-12", "1e-12", "5583.74"]

@@ -13,6 +13,9 @@ from scipy.special import ellipk
 from test_tensor import rotation
 
 import attjax as aj
+from attjax._compile import carry_layout
+from attjax._solvers import rk4_step
+from attjax._state import to_rows
 from conftest import as_state
 
 MU = aj.EARTH_MU
@@ -306,6 +309,42 @@ def test_batched_orbits_equal_single_runs():
         np.testing.assert_allclose(batch.omega[i, -1], single[:3], rtol=0, atol=1e-16)
         np.testing.assert_allclose(batch.q[i, -1], single[3:], rtol=0, atol=1e-14)
         np.testing.assert_allclose(mapped[i], single, rtol=0, atol=1e-14)
+
+
+# --- the loop's carry ----------------------------------------------------------------
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_the_loop_carries_the_state_in_complex_pairs_exactly(dtype):
+    """On a CPU the loop carries the rates as a complex pair and a real, the quaternion as two
+    (attjax._compile.carry_layout): the storage is exact, and the run equals step-by-step RK4
+    on the vector field with no such layout, to rounding."""
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(5, 4))
+    unit = jnp.asarray(q / np.linalg.norm(q, axis=1, keepdims=True), dtype)
+    y = to_rows(aj.QuaternionState(jnp.asarray(rng.normal(size=(5, 3)), dtype), unit), (5,), 5)
+    pack, unpack = carry_layout(y)
+    packed = pack(y)
+    complex_dtype = jnp.complex128 if dtype == jnp.float64 else jnp.complex64
+    assert [x.dtype for f in packed for x in f] == [complex_dtype, dtype, complex_dtype, complex_dtype]
+    for a, b in zip(jax.tree_util.tree_leaves(unpack(packed)), jax.tree_util.tree_leaves(y), strict=True):
+        assert a.dtype == dtype and (a == b).all()
+    pack, unpack = carry_layout((jnp.zeros(3), jnp.zeros(2)))  # leaves that differ: carried as they are
+    assert pack((1.0, 2.0)) == (1.0, 2.0)
+
+    args = aj.Dynamics(
+        TENSOR, torque=aj.GravityGradient(INCLINED), rotor_momentum=jnp.array([0.0, 0.0, 1e-3])
+    )
+    args = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), args)
+    state = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), TUMBLE)
+    dt, n = 20.0, 30
+    _, traj = aj.propagate(state, args.inertia, dt=dt, n_steps=n, save_every=n, torque=args.torque,
+                           rotor_momentum=args.rotor_momentum)  # fmt: skip
+    field = aj.vector_field(aj.QuaternionState)
+    step = jax.jit(lambda t, y: rk4_step(field, t, y, jnp.asarray(dt, dtype), args))
+    for i in range(n):
+        state = step(jnp.asarray(i * dt, dtype), state)
+    eps = float(jnp.finfo(dtype).eps)
+    np.testing.assert_allclose(traj.q[-1], state.q, rtol=0, atol=4 * n * eps)
+    np.testing.assert_allclose(traj.omega[-1], state.omega, rtol=0, atol=4 * n * eps * 3e-3)
 
 
 # --- diffrax -------------------------------------------------------------------------
