@@ -75,22 +75,25 @@ def carry_layout(y):
     field, so that a torque-free body's rates, which need no attitude, stay cheap to update.
     Leaves that are not all real floats of one shape are carried as they are, and so is every
     state off a CPU (not measured there)."""
-    fields, tree = jax.tree_util.tree_flatten(y, is_leaf=lambda x: isinstance(x, tuple))
-    leaves = jax.tree_util.tree_leaves(y)
-    kinds = {(jnp.shape(x), jnp.result_type(x)) for x in leaves}
+    fields, tree = jax.tree_util.tree_flatten(y, is_leaf=_is_field)
+    kinds = {(jnp.shape(x), jnp.result_type(x)) for x in jax.tree_util.tree_leaves(fields)}
     if jax.default_backend() != "cpu" or len(kinds) != 1 or not jnp.issubdtype(kinds.pop()[1], jnp.floating):
         return (lambda y: y), (lambda y: y)
-    sizes = [len(f) if isinstance(f, tuple) else None for f in fields]
 
     def pack(y):
-        fields = jax.tree_util.tree_leaves(y, is_leaf=lambda x: isinstance(x, tuple))
-        return tuple(_pairs(f) if isinstance(f, tuple) else f for f in fields)
+        return tuple(
+            _pairs(f) if _is_field(f) else f for f in jax.tree_util.tree_leaves(y, is_leaf=_is_field)
+        )
 
     def unpack(packed):
-        fields = [f if size is None else _unpair(f, size) for f, size in zip(packed, sizes, strict=True)]
-        return jax.tree_util.tree_unflatten(tree, fields)
+        return jax.tree_util.tree_unflatten(tree, [_unpair(f) if _is_field(f) else f for f in packed])
 
     return pack, unpack
+
+
+def _is_field(x):
+    """A state field's component tuple (a field that is one array has no components to pair)."""
+    return isinstance(x, tuple)
 
 
 def _pairs(x):
@@ -99,6 +102,6 @@ def _pairs(x):
     return pairs + tuple(x[len(x) - len(x) % 2 :])
 
 
-def _unpair(z, size):
-    parts = [part for c in z[: size // 2] for part in (jnp.real(c), jnp.imag(c))]
-    return tuple(parts + list(z[size // 2 :]))
+def _unpair(z):
+    """Inverse of ``_pairs``: each complex number its two parts, a real as it is."""
+    return tuple(part for c in z for part in ((jnp.real(c), jnp.imag(c)) if jnp.iscomplexobj(c) else (c,)))

@@ -89,12 +89,12 @@ def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unr
     (state, observed), outputs = jax.lax.scan(
         block, ((pack(y0), state0, flag0), carry0), jnp.arange(n_blocks, dtype=dt.dtype)
     )
-    y = unpack(state[0])
     if rest:
         state = steps(n_blocks * every, rest, state, math.gcd(rest, unroll))
-        y = unpack(state[0])
-        observed, _ = observer.update(observed, t0 + n_steps * dt, rest * dt, y, state[2], field)
-    return observer.finish(observed, outputs, y0, y, state[2], field.terms)
+        observed, _ = observer.update(
+            observed, t0 + n_steps * dt, rest * dt, unpack(state[0]), state[2], field
+        )
+    return observer.finish(observed, outputs, y0, unpack(state[0]), state[2], field.terms)
 
 
 SEGMENT_MIN = 16  # blocks of more steps than this are checkpointed in segments
