@@ -35,18 +35,28 @@ class Field:
         return self.derivative(t, y, self.terms)
 
 
-def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unroll=1, checkpoint=False):
+def integrate(
+    field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unroll=1, checkpoint=False, grid=None
+):
     """Advance ``y0`` by ``n_steps`` steps of ``solver``, sampling every ``observer.every``.
 
     ``monitor(before, after, dt)``, if given, flags bodies per step (the flags are or-ed and
     handed to the observer). Step ``i`` starts at ``t0 + i dt``; sample ``k`` (from 1) is at
     ``t0 + k h``, ``h = every dt``. Returns ``observer.finish(...)``.
 
+    ``grid``, if given, is a pair ``(starts, ends)`` of ``(n_blocks,)`` times in place of the
+    uniform blocks (``t0``, ``dt`` and ``n_steps`` are then unused): block ``k`` takes
+    ``every`` equal steps from ``starts[k]`` to ``ends[k]`` and is sampled at ``ends[k]``.
+
     ``checkpoint`` changes only reverse-mode derivatives: each sample's block of steps, and
     within a long block each segment of about ``sqrt(every)`` steps, is recomputed in the
     reverse pass instead of having its intermediates stored (see ``segment_length``).
     """
     every = observer.every
+    if grid is not None:
+        starts, ends = grid
+        t0, dt = starts[0], (ends[0] - starts[0]) / every
+        n_steps = every * len(starts)
     n_blocks, rest = divmod(n_steps, every)
     rest = rest if observer.partial_block else 0
     h = every * dt
@@ -55,11 +65,11 @@ def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unr
     carry0 = observer.init(t0, y0, field, field.terms)
     pack, unpack = carry_layout(y0)
 
-    def steps(first, count, state, unroll):
+    def steps(start, dt, first, count, state, unroll):
         def one(i, state):
             packed, solver_state, flag = state
             y = unpack(packed)
-            y_next, solver_state = solver.step(field, t0 + (first + i) * dt, y, None, dt, solver_state)
+            y_next, solver_state = solver.step(field, start + (first + i) * dt, y, None, dt, solver_state)
             if flag is not None:
                 flag = flag | monitor(y, y_next, dt)
             return pack(y_next), solver_state, flag
@@ -80,17 +90,22 @@ def integrate(field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unr
 
     def block(carry, k):
         state, observed = carry
-        state = steps(k * every, every, state, unroll)
+        state = steps(t0, dt, k * every, every, state, unroll)
         observed, out = observer.update(observed, t0 + (k + 1) * h, h, unpack(state[0]), state[2], field)
         return (state, observed), out
 
+    def grid_block(carry, interval):
+        (state, observed), (start, end) = carry, interval
+        state = steps(start, (end - start) / every, 0, every, state, unroll)
+        observed, out = observer.update(observed, end, end - start, unpack(state[0]), state[2], field)
+        return (state, observed), out
+
+    body, xs = (block, jnp.arange(n_blocks, dtype=dt.dtype)) if grid is None else (grid_block, grid)
     if checkpoint:
-        block = jax.checkpoint(block, prevent_cse=False)
-    (state, observed), outputs = jax.lax.scan(
-        block, ((pack(y0), state0, flag0), carry0), jnp.arange(n_blocks, dtype=dt.dtype)
-    )
+        body = jax.checkpoint(body, prevent_cse=False)
+    (state, observed), outputs = jax.lax.scan(body, ((pack(y0), state0, flag0), carry0), xs)
     if rest:
-        state = steps(n_blocks * every, rest, state, math.gcd(rest, unroll))
+        state = steps(t0, dt, n_blocks * every, rest, state, math.gcd(rest, unroll))
         observed, _ = observer.update(
             observed, t0 + n_steps * dt, rest * dt, unpack(state[0]), state[2], field
         )
@@ -108,14 +123,14 @@ def segment_length(count):
     return count if count <= SEGMENT_MIN else math.isqrt(count - 1) + 1
 
 
-def _loop(state0, dynamics, t0, dt, *, rep, solver, observer, n_steps, batch, unroll, checkpoint):
+def _loop(state0, dynamics, t0, dt, grid, *, rep, solver, observer, n_steps, batch, unroll, checkpoint):
     """One run on the broadcast batch ``batch``, traced once per static configuration."""
     n = math.prod(batch)
     rows, axes = dynamics.flatten_batch(batch, n)
     field = Field(rep.derivative, rep.prepare(rows, axes, batch, n))
     return integrate(
         field, solver, observer, to_rows(state0, batch, n), t0, dt,
-        n_steps=n_steps, monitor=rep.singular, unroll=unroll, checkpoint=checkpoint,
+        n_steps=n_steps, monitor=rep.singular, unroll=unroll, checkpoint=checkpoint, grid=grid,
     )  # fmt: skip
 
 
@@ -126,14 +141,15 @@ LOOP = LoopCompiler(
 )
 
 
-def run(state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None, checkpoint=True):
-    """The compiled loop on ``state0`` (any state type) and a ``Dynamics``, cast and laid out."""
+def run(state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None, checkpoint=True, grid=None):
+    """The compiled loop on ``state0`` (any state type) and a ``Dynamics``, cast and laid out
+    (on the blocks ``grid``, if given: see ``integrate``)."""
     rep = representation_of(state0)
     solver = solver or RK4()
     caps = [c for c in (unroll_cap(dynamics, rep), solver.max_unroll) if c is not None]
     most = min([observer.max_unroll, *caps])
     return LOOP(
-        state0, dynamics, t0, dt, every=observer.every, most=most, rep=rep,
+        state0, dynamics, t0, dt, grid, every=observer.every, most=most, rep=rep,
         solver=solver, observer=observer, n_steps=n_steps, batch=batch, checkpoint=checkpoint,
     )  # fmt: skip
 
@@ -143,9 +159,10 @@ def propagate(
     inertia,
     *,
     dt,
-    n_steps,
-    save_every=1,
-    t0=0.0,
+    n_steps=None,
+    save_every=None,
+    t0=None,
+    times=None,
     torque=None,
     rotor_momentum=None,
     solver=None,
@@ -162,18 +179,22 @@ def propagate(
     Batch shapes of ``state0``, ``inertia``, the torques' fields and ``rotor_momentum``
     broadcast, so an ``Inertia`` whose ``Iy`` is an array sweeps ``Iy/Ix``.
 
-    Steps run from ``t0``; every ``save_every``-th state is saved, ``t0`` included:
-    ``n_saved = n_steps // save_every + 1`` (steps after the last saved sample are not
-    taken). ``save_every=n_steps`` keeps the final state only. ``solver`` is ``RK4()`` (the default)
-    or ``Splitting(scheme)``, the exact free flow composed with torque kicks, for long horizons.
-    ``checkpoint`` (reverse mode only): recompute the steps between stored checkpoints in the
-    reverse pass, ``O(sqrt(n_steps))`` memory for about one extra forward pass; ``False``
-    stores every step's intermediates (faster while they fit in memory).
+    Steps run from ``t0`` (default 0); every ``save_every``-th state (default 1) is saved,
+    ``t0`` included: ``n_saved = n_steps // save_every + 1`` (steps after the last saved
+    sample are not taken). ``save_every=n_steps`` keeps the final state only. Or give
+    ``times`` instead of ``n_steps``, ``save_every`` and ``t0``: the states at these times
+    (increasing, at any spacing and with gaps, ``times[0]`` the start), each interval taken
+    in equal steps of at most ``dt`` (see ``time_blocks``). ``solver`` is ``RK4()`` (the
+    default) or ``Splitting(scheme)``, the exact free flow composed with torque kicks, for
+    long horizons. ``checkpoint`` (reverse mode only): recompute the steps between stored
+    checkpoints in the reverse pass, ``O(sqrt(n_steps))`` memory for about one extra forward
+    pass; ``False`` stores every step's intermediates (faster while they fit in memory).
 
     Returns ``(t, states)``: ``t`` of shape ``(n_saved,)`` and a state of the same type
     with fields of shape ``(*batch, n_saved, ...)``. The float dtype is that of the
     inputs (float64 needs ``jax_enable_x64``). Differentiable with ``jax.grad`` and
-    ``jax.jacfwd`` in every array input; concrete inputs are validated eagerly.
+    ``jax.jacfwd`` in every array input (``times`` excepted); concrete inputs are validated
+    eagerly.
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState, propagate
@@ -181,16 +202,28 @@ def propagate(
     >>> t, traj = propagate(s0, Inertia(0.39499, 0.39499, 0.10307), dt=1.0, n_steps=100, save_every=10)
     >>> t.shape, traj.q.shape
     ((11,), (11, 4))
+    >>> t, traj = propagate(s0, Inertia(0.39499, 0.39499, 0.10307), dt=1.0, times=[0.0, 17.0, 30.0, 60.0])
+    >>> traj.omega.shape
+    (4, 3)
     """
     rep = representation_of(state0)
-    n_steps = positive_int("n_steps", n_steps)
-    save_every = positive_int("save_every", save_every)
-    if save_every > n_steps:
-        raise ValueError(f"save_every must not exceed n_steps, got {save_every=} > {n_steps=}")
+    if times is None:
+        if n_steps is None:
+            raise ValueError("propagate needs n_steps (with save_every and t0), or times")
+        n_steps = positive_int("n_steps", n_steps)
+        save_every = 1 if save_every is None else positive_int("save_every", save_every)
+        if save_every > n_steps:
+            raise ValueError(f"save_every must not exceed n_steps, got {save_every=} > {n_steps=}")
+        t0 = 0.0 if t0 is None else t0
+        check_time("t0", t0)
+    else:
+        uniform = {"n_steps": n_steps, "save_every": save_every, "t0": t0}
+        given = [name for name, value in uniform.items() if value is not None]
+        if given:
+            raise ValueError(f"give times or {', '.join(given)}, not both (times[0] is the start)")
     dt_value = concrete(dt)
     if dt_value is not None:
         dt_value = check_step(dt_value[0])
-    check_time("t0", t0)
     if solver is not None:
         if not isinstance(solver, AbstractSolver):
             raise TypeError(f"solver must be an attjax solver such as attjax.RK4(), got {solver!r}")
@@ -201,13 +234,27 @@ def propagate(
     batch = broadcast_batch({"state0": state0.batch_shape, **dynamics.batch_shapes})
     dtype = float_dtype(state0, dynamics)
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
-    dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
-    ys, flags = _propagate(
-        state0, dynamics, t0, dt, n_steps=n_steps, save_every=save_every, batch=batch, solver=solver,
-        checkpoint=bool(checkpoint),
-    )  # fmt: skip
-    n_saved = n_steps // save_every + 1
-    t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
+    if times is None:
+        dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
+        ys, flags = _propagate(
+            state0, dynamics, t0, dt, None, n_steps=n_steps, every=save_every, batch=batch, solver=solver,
+            checkpoint=bool(checkpoint),
+        )  # fmt: skip
+        n_saved = n_steps // save_every + 1
+        t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
+    else:
+        if dt_value is None:
+            raise ValueError("with times, dt (the largest step) must be concrete: it lays out the steps")
+        t = check_times(times)
+        every, starts, ends, index = time_blocks(t, float(dt_value))
+        grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
+        ys, flags = _propagate(
+            state0, dynamics, grid[0][0], grid[1][0] - grid[0][0], grid, n_steps=every * len(starts),
+            every=every, batch=batch, solver=solver, checkpoint=bool(checkpoint),
+        )  # fmt: skip
+        ys = jax.tree_util.tree_map(lambda x: x[index], ys)
+        flags = None if flags is None else flags[index]
+        t, n_saved = jnp.asarray(t, dtype), len(t)
     states = from_rows(ys, batch, time_axis=True)
     if flags is not None:
         flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, n_saved)
@@ -216,11 +263,50 @@ def propagate(
     return t, states
 
 
-def _propagate(state0, dynamics, t0, dt, *, n_steps, save_every, batch, solver, checkpoint):
+def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver, checkpoint):
     return run(
-        state0, dynamics, t0, dt, observer=SaveEvery(save_every), n_steps=n_steps, batch=batch,
-        solver=solver, checkpoint=checkpoint,
+        state0, dynamics, t0, dt, observer=SaveEvery(every), n_steps=n_steps, batch=batch,
+        solver=solver, checkpoint=checkpoint, grid=grid,
     )  # fmt: skip
+
+
+def check_times(times):
+    """Concrete sample times as a float64 numpy array, or ``ValueError`` naming the bad value:
+    1-D, at least two, finite and strictly increasing."""
+    values = concrete(times)
+    if values is None:
+        raise ValueError("times must be concrete (the steps are laid out from them), not traced")
+    t = np.asarray(values[0], float)
+    if t.ndim != 1 or len(t) < 2:
+        raise ValueError(f"times must be a 1-D array of at least 2 times, got shape {t.shape}")
+    check_finite("times", t)
+    bad = ~(np.diff(t) > 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0]) + 1
+        raise ValueError(f"times must increase, but times[{i}] = {t[i]} follows times[{i - 1}] = {t[i - 1]}")
+    return t
+
+
+def time_blocks(t, dt):
+    """``(every, starts, ends, index)``: the blocks of ``every`` equal steps of at most ``dt``
+    that cover the intervals of the increasing times ``t``, and the block after which each
+    sample falls (``index[0] = 0``: the start).
+
+    ``every`` takes the median interval in steps of ``dt``; an interval that is longer (a
+    gap) is split into as many equal blocks as it needs, a shorter one takes shorter steps.
+
+    >>> every, starts, ends, index = time_blocks(np.array([0.0, 17.0, 30.0, 60.0]), 1.0)
+    >>> every, ends.tolist(), index.tolist()
+    (17, [17.0, 30.0, 45.0, 60.0], [0, 1, 2, 4])
+    """
+    gaps = np.diff(t)
+    slack = 1 - 1e-12  # an interval a rounding error over a whole number of steps needs no more
+    every = max(1, math.ceil(float(np.median(gaps)) / dt * slack))
+    parts = np.maximum(1, np.ceil(gaps / (every * dt) * slack)).astype(int)
+    interval = np.repeat(np.arange(len(gaps)), parts)
+    within = np.arange(len(interval)) - np.repeat(np.cumsum(parts) - parts, parts)
+    starts = t[interval] + gaps[interval] * within / parts[interval]
+    return every, starts, np.append(starts[1:], t[-1]), np.concatenate([[0], np.cumsum(parts)])
 
 
 def float_dtype(*trees):

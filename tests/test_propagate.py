@@ -7,6 +7,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import attjax as aj
+import attjax._integrate
+import conftest
 from conftest import EPS32, SEED_IX, SEED_IZ, as_state, random_bodies, random_unit_quaternions
 
 OMEGA0 = np.array([0.0246, 0.01, 0.003])  # the seed's rates with r0 != 0 (nutation)
@@ -204,6 +206,66 @@ def test_save_every_and_time_axis(seed_asymmetric):
     _, every = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=6, save_every=1)
     np.testing.assert_allclose(traj.q, every.q[::3], rtol=0, atol=1e-16)
     np.testing.assert_array_equal(traj.q[0], Q0)
+
+
+UNEVEN = np.array([0.0, 1.3, 14.3, 44.3, 61.3, 74.3, 300.3, 301.0])  # gaps of 13 to 226 s
+
+
+def test_time_blocks_cover_the_intervals_in_steps_of_at_most_dt(rng):
+    times = np.cumsum(np.r_[0.0, rng.choice([1.0, 13.0, 17.0, 30.0, 400.0], 50)]) + 0.25
+    for dt in (0.3, 1.0, 7.0, 1e3):
+        every, starts, ends, index = attjax._integrate.time_blocks(times, dt)
+        np.testing.assert_array_equal(ends[index[1:] - 1], times[1:])  # each sample ends a block
+        np.testing.assert_array_equal(starts[1:], ends[:-1])  # the blocks join up
+        assert starts[0] == times[0] and index[0] == 0
+        assert ((ends - starts) / every <= dt * (1 + 1e-12)).all()
+        # no more blocks than needed: one fewer would take steps over dt
+        assert (np.diff(times) > (np.diff(index) - 1) * every * dt).all()
+
+
+@pytest.mark.parametrize("torqued", [False, True])
+def test_times_on_a_uniform_grid_equal_the_uniform_run(torqued):
+    """Whole-second samples: the same steps at the same times, so the same numbers."""
+    kw = dict(torque=aj.GravityGradient(aj.CircularOrbit(7.0e6, 0.9, 0.4, 0.2))) if torqued else {}
+    state = as_state(np.stack([OMEGA0, -OMEGA0]), Q0)
+    inertia = aj.Inertia(1.0, 0.95, 0.26)
+    t, uniform = aj.propagate(state, inertia, dt=1.0, n_steps=60, save_every=6, **kw)
+    t_given, given = aj.propagate(state, inertia, dt=1.0, times=np.arange(11) * 6.0, **kw)
+    np.testing.assert_array_equal(t_given, t)
+    np.testing.assert_array_equal(given.omega, uniform.omega)
+    np.testing.assert_array_equal(given.q, uniform.q)
+
+
+def test_uneven_times_converge_at_order_four_to_dop853_with_torque_tensor_and_rotor():
+    """A tensor gyrostat under gravity gradient sampled with gaps: the sample times enter the
+    torque, so a time misplaced by any step would stall the convergence."""
+    orbit = aj.CircularOrbit(7.0e6, 0.9, 0.4, 0.2)
+    J = np.array([[1.0, 0.05, -0.02], [0.05, 0.9, 0.03], [-0.02, 0.03, 0.5]])
+    h = np.array([0.0, 0.0, 0.002])
+    state = as_state(OMEGA0, Q0)
+    omega_ref, A_ref = conftest.dop853_reference(state, J, orbit, UNEVEN, rotor=h)
+    dts, errors = np.array([4.0, 2.0, 1.0]), []
+    kw = dict(times=UNEVEN, torque=aj.GravityGradient(orbit), rotor_momentum=h)
+    for dt in dts:
+        t, traj = aj.propagate(state, aj.InertiaTensor(J), dt=dt, **kw)
+        A = np.asarray(aj.attitude_matrix(traj))
+        errors.append(max(np.abs(traj.omega - omega_ref).max(), np.abs(A - A_ref).max()))
+    np.testing.assert_array_equal(t, UNEVEN)
+    slope = np.polyfit(np.log(dts), np.log(errors), 1)[0]
+    # measured 1.5e-7 ... 6.4e-10 in the attitude, far above the reference's 1e-14
+    assert abs(slope - 4) < 0.2, (slope, errors)
+
+
+def test_uneven_times_differentiate_like_the_uniform_run():
+    """Reverse mode through the blocks of given times equals it through the uniform loop."""
+
+    def loss(ratio, **kw):
+        _, traj = aj.propagate(as_state(OMEGA0, Q0), aj.Inertia(1.0, ratio, 0.26), dt=1.0, **kw)
+        return jnp.sum(traj.omega**2) + jnp.sum(traj.q[..., :3])
+
+    uniform = jax.grad(lambda x: loss(x, n_steps=40, save_every=4))(0.95)
+    given = jax.grad(lambda x: loss(x, times=np.arange(11) * 4.0))(0.95)
+    np.testing.assert_allclose(given, uniform, rtol=1e-14)
 
 
 def _reverse_mode(checkpoint, n_steps, save_every):

@@ -105,6 +105,12 @@ def test_euler_state_checks():
         (dict(dt=1.0, n_steps=2.5), r"n_steps must be an integer, got 2.5"),
         (dict(dt=1.0, n_steps=10, save_every=0), r"save_every must be at least 1"),
         (dict(dt=1.0, n_steps=10, save_every=11), r"save_every must not exceed n_steps"),
+        (dict(dt=1.0), r"propagate needs n_steps \(with save_every and t0\), or times"),
+        (dict(dt=1.0, times=[0.0, 1.0], n_steps=10, t0=0.0), r"give times or n_steps, t0, not both"),
+        (dict(dt=1.0, times=[0.0, 2.0, 2.0]), r"times must increase, but times\[2\] = 2.0 follows"),
+        (dict(dt=1.0, times=[0.0, np.nan]), r"times must be finite, got nan"),
+        (dict(dt=1.0, times=[[0.0, 1.0]]), r"times must be a 1-D array of at least 2 times, got shape"),
+        (dict(dt=0.0, times=[0.0, 1.0]), r"dt must be positive, got dt=0.0"),
     ],
 )
 def test_bad_step_parameters(no_tracing, kwargs, message):
@@ -145,6 +151,15 @@ def test_traced_values_are_not_checked():
 
     assert np.isfinite(jax.jit(final_r)(0.95))
     assert np.isfinite(jax.grad(final_r)(0.95))
+
+
+def test_traced_times_or_step_are_refused():
+    """The blocks of a run at given times are laid out from the times and the step."""
+    state = aj.QuaternionState(**GOOD)
+    with pytest.raises(ValueError, match=r"times must be concrete \(the steps are laid out from them\)"):
+        jax.jit(lambda t: aj.propagate(state, SEED, dt=1.0, times=t)[1].q)(jnp.arange(3.0))
+    with pytest.raises(ValueError, match=r"with times, dt \(the largest step\) must be concrete"):
+        jax.jit(lambda dt: aj.propagate(state, SEED, dt=dt, times=[0.0, 1.0])[1].q)(1.0)
 
 
 def test_library_never_enables_x64():
