@@ -22,59 +22,24 @@ import numpy as np
 
 from ._checks import check_finite, first_bad, where_text
 from ._exact import exact
+from ._fit_result import InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
 from ._integrate import positive_int, propagate
+from ._least_squares import (
+    covariance_from_information,
+    jacobian,
+    model_step,
+    oscillation_period,
+    solve,
+    window_mask,
+    windows_of,
+)
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
-from ._rotations import quaternion_multiply
+from ._rotations import attitude_error, quaternion_multiply
+from ._telemetry import fit_tensor
 
-RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
 MIN_SAMPLES = 3
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class InertiaFit:
-    """Result of ``fit_inertia``; leading axes are the batch of histories (none for one).
-
-    ``ratios`` ``(..., 2)``: ``(Iy/Ix, Iz/Ix)``; ``omega0`` ``(..., 3)``; ``q0`` ``(..., 4)`` or
-    ``None``. ``covariance`` ``(..., P, P)`` over ``parameters`` (the ratios, ``p0, q0, r0``
-    and, with attitudes, the rotation ``delta`` of ``q0``), ``standard_errors`` its diagonal's
-    square root; an unidentifiable parameter has infinite variance. ``sigma`` is the noise
-    level that scales it (the one given, or the residuals' own). ``residual_rms`` (rates,
-    rad/s) and ``attitude_rms`` (rad), ``iterations``, ``converged``, ``identifiable``
-    ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
-    """
-
-    ratios: np.ndarray
-    omega0: np.ndarray
-    q0: np.ndarray | None
-    covariance: np.ndarray
-    standard_errors: np.ndarray
-    parameters: tuple
-    sigma: np.ndarray
-    sigma_attitude: np.ndarray | None
-    residual_rms: np.ndarray
-    attitude_rms: np.ndarray | None
-    iterations: np.ndarray
-    converged: np.ndarray
-    identifiable: np.ndarray
-    degenerate: np.ndarray
-    message: object
-
-    @property
-    def ratio_errors(self):
-        """Standard errors of ``(Iy/Ix, Iz/Ix)``, ``(..., 2)``."""
-        return self.standard_errors[..., :2]
-
-    @property
-    def ratio_covariance(self):
-        """Covariance of ``(Iy/Ix, Iz/Ix)``, ``(..., 2, 2)``."""
-        return self.covariance[..., :2, :2]
-
-    @property
-    def inertia(self):
-        """The fitted body as an ``Inertia`` with ``Ix = 1``."""
-        return Inertia(np.ones_like(self.ratios[..., 0]), self.ratios[..., 0], self.ratios[..., 1])
 
 
 # --- parametrisation -----------------------------------------------------------------
@@ -94,13 +59,6 @@ def _small_rotation(delta):
     """Unit quaternion ``(delta/2, 1) / |.|``: a rotation by about ``|delta|`` rad."""
     q = jnp.concatenate([0.5 * delta, jnp.ones_like(delta[..., :1])], -1)
     return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def attitude_error(q_model, q_obs):
-    """Small-angle rotation (rad, body frame) from ``q_obs`` to ``q_model``, ``(..., 3)``."""
-    conj = q_obs * jnp.array([-1.0, -1.0, -1.0, 1.0], q_obs.dtype)
-    e = quaternion_multiply(q_model, conj)
-    return 2 * e[..., :3] * jnp.where(e[..., 3:] < 0, -1, 1)
 
 
 # --- the model -----------------------------------------------------------------------
@@ -127,6 +85,16 @@ class _Model:
         )
         return traj
 
+    def residuals(self, theta, data):
+        """Weighted residuals ``(B, m)`` of the parameters ``theta`` (see ``_natural``) on
+        ``data = (q_ref, omega_obs, q_obs, weights)``."""
+        q_ref, omega_obs, q_obs, weights = data
+        return _residuals(self, *_natural(theta, q_ref), omega_obs, q_obs, weights)
+
+    def mask(self, n_window):
+        """0/1 weights ``(B, m)`` keeping the first ``n_window[b]`` samples of each body."""
+        return window_mask(self.n_t, 6 if self.attitude else 3, n_window)
+
 
 @functools.partial(jax.jit, static_argnames=("model",))
 def _states(model, ratios, omega0, q0):
@@ -150,100 +118,6 @@ def _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights):
         a = attitude_error(traj.q, q_obs) * w_att[:, None, None]
         r = jnp.concatenate([r, a.reshape(len(ratios), -1)], -1)
     return r
-
-
-def _jacobian(fn, theta):
-    """``(r (B, m), J (B, m, P))`` of a function acting on independent bodies ``theta (B, P)``:
-    one forward-mode pass per parameter, shared by all bodies (no stored trajectory)."""
-    basis = jnp.eye(theta.shape[1], dtype=theta.dtype)
-
-    def column(e):
-        return jax.jvp(fn, (theta,), (jnp.broadcast_to(e, theta.shape),))
-
-    r, J = jax.vmap(column, out_axes=(None, 2))(basis)
-    return r, J
-
-
-def _window_mask(model, n_window):
-    """0/1 weights ``(B, m)`` keeping the first ``n_window[b]`` samples of each body."""
-    keep = (jnp.arange(model.n_t)[None, :] < n_window[:, None]).astype(float)
-    keep = jnp.repeat(keep, 3, axis=1)
-    return jnp.concatenate([keep, keep], 1) if model.attitude else keep
-
-
-@functools.partial(jax.jit, static_argnames=("model",))
-def _cost(model, theta, q_ref, omega_obs, q_obs, weights, n_window):
-    ratios, omega0, q0 = _natural(theta, q_ref)
-    r = _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights) * _window_mask(model, n_window)
-    return 0.5 * jnp.sum(r * r, axis=1)
-
-
-@functools.partial(jax.jit, static_argnames=("model", "gain_tolerance"))
-def _lm_step(
-    model, theta, lam, cost, active, scale, q_ref, omega_obs, q_obs, weights, n_window, gain_tolerance
-):
-    """One Levenberg-Marquardt iteration for every active body (Marquardt's diagonal scaling)."""
-    mask = _window_mask(model, n_window).astype(theta.dtype)
-
-    def residuals(th):
-        ratios, omega0, q0 = _natural(th, q_ref)
-        return _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights) * mask
-
-    r, J = _jacobian(residuals, theta)
-    H = jnp.einsum("bmp,bmq->bpq", J, J)
-    g = jnp.einsum("bmp,bm->bp", J, r)
-    # Marquardt's scaling, floored (in units of ``scale``) at 1e-8 of the largest curvature:
-    # a direction the data hardly see (a pure spin's ratios) takes no wild steps.
-    d = jnp.diagonal(H, axis1=1, axis2=2) * scale**2
-    d = jnp.maximum(d, 1e-8 * d.max(axis=1, keepdims=True) + jnp.finfo(theta.dtype).tiny) / scale**2
-    step = -jnp.linalg.solve(H + lam[:, None, None] * jax.vmap(jnp.diag)(d), g[..., None])[..., 0]
-    trial = theta + step
-    ratios, omega0, q0 = _natural(trial, q_ref)
-    r_new = _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights) * mask
-    cost_new = 0.5 * jnp.sum(r_new * r_new, axis=1)
-    accept = active & jnp.isfinite(cost_new) & (cost_new < cost)
-    small_step = jnp.max(jnp.abs(step) / scale, axis=1) < 1e-3 * gain_tolerance
-    tiny_gain = (cost - cost_new) <= gain_tolerance * cost
-    # statistically done: the step is under 1% of the parameters' standard errors, i.e.
-    # step^T H step under 1e-4 of the residual variance 2 cost / (m - P)
-    m = jnp.sum(mask, axis=1)
-    variance = 2 * cost / jnp.maximum(m - theta.shape[1], 1)
-    insignificant = jnp.einsum("bp,bpq,bq->b", step, H, step) <= 1e-4 * variance
-    done = active & ((accept & (small_step | tiny_gain | insignificant)) | (cost == 0) | (lam > 1e10))
-    theta = jnp.where(accept[:, None], trial, theta)
-    cost = jnp.where(accept, cost_new, cost)
-    lam = jnp.where(accept, jnp.maximum(lam / 3, 1e-12), jnp.where(active, lam * 5, lam))
-    return theta, lam, cost, done
-
-
-def _adam_fit(model, theta, scale, q_ref, omega_obs, q_obs, weights, n_window, steps, learning_rate):
-    import optax
-
-    optimizer = optax.adam(optax.cosine_decay_schedule(learning_rate, steps))
-
-    def loss(x):
-        return jnp.sum(_cost(model, x * scale, q_ref, omega_obs, q_obs, weights, n_window))
-
-    @jax.jit
-    def update(x, opt_state):
-        value, grad = jax.value_and_grad(loss)(x)
-        updates, opt_state = optimizer.update(grad, opt_state, x)
-        return optax.apply_updates(x, updates), opt_state, value
-
-    x = theta / scale
-    opt_state = optimizer.init(x)
-    best, best_x, best_at_tenth = np.inf, x, np.inf
-    for step in range(steps):
-        previous = x
-        x, opt_state, value = update(x, opt_state)  # value: the loss at ``previous``
-        if float(value) < best:
-            best, best_x = float(value), previous
-        if step == steps - max(1, steps // 10):
-            best_at_tenth = best
-    # settled: the best loss improved by under 0.1% over the last tenth of the steps
-    settled = best_at_tenth - best <= 1e-3 * best_at_tenth
-    x = best_x
-    return x * scale, settled
 
 
 # --- the data-driven start -----------------------------------------------------------
@@ -293,13 +167,9 @@ def initial_guess(t, omega):
     ratios = np.array([(s[0] + s[2]) / (s[1] + s[2]), (s[0] + s[1]) / (s[1] + s[2])])
     first, _ = _savgol(window, order, 0)
     omega0 = first @ omega[:window]
-    varying = np.argmax(smooth.std(axis=0))
-    x = smooth[:, varying] - smooth[:, varying].mean()
-    crossings = np.count_nonzero(np.signbit(x[1:]) != np.signbit(x[:-1]))
-    period = 2 * (t[-1] - t[0]) / crossings if crossings else np.inf
     residual = omega[window // 2 : window // 2 + len(smooth)] - smooth
     noise = np.sqrt(np.mean(residual**2) / (1 - value[window // 2]))
-    return ratios, omega0, period, noise
+    return ratios, omega0, oscillation_period(t, smooth), noise
 
 
 # --- the fit -------------------------------------------------------------------------
@@ -317,7 +187,7 @@ def uniform_grid_problem(t):
     return None, None, step
 
 
-def _validate(t, omega_obs, q_obs, sigma, sigma_attitude):
+def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, uniform=True):
     t = np.asarray(t, float)
     if t.ndim != 1:
         raise ValueError(f"t must be a 1-D time grid, got shape {t.shape}")
@@ -327,8 +197,11 @@ def _validate(t, omega_obs, q_obs, sigma, sigma_attitude):
     problem, i, step = uniform_grid_problem(t)
     if problem == "order":
         raise ValueError(f"t must increase, but t[{i}] = {t[i]} follows t[{i - 1}] = {t[i - 1]}")
-    if problem == "spacing":
-        raise ValueError(f"t must be uniform (step {step:g}), but t[{i}] - t[{i - 1}] = {t[i] - t[i - 1]:g}")
+    if problem == "spacing" and uniform:
+        raise ValueError(
+            f"t must be uniform (step {step:g}), but t[{i}] - t[{i - 1}] = {t[i] - t[i - 1]:g}; "
+            "the tensor fit (tensor=True) takes any increasing times"
+        )
     omega = np.asarray(omega_obs)
     if omega.ndim not in (2, 3) or omega.shape[-2:] != (len(t), 3):
         raise ValueError(f"omega_obs must have shape ({len(t)}, 3) or (n, {len(t)}, 3), got {omega.shape}")
@@ -363,6 +236,9 @@ def fit_inertia(
     max_relative_error=0.1,
     adam_steps=3000,
     learning_rate=1e-3,
+    tensor=False,
+    rotor_momentum=None,
+    gyro_bias=None,
 ):
     """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
 
@@ -396,6 +272,12 @@ def fit_inertia(
     >>> [round(float(x), 9) for x in fit.ratios], bool(fit.converged), bool(fit.degenerate)
     ([0.95, 0.26], True, False)
     """
+    if tensor:
+        return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, gyro_bias, method,
+                           model, substeps, ratios_guess, max_iterations, max_relative_error)  # fmt: skip
+    for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias)):
+        if value is not None:
+            raise ValueError(f"{name} needs the tensor fit (tensor=True)")
     t, dt = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
     if method not in ("lm", "adam"):
         raise ValueError(f"method must be 'lm' or 'adam', got {method!r}")
@@ -441,21 +323,18 @@ def fit_inertia(
     scale = np.concatenate(
         [np.ones((B, 2)), np.repeat(rate_scale[:, None], 3, 1)] + ([np.ones((B, 3))] if attitude else []), 1
     )
-    windows = _windows(n_t, dt, period)
+    windows = windows_of(n_t, dt, period)
 
     rate_model = _Model(n_t, float(dt), substeps, model, False)
     full_model = _Model(n_t, float(dt), substeps, model, attitude)
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
     unit = (jnp.ones(B), jnp.ones(B))
-    theta5, iterations, converged = _solve(
+    theta5, iterations, converged = solve(
         method,
         rate_model,
         theta[:, :5],
         scale[:, :5],
-        q_ref,
-        omega,
-        q,
-        unit,
+        (q_ref, omega, q, unit),
         windows,
         max_iterations,
         adam_steps,
@@ -468,15 +347,12 @@ def fit_inertia(
         sigmas, rms = _noise(full_model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms)
         for _ in range(2):  # refit with the noise-weighted attitudes, then re-estimate the noise
             weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
-            theta, more, converged = _solve(
+            theta, more, converged = solve(
                 method,
                 full_model,
                 theta,
                 scale,
-                q_ref,
-                omega,
-                q,
-                weights,
+                (q_ref, omega, q, weights),
                 windows[-1:],
                 max_iterations,
                 adam_steps,
@@ -503,73 +379,9 @@ def fit_inertia(
     )
 
 
-RK4_ERROR_CONSTANT = 1e-3  # |omega_rk4 - omega| <= C (w h)^4 (w T) w: C = 6e-4 measured on 20 bodies
-
-
 def _model_substeps(omega, dt, span, noise):
-    """RK4 steps per sample so that the model's error stays below 1% of the noise, and below
-    1e-11 of the rates for noise-free data."""
-    w = np.sqrt((omega**2).sum(-1)).max()
-    scale = np.sqrt(np.mean(omega**2))
-    tolerance = max(1e-11, 0.01 * float(np.min(noise)) / scale) if scale > 0 else 1e-11
-    if w == 0:
-        return 1
-    h = (tolerance / (RK4_ERROR_CONSTANT * w * span)) ** 0.25 / w
-    return max(1, math.ceil(dt / h))
-
-
-def _windows(n_t, dt, period):
-    """Per-body sample counts of the growing horizon: a quarter period, doubling to all."""
-    first = np.where(np.isfinite(period), np.ceil(period / 4 / dt), n_t)
-    first = np.clip(first, min(n_t, 20), n_t).astype(int)
-    windows = [first]
-    while (windows[-1] < n_t).any():
-        windows.append(np.minimum(2 * windows[-1], n_t))
-    return windows
-
-
-def _solve(
-    method, model, theta, scale, q_ref, omega, q, weights, windows, max_iterations, adam_steps, lr, noise=None
-):
-    """Fit over each horizon in turn. A body whose current fit already explains the whole
-    history (rms within 1.5x of ``noise``, the data's own) skips to the last horizon."""
-    args = (jnp.asarray(q_ref), jnp.asarray(omega), jnp.asarray(q), weights)
-    theta = jnp.asarray(theta)
-    scale = jnp.asarray(scale)
-    B, n_t = omega.shape[:2]
-    iterations = np.zeros(B, int)
-    converged = np.zeros(B, bool)
-    windows = np.array(windows)
-    lam = jnp.full(B, 1e-3)
-    for stage in range(len(windows)):
-        last = stage == len(windows) - 1
-        if noise is not None and not last:
-            full = np.asarray(_cost(model, theta, *args, jnp.full(B, n_t)))
-            explained = np.sqrt(2 * full / (3 * n_t)) <= 1.5 * noise
-            windows[stage:, explained] = n_t
-        if not last and (windows[stage] == n_t).all():
-            continue  # every body is on the whole history: only the last pass is needed
-        n_window = jnp.asarray(windows[stage])
-        # a partial horizon only has to bring the fit near the next one's basin
-        gain_tolerance = 1e-13 if last else 1e-4
-        if method == "adam":
-            theta, settled = _adam_fit(model, theta, scale, *args, n_window, adam_steps, lr)
-            iterations += adam_steps
-            converged[:] = settled
-            continue
-        cost = _cost(model, theta, *args, n_window)
-        lam = jnp.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
-        active = jnp.ones(B, bool)
-        for _ in range(max_iterations):
-            theta, lam, cost, done = _lm_step(
-                model, theta, lam, cost, active, scale, *args, n_window, gain_tolerance
-            )
-            iterations += np.asarray(active)
-            active = active & ~done
-            if not active.any():
-                break
-        converged = ~np.asarray(active)
-    return np.asarray(theta), iterations, converged
+    """RK4 steps per sample of ``dt`` s (see ``model_step``)."""
+    return max(1, math.ceil(dt / model_step(omega, span, noise)))
 
 
 def _noise(model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms):
@@ -599,9 +411,6 @@ def _noise(model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms):
     return (s_rate, s_att), (rate_rms, att_rms)
 
 
-AXES = "xyz"
-
-
 @functools.partial(jax.jit, static_argnames=("model",))
 def _information(model, natural, q0, omega_obs, q_obs, weights):
     """Fisher information ``J^T J`` of the whitened residuals in the natural parameters
@@ -611,7 +420,7 @@ def _information(model, natural, q0, omega_obs, q_obs, weights):
         q_start = quaternion_multiply(_small_rotation(nat[:, 5:8]), q0) if model.attitude else q0
         return _residuals(model, nat[:, :2], nat[:, 2:5], q_start, omega_obs, q_obs, weights)
 
-    _, J = _jacobian(whitened, natural)
+    _, J = jacobian(whitened, natural)
     return jnp.einsum("bmp,bmq->bpq", J, J)
 
 
@@ -643,20 +452,9 @@ def _result(
             model, jnp.asarray(natural), jnp.asarray(q0), jnp.asarray(omega), jnp.asarray(q), weights
         )
     )
-    P = F.shape[-1]
-    S = np.ones((B, P))
+    S = np.ones((B, F.shape[-1]))
     S[:, 2:5] = data_rms[:, None]
-    covariance = np.empty_like(F)
-    for b in range(B):  # eigen-decomposition of the scaled information: rank and null space
-        scaled = S[b][:, None] * F[b] * S[b][None, :]
-        lam, V = np.linalg.eigh(scaled)
-        null = lam <= 1e-12 * max(lam.max(), 0) if lam.max() > 0 else np.ones(P, bool)
-        inverse = (V[:, ~null] / lam[~null]) @ V[:, ~null].T
-        covariance[b] = S[b][:, None] * inverse * S[b][None, :]
-        lost = (V[:, null] ** 2).sum(axis=1) > 1e-6
-        covariance[b][lost, :] = np.nan
-        covariance[b][:, lost] = np.nan
-        covariance[b][lost, lost] = np.inf
+    covariance = covariance_from_information(F, S)
     errors = np.sqrt(np.diagonal(covariance, axis1=1, axis2=2))
     identifiable = np.isfinite(errors[:, :2]) & (errors[:, :2] < max_relative_error * np.abs(ratios))
     degenerate = ~identifiable.all(axis=1)
@@ -667,12 +465,12 @@ def _result(
     floor = 1e-9 * data_rms
     explains = rate_rms <= 2 * np.maximum(noise, floor)
     messages = tuple(
-        _explain(
+        explain_degeneracy(
             omega[b],
             max(noise[b], floor[b]),
             identifiable[b],
             errors[b, :2] / np.abs(ratios[b]),
-            _fitted_period(ratios[b], omega0[b], period[b]),
+            fitted_period(ratios[b], omega0[b], period[b]),
             t,
         )
         if degenerate[b]
@@ -708,46 +506,51 @@ def _result(
     )
 
 
-def _fitted_period(ratios, omega0, fallback):
-    """The exact period of the fitted body's rates (``fallback`` where it is not defined)."""
-    from .paper import polhode_period
+def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, gyro_bias, method, model,
+                substeps, ratios_guess, max_iterations, max_relative_error):  # fmt: skip
+    """``fit_inertia(..., tensor=True)``: validated, fitted, wrapped as an ``InertiaFit``."""
+    unsupported = {"q_obs": q_obs, "sigma_attitude": sigma_attitude, "substeps": substeps,
+                   "ratios_guess": ratios_guess}  # fmt: skip
+    given = [name for name, value in unsupported.items() if value is not None]
+    if method != "lm" or model != "rk4":
+        given.append(f"method={method!r}" if method != "lm" else f"model={model!r}")
+    if given:
+        raise ValueError(f"the tensor fit does not take {', '.join(given)} yet (rates, an RK4 model, LM)")
+    t, _ = _validate(t, omega_obs, None, sigma, None, uniform=False)
+    max_iterations = positive_int("max_iterations", max_iterations)
+    omega = np.asarray(omega_obs, float)
+    single = omega.ndim == 2
+    omega = omega[None] if single else omega
+    rotor = None if rotor_momentum is None else _rotor_samples(rotor_momentum, omega.shape[0])
+    fields = fit_tensor(
+        t, omega, sigma=sigma, rotor_momentum=rotor, gyro_bias=True if gyro_bias is None else bool(gyro_bias),
+        max_iterations=max_iterations, max_relative_error=max_relative_error,
+    )  # fmt: skip
+    pick = (lambda x: x[0]) if single else (lambda x: x)
+    shared = ("parameters", "scale_observable")
+    fields = {k: v if k in shared or v is None else pick(v) for k, v in fields.items()}
+    return InertiaFit(q0=None, sigma_attitude=None, attitude_rms=None, **fields)
 
-    with np.errstate(all="ignore"):
-        try:
-            period = polhode_period(Inertia(1.0, *ratios), omega0)
-        except (ValueError, ZeroDivisionError, FloatingPointError):
-            return fallback
-    return period if np.isfinite(period) and period > 0 else fallback
 
-
-def _explain(omega, sigma, identifiable, relative_errors, period, t):
-    """Why the ratios that are not identifiable are not."""
-    lost = " and ".join(n for n, ok in zip(RATIO_NAMES, identifiable, strict=True) if not ok)
-    mean = omega.mean(axis=0)
-    constant = np.abs(omega - mean).max() <= 5 * sigma
-    still = np.abs(mean) <= 5 * sigma
-    if constant and still.sum() >= 1:
-        if still.sum() >= 2:
-            axis = AXES[int(np.argmax(np.abs(mean)))]
-            return (
-                f"the rates are constant to within the noise: a pure spin about the body {axis} axis, "
-                f"from which {lost} cannot be identified"
-            )
-        if still.sum() == 1:
-            a, b = (AXES[i] for i in np.flatnonzero(~still))
-            return (
-                f"the rates are constant to within the noise although omega is off the principal axes: "
-                f"an axisymmetric body (I{a} = I{b}) in uniform rotation, from which {lost} cannot be "
-                "identified"
-            )
-    span = t[-1] - t[0]
-    worst = np.nanmax(np.where(identifiable, 0, relative_errors))
-    verb = "are" if " and " in lost else "is"
-    if constant or not np.isfinite(period) or span < 2 * period:
-        cover = f"{span / period:.2g} of the fitted period" if np.isfinite(period) else "no oscillation"
-        cover += "; the rates do not change beyond the noise" if constant else ""
-        return (
-            f"too short a history: {len(t)} samples over {span:g} s ({cover}), so {lost} {verb} not "
-            f"determined (relative standard error {worst:.2g})"
+def _rotor_samples(rotor_momentum, n_bodies):
+    """Validated rotor-momentum samples ``(t_h (n_h,), h (n_h, 3) or (B, n_h, 3))``."""
+    try:
+        t_h, h = rotor_momentum
+    except (TypeError, ValueError):
+        raise ValueError(
+            "rotor_momentum must be samples (t_h, h): times (n_h,) and momenta (n_h, 3)"
+        ) from None
+    t_h, h = np.asarray(t_h, float), np.asarray(h, float)
+    if t_h.ndim != 1 or len(t_h) < 2:
+        raise ValueError(f"rotor_momentum's times must be 1-D with at least 2 samples, got shape {t_h.shape}")
+    check_finite("rotor_momentum times", t_h)
+    if not (np.diff(t_h) > 0).all():
+        i = first_bad(~(np.diff(t_h) > 0))[0] + 1
+        raise ValueError(
+            f"rotor_momentum's times must increase, but t_h[{i}] = {t_h[i]} follows {t_h[i - 1]}"
         )
-    return f"{lost} not identifiable from these data (relative standard error {worst:.2g})"
+    if h.shape not in ((len(t_h), 3), (n_bodies, len(t_h), 3)):
+        shapes = f"({len(t_h)}, 3) or ({n_bodies}, {len(t_h)}, 3)"
+        raise ValueError(f"rotor_momentum's momenta must have shape {shapes}, got {h.shape}")
+    check_finite("rotor_momentum", h)
+    return t_h, h

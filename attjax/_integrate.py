@@ -248,12 +248,7 @@ def propagate(
         t = check_times(times)
         every, starts, ends, index = time_blocks(t, float(dt_value))
         grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
-        ys, flags = _propagate(
-            state0, dynamics, grid[0][0], grid[1][0] - grid[0][0], grid, n_steps=every * len(starts),
-            every=every, batch=batch, solver=solver, checkpoint=bool(checkpoint),
-        )  # fmt: skip
-        ys = jax.tree_util.tree_map(lambda x: x[index], ys)
-        flags = None if flags is None else flags[index]
+        ys, flags = on_grid(state0, dynamics, grid, every, index, batch, solver, bool(checkpoint))
         t, n_saved = jnp.asarray(t, dtype), len(t)
     states = from_rows(ys, batch, time_axis=True)
     if flags is not None:
@@ -268,6 +263,19 @@ def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver,
         state0, dynamics, t0, dt, observer=SaveEvery(every), n_steps=n_steps, batch=batch,
         solver=solver, checkpoint=checkpoint, grid=grid,
     )  # fmt: skip
+
+
+def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint=True):
+    """``(ys, flags)`` of ``propagate``'s loop on the blocks ``grid = (starts, ends)`` (traced or
+    not) of ``every`` steps, at the block ends ``index`` (see ``time_blocks``), for inputs
+    already validated, cast and broadcast to ``batch``."""
+    starts, ends = grid
+    ys, flags = _propagate(
+        state0, dynamics, starts[0], ends[0] - starts[0], grid, n_steps=every * len(starts), every=every,
+        batch=batch, solver=solver, checkpoint=checkpoint,
+    )  # fmt: skip
+    index = np.asarray(index)
+    return jax.tree_util.tree_map(lambda x: x[index], ys), None if flags is None else flags[index]
 
 
 def check_times(times):

@@ -180,3 +180,10 @@ def rotate_components(q, v):
     w = cross_components(e, tuple(2 * x for x in v))
     ew = cross_components(e, w)
     return tuple(x - q4 * a + b for x, a, b in zip(v, w, ew, strict=True))
+
+
+def attitude_error(q_model, q_obs):
+    """Small-angle rotation (rad, body frame) from ``q_obs`` to ``q_model``, ``(..., 3)``."""
+    conj = q_obs * jnp.array([-1.0, -1.0, -1.0, 1.0], q_obs.dtype)
+    e = quaternion_multiply(q_model, conj)
+    return 2 * e[..., :3] * jnp.where(e[..., 3:] < 0, -1, 1)

@@ -137,6 +137,33 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
         (np.arange(5.0), np.ones((5, 3)), {"ratios_guess": (1.0, 3.0)}, "not a physical body"),
         (np.arange(5.0), np.ones((5, 3)), {"method": "bfgs"}, "method must be"),
         (np.arange(5.0), np.ones((5, 3)), {"model": "euler"}, "model must be"),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"gyro_bias": True},
+            r"gyro_bias needs the tensor fit \(tensor=True\)",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"tensor": True, "q_obs": np.ones((5, 4))},
+            "does not take q_obs yet",
+        ),
+        (np.arange(5.0), np.ones((5, 3)), {"tensor": True, "method": "adam"}, "does not take method='adam'"),
+        (np.arange(5.0), np.ones((5, 3)), {"tensor": True, "rotor_momentum": np.ones(3)}, "must be samples"),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"tensor": True, "rotor_momentum": (np.arange(4.0), np.ones((4, 2)))},
+            r"momenta must have shape \(4, 3\) or \(1, 4, 3\), got \(4, 2\)",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"tensor": True, "rotor_momentum": (np.array([0.0, 2.0, 1.0]), np.ones((3, 3)))},
+            r"rotor_momentum's times must increase, but t_h\[2\] = 1.0",
+        ),
+        (np.array([0.0, 2.0, 1.0]), np.ones((3, 3)), {"tensor": True}, r"t must increase, but t\[2\] = 1.0"),
     ],
 )
 def test_bad_input_is_refused(t, omega, kwargs, message):

@@ -70,3 +70,15 @@ def test_torque_diffrax_and_splitting_examples_run():
 def test_readme_gives_exactly_the_two_commands():
     commands = re.findall(r"^make \w+", README, re.M)
     assert commands == ["make demo", "make test"]
+
+
+def test_telemetry_example_runs():
+    quickstart = re.search(r"## Quickstart\n\n```python\n(.*?)```", README, re.S).group(1)
+    example = re.search(r"### From telemetry.*?```python\n(.*?)```", README, re.S).group(1)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(quickstart + example, "README telemetry example", "exec"), {})
+    printed = out.getvalue().split("\n")[2:5]
+    prints = [line for line in example.splitlines() if line.startswith("print(")]
+    expected = [line.split("# ")[-1].split(" (")[0] for line in prints]
+    assert printed == expected, (printed, expected)

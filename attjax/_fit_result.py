@@ -1,0 +1,119 @@
+"""What an inertia fit returns (``InertiaFit``), and why a fit is degenerate, in words."""
+
+import dataclasses
+
+import numpy as np
+
+from ._inertia import Inertia
+
+RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
+AXES = "xyz"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class InertiaFit:
+    """Result of ``fit_inertia``; leading axes are the batch of histories (none for one).
+
+    ``ratios`` ``(..., 2)``: ``(Iy/Ix, Iz/Ix)``; ``omega0`` ``(..., 3)``; ``q0`` ``(..., 4)`` or
+    ``None``. ``covariance`` ``(..., P, P)`` over ``parameters`` (the ratios, ``p0, q0, r0``
+    and, with attitudes, the rotation ``delta`` of ``q0``), ``standard_errors`` its diagonal's
+    square root; an unidentifiable parameter has infinite variance. ``sigma`` is the noise
+    level that scales it (the one given, or the residuals' own). ``residual_rms`` (rates,
+    rad/s) and ``attitude_rms`` (rad), ``iterations``, ``converged``, ``identifiable``
+    ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
+
+    A tensor fit (``fit_inertia(..., tensor=True)``) also gives the ``tensor`` ``(..., 3, 3)`` in
+    the gyro frame (at unit trace unless ``scale_observable``) and ``tensor_covariance``
+    ``(..., 6, 6)`` over ``(xx, yy, zz, xy, xz, yz)``; the ``principal_moments`` ``(..., 3)`` and
+    ``principal_axes`` (the quaternion from the gyro frame to the principal frame, as
+    ``principal_axes`` gives it) with their standard errors (``principal_axis_errors``: the
+    angles, rad, about the principal axes); and the ``gyro_bias`` ``(..., 3)`` with its errors.
+    Its ``ratios`` are those of the principal moments, ``omega0`` the true rates at ``t[0]``,
+    and ``parameters`` are ``(Iy/Ix, Iz/Ix, xx, ..., yz, p0, q0, r0[, bias_x, ...])``, all
+    derived from the fitted ones by linear propagation (so ``covariance`` is singular).
+    """
+
+    ratios: np.ndarray
+    omega0: np.ndarray
+    q0: np.ndarray | None
+    covariance: np.ndarray
+    standard_errors: np.ndarray
+    parameters: tuple
+    sigma: np.ndarray
+    sigma_attitude: np.ndarray | None
+    residual_rms: np.ndarray
+    attitude_rms: np.ndarray | None
+    iterations: np.ndarray
+    converged: np.ndarray
+    identifiable: np.ndarray
+    degenerate: np.ndarray
+    message: object
+    tensor: np.ndarray | None = None
+    tensor_covariance: np.ndarray | None = None
+    principal_moments: np.ndarray | None = None
+    principal_moment_errors: np.ndarray | None = None
+    principal_axes: np.ndarray | None = None
+    principal_axis_errors: np.ndarray | None = None
+    scale_observable: bool | None = None
+    gyro_bias: np.ndarray | None = None
+    gyro_bias_errors: np.ndarray | None = None
+
+    @property
+    def ratio_errors(self):
+        """Standard errors of ``(Iy/Ix, Iz/Ix)``, ``(..., 2)``."""
+        return self.standard_errors[..., :2]
+
+    @property
+    def ratio_covariance(self):
+        """Covariance of ``(Iy/Ix, Iz/Ix)``, ``(..., 2, 2)``."""
+        return self.covariance[..., :2, :2]
+
+    @property
+    def inertia(self):
+        """The fitted body as an ``Inertia`` with ``Ix = 1``."""
+        return Inertia(np.ones_like(self.ratios[..., 0]), self.ratios[..., 0], self.ratios[..., 1])
+
+
+def fitted_period(ratios, omega0, fallback):
+    """The exact period of the fitted body's rates (``fallback`` where it is not defined)."""
+    from .paper import polhode_period
+
+    with np.errstate(all="ignore"):
+        try:
+            period = polhode_period(Inertia(1.0, *ratios), omega0)
+        except (ValueError, ZeroDivisionError, FloatingPointError):
+            return fallback
+    return period if np.isfinite(period) and period > 0 else fallback
+
+
+def explain_degeneracy(omega, sigma, identifiable, relative_errors, period, t):
+    """Why the ratios that are not identifiable are not."""
+    lost = " and ".join(n for n, ok in zip(RATIO_NAMES, identifiable, strict=True) if not ok)
+    mean = omega.mean(axis=0)
+    constant = np.abs(omega - mean).max() <= 5 * sigma
+    still = np.abs(mean) <= 5 * sigma
+    if constant and still.sum() >= 1:
+        if still.sum() >= 2:
+            axis = AXES[int(np.argmax(np.abs(mean)))]
+            return (
+                f"the rates are constant to within the noise: a pure spin about the body {axis} axis, "
+                f"from which {lost} cannot be identified"
+            )
+        if still.sum() == 1:
+            a, b = (AXES[i] for i in np.flatnonzero(~still))
+            return (
+                f"the rates are constant to within the noise although omega is off the principal axes: "
+                f"an axisymmetric body (I{a} = I{b}) in uniform rotation, from which {lost} cannot be "
+                "identified"
+            )
+    span = t[-1] - t[0]
+    worst = np.max(np.where(identifiable, 0, np.nan_to_num(relative_errors, nan=np.inf)))
+    verb = "are" if " and " in lost else "is"
+    if constant or not np.isfinite(period) or span < 2 * period:
+        cover = f"{span / period:.2g} of the fitted period" if np.isfinite(period) else "no oscillation"
+        cover += "; the rates do not change beyond the noise" if constant else ""
+        return (
+            f"too short a history: {len(t)} samples over {span:g} s ({cover}), so {lost} {verb} not "
+            f"determined (relative standard error {worst:.2g})"
+        )
+    return f"{lost} not identifiable from these data (relative standard error {worst:.2g})"

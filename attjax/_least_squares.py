@@ -1,0 +1,213 @@
+"""Batched nonlinear least squares for the fits: Levenberg-Marquardt with Marquardt's scaling
+(or optax's Adam) over a growing horizon, forward-mode Jacobians, and covariances from the
+Fisher information.
+
+A model is a static (hashable) object with ``n_t`` (samples per body), ``residuals(theta,
+data) -> (B, m)`` (whitened, per body; ``data`` a pytree of arrays: the measurements and
+whatever else varies between fits, so that fits of the same shapes share one compilation)
+and ``mask(n_window) -> (B, m)`` (0/1 weights keeping each body's first ``n_window``
+samples); every body is an independent problem.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+def jacobian(fn, theta):
+    """``(r (B, m), J (B, m, P))`` of a function acting on independent bodies ``theta (B, P)``:
+    one forward-mode pass per parameter, shared by all bodies (no stored trajectory)."""
+    basis = jnp.eye(theta.shape[1], dtype=theta.dtype)
+
+    def column(e):
+        return jax.jvp(fn, (theta,), (jnp.broadcast_to(e, theta.shape),))
+
+    r, J = jax.vmap(column, out_axes=(None, 2))(basis)
+    return r, J
+
+
+def window_mask(n_t, per_sample, n_window):
+    """0/1 weights ``(B, m)`` of residuals laid out as ``per_sample // 3`` groups of ``(n_t, 3)``,
+    keeping the first ``n_window[b]`` samples of each body."""
+    keep = jnp.repeat((jnp.arange(n_t)[None, :] < n_window[:, None]).astype(float), 3, axis=1)
+    return jnp.concatenate([keep] * (per_sample // 3), 1)
+
+
+@functools.partial(jax.jit, static_argnames=("model",))
+def total_cost(model, theta, data, n_window):
+    r = model.residuals(theta, data) * model.mask(n_window)
+    return 0.5 * jnp.sum(r * r, axis=1)
+
+
+@functools.partial(jax.jit, static_argnames=("model",))
+def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolerance):
+    """One Levenberg-Marquardt iteration for every active body (Marquardt's diagonal scaling)."""
+    mask = model.mask(n_window).astype(theta.dtype)
+
+    def residuals(th):
+        return model.residuals(th, data) * mask
+
+    r, J = jacobian(residuals, theta)
+    H = jnp.einsum("bmp,bmq->bpq", J, J)
+    g = jnp.einsum("bmp,bm->bp", J, r)
+    # Marquardt's scaling, floored (in units of ``scale``) at 1e-8 of the largest curvature:
+    # a direction the data hardly see (a pure spin's ratios) takes no wild steps.
+    d = jnp.diagonal(H, axis1=1, axis2=2) * scale**2
+    d = jnp.maximum(d, 1e-8 * d.max(axis=1, keepdims=True) + jnp.finfo(theta.dtype).tiny) / scale**2
+    step = -jnp.linalg.solve(H + lam[:, None, None] * jax.vmap(jnp.diag)(d), g[..., None])[..., 0]
+    trial = theta + step
+    r_new = residuals(trial)
+    cost_new = 0.5 * jnp.sum(r_new * r_new, axis=1)
+    accept = active & jnp.isfinite(cost_new) & (cost_new < cost)
+    small_step = jnp.max(jnp.abs(step) / scale, axis=1) < 1e-3 * gain_tolerance
+    tiny_gain = (cost - cost_new) <= gain_tolerance * cost
+    # statistically done: the step is under 1% of the parameters' standard errors, i.e.
+    # step^T H step under 1e-4 of the residual variance 2 cost / (m - P)
+    m = jnp.sum(mask, axis=1)
+    variance = 2 * cost / jnp.maximum(m - theta.shape[1], 1)
+    insignificant = jnp.einsum("bp,bpq,bq->b", step, H, step) <= 1e-4 * variance
+    done = active & ((accept & (small_step | tiny_gain | insignificant)) | (cost == 0) | (lam > 1e10))
+    theta = jnp.where(accept[:, None], trial, theta)
+    cost = jnp.where(accept, cost_new, cost)
+    lam = jnp.where(accept, jnp.maximum(lam / 3, 1e-12), jnp.where(active, lam * 5, lam))
+    return theta, lam, cost, done, H
+
+
+def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
+    import optax
+
+    optimizer = optax.adam(optax.cosine_decay_schedule(learning_rate, steps))
+
+    def loss(x):
+        return jnp.sum(total_cost(model, x * scale, data, n_window))
+
+    @jax.jit
+    def update(x, opt_state):
+        value, grad = jax.value_and_grad(loss)(x)
+        updates, opt_state = optimizer.update(grad, opt_state, x)
+        return optax.apply_updates(x, updates), opt_state, value
+
+    x = theta / scale
+    opt_state = optimizer.init(x)
+    best, best_x, best_at_tenth = np.inf, x, np.inf
+    for step in range(steps):
+        previous = x
+        x, opt_state, value = update(x, opt_state)  # value: the loss at ``previous``
+        if float(value) < best:
+            best, best_x = float(value), previous
+        if step == steps - max(1, steps // 10):
+            best_at_tenth = best
+    # settled: the best loss improved by under 0.1% over the last tenth of the steps
+    settled = best_at_tenth - best <= 1e-3 * best_at_tenth
+    x = best_x
+    return x * scale, settled
+
+
+def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None):
+    """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn (``method`` "lm" or
+    "adam"). A body whose current fit already explains the whole history (rms within 1.5x of
+    ``noise``, the data's own) skips to the last horizon."""
+    data = jax.tree_util.tree_map(jnp.asarray, data)
+    theta = jnp.asarray(theta)
+    scale = jnp.asarray(scale)
+    B, n_t = theta.shape[0], model.n_t
+    iterations = np.zeros(B, int)
+    converged = np.zeros(B, bool)
+    windows = np.array(windows)
+    lam = jnp.full(B, 1e-3, theta.dtype)  # strongly typed, as the other calls of the step
+    for stage in range(len(windows)):
+        last = stage == len(windows) - 1
+        if noise is not None and not last:
+            full = np.asarray(total_cost(model, theta, data, np.full(B, n_t)))
+            explained = np.sqrt(2 * full / (3 * n_t)) <= 1.5 * noise
+            windows[stage:, explained] = n_t
+        if not last and (windows[stage] == n_t).all():
+            continue  # every body is on the whole history: only the last pass is needed
+        n_window = jnp.asarray(windows[stage])
+        # a partial horizon only has to bring the fit near the next one's basin
+        gain_tolerance = 1e-13 if last else 1e-4
+        if method == "adam":
+            theta, settled = _adam_fit(model, theta, scale, data, n_window, adam_steps, lr)
+            iterations += adam_steps
+            converged[:] = settled
+            continue
+        cost = total_cost(model, theta, data, n_window)
+        lam = jnp.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
+        active = jnp.ones(B, bool)
+        for _ in range(max_iterations):
+            theta, lam, cost, done, _ = _lm_step(
+                model, theta, lam, cost, active, scale, data, n_window, gain_tolerance
+            )
+            iterations += np.asarray(active)
+            active = active & ~done
+            if not active.any():
+                break
+        converged = ~np.asarray(active)
+    return np.asarray(theta), iterations, converged
+
+
+def gauss_newton_information(model, theta, data):
+    """``J^T J`` ``(B, P, P)`` of the model's residuals at ``theta`` over the whole history: the
+    Fisher information in units of the residuals' weights (the compiled step, taking none)."""
+    B = theta.shape[0]
+    data = jax.tree_util.tree_map(jnp.asarray, data)
+    theta = jnp.asarray(theta)
+    zero = jnp.zeros(B, theta.dtype)
+    step = _lm_step(model, theta, zero + 1, zero, jnp.zeros(B, bool), jnp.ones_like(theta), data,
+                    np.full(B, model.n_t), 0.0)  # fmt: skip
+    return np.asarray(step[-1])
+
+
+def covariance_from_information(F, S):
+    """The covariances ``(B, P, P)`` of Fisher informations ``F`` in parameters of scales ``S``
+    ``(B, P)``: the inverse on the information's range (its eigen-decomposition, scaled), with
+    infinite variance (and NaN covariances) for parameters in its null space."""
+    covariance = np.empty_like(F)
+    P = F.shape[-1]
+    for b in range(len(F)):
+        scaled = S[b][:, None] * F[b] * S[b][None, :]
+        lam, V = np.linalg.eigh(scaled)
+        null = lam <= 1e-12 * max(lam.max(), 0) if lam.max() > 0 else np.ones(P, bool)
+        inverse = (V[:, ~null] / lam[~null]) @ V[:, ~null].T
+        covariance[b] = S[b][:, None] * inverse * S[b][None, :]
+        lost = (V[:, null] ** 2).sum(axis=1) > 1e-6
+        covariance[b][lost, :] = np.nan
+        covariance[b][:, lost] = np.nan
+        covariance[b][lost, lost] = np.inf
+    return covariance
+
+
+# --- shared by the fits: the model's step, the data's period, the growing horizon ---
+RK4_ERROR_CONSTANT = 1e-3  # |omega_rk4 - omega| <= C (w h)^4 (w T) w: C = 6e-4 measured on 20 bodies
+
+
+def model_step(omega, span, noise):
+    """The longest RK4 step (s) that keeps the model's error below 1% of the noise, and below
+    1e-11 of the rates for noise-free data, over ``span`` s (``inf`` for rates that are zero)."""
+    w = np.sqrt((omega**2).sum(-1)).max()
+    scale = np.sqrt(np.mean(omega**2))
+    tolerance = max(1e-11, 0.01 * float(np.min(noise)) / scale) if scale > 0 else 1e-11
+    if w == 0:
+        return np.inf
+    return (tolerance / (RK4_ERROR_CONSTANT * w * span)) ** 0.25 / w
+
+
+def windows_of(n_t, dt, period):
+    """Per-body sample counts of the growing horizon: a quarter period, doubling to all."""
+    first = np.where(np.isfinite(period), np.ceil(period / 4 / dt), n_t)
+    first = np.clip(first, min(n_t, 20), n_t).astype(int)
+    windows = [first]
+    while (windows[-1] < n_t).any():
+        windows.append(np.minimum(2 * windows[-1], n_t))
+    return windows
+
+
+def oscillation_period(t, smooth):
+    """Twice the mean spacing of the mean-crossings of the most varying of the smoothed rates
+    ``(n, 3)`` over ``t``'s span (``inf`` when it never crosses)."""
+    varying = np.argmax(smooth.std(axis=0))
+    x = smooth[:, varying] - smooth[:, varying].mean()
+    crossings = np.count_nonzero(np.signbit(x[1:]) != np.signbit(x[:-1]))
+    return 2 * (t[-1] - t[0]) / crossings if crossings else np.inf

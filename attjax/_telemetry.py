@@ -1,0 +1,457 @@
+"""Inertia identification from telemetry: the whole inertia tensor in the gyro (body) frame,
+from rates sampled at any increasing times, with a gyro bias and a known wheel-momentum history.
+
+Parametrisation. A body is physical exactly when its mass second-moment matrix ``S`` is
+positive semi-definite, with ``J = tr(S) I - S`` (this is the triangle inequality of the
+principal moments, and ``J``'s positive definiteness). The solver works on a Cholesky factor
+``S = L L^T``, lower triangular with a log diagonal, so every iterate is a physical body:
+``(log L00, log L11, log L22, L10, L20, L21)``. Torque-free and rotor-free only the tensor's
+shape is observable (scaling ``J`` leaves ``omega(t)`` unchanged): then ``L00 = 1`` is fixed,
+five parameters remain, and the tensor is reported at unit trace.
+
+The start needs no guess: Euler's equations ``J omega' + omega x (J omega + h) + h' = 0`` are
+linear in ``J``'s six components, with ``omega`` and ``omega'`` from a local cubic fit to the
+rates (any spacing: ``local_polynomial``). Levenberg-Marquardt then fits the RK4 model
+(``propagate`` at the sample times) with the rates' initial value and the gyro bias.
+"""
+
+import dataclasses
+import functools
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._fit_result import explain_degeneracy
+from ._integrate import on_grid, time_blocks
+from ._least_squares import (
+    covariance_from_information,
+    gauss_newton_information,
+    model_step,
+    oscillation_period,
+    solve,
+    total_cost,
+    window_mask,
+    windows_of,
+)
+from ._pytree import unchecked
+from ._quaternion import QuaternionState
+from ._rotations import attitude_error
+from ._state import from_rows
+from ._tensor import InertiaTensor, principal_axes
+from ._vector_field import unchecked_dynamics
+
+TENSOR_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
+_TRIANGLE = ((0, 0), (1, 1), (2, 2), (1, 0), (2, 0), (2, 1))  # L's entries, in theta's order
+
+
+# --- derivatives of unevenly sampled rates ----------------------------------------
+def local_polynomial(t, y, window, order=3):
+    """``(value, slope, leverage)`` of the degree-``order`` least-squares polynomial through
+    the ``window`` samples nearest each ``t[k]`` (in index; clipped at the ends), at ``t[k]``.
+
+    ``t`` ``(n,)`` increasing at any spacing, ``y`` ``(n, m)``. ``leverage`` ``(n,)`` is the
+    fit's weight on the sample itself (the hat matrix's diagonal), for the noise estimate.
+
+    >>> t = np.array([0.0, 1.0, 3.0, 4.5, 7.0, 8.0, 11.0])
+    >>> value, slope, _ = local_polynomial(t, (t**3 - t)[:, None], 5)
+    >>> bool(np.allclose(slope[:, 0], 3 * t**2 - 1))
+    True
+    """
+    n = len(t)
+    first = np.clip(np.arange(n) - window // 2, 0, n - window)
+    near = first[:, None] + np.arange(window)
+    offset = t[near] - t[:, None]
+    width = np.abs(offset).max(axis=1, keepdims=True)
+    V = (offset / width)[..., None] ** np.arange(order + 1)
+    pinv = np.linalg.pinv(V)  # (n, order + 1, window)
+    value = np.einsum("nw,nwm->nm", pinv[:, 0], y[near])
+    slope = np.einsum("nw,nwm->nm", pinv[:, 1], y[near]) / width
+    leverage = pinv[np.arange(n), 0, np.arange(n) - first]
+    return value, slope, leverage
+
+
+def smoothing_window(n):
+    """Samples per local fit: a twentieth of the history, odd, between 5 and 31."""
+    return int(min(max(5, (n // 20) | 1), 31, n if n % 2 else n - 1))
+
+
+# --- the linear start -------------------------------------------------------------
+def _times_components(v):
+    """``M(v)`` ``(..., 3, 6)`` with ``J v = M(v) j`` for ``j = (xx, yy, zz, xy, xz, yz)``."""
+    x, y, z = (v[..., i] for i in range(3))
+    zero = jnp.zeros_like(x)
+    rows = ((x, zero, zero, y, z, zero), (zero, y, zero, x, zero, z), (zero, zero, z, zero, x, y))
+    return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
+
+
+def _cross_matrix(v):
+    x, y, z = (v[..., i] for i in range(3))
+    zero = jnp.zeros_like(x)
+    return jnp.stack([jnp.stack(r, -1) for r in ((zero, -z, y), (z, zero, -x), (-y, x, zero))], -2)
+
+
+def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None):
+    """``(j, scale_observable)``: Euler's equations ``J w' + w x (J w + h) + h' = 0`` solved by
+    least squares for ``j = (xx, yy, zz, xy, xz, yz)`` from samples ``(n, 3)`` of the rates and
+    their derivative (and of the rotor momentum and its derivative). Without a rotor the
+    equations are homogeneous: ``j`` is their least singular vector, at unit trace."""
+    omega, omega_dot = np.asarray(omega), np.asarray(omega_dot)
+    A = _times_components(omega_dot) + _cross_matrix(omega) @ _times_components(omega)
+    A = np.asarray(A).reshape(-1, 6)
+    if h is None:
+        j = np.linalg.svd(A, full_matrices=False)[2][-1]
+        return j / j[:3].sum(), False
+    b = -(np.cross(omega, h) + (0 if h_dot is None else h_dot)).reshape(-1)
+    return np.linalg.lstsq(A, b, rcond=None)[0], True
+
+
+def nearest_physical(j, floor=0.02):
+    """``j`` moved inside the physical region: ``S = tr(J)/2 I - J`` with its eigenvalues raised
+    to at least ``floor`` of the largest (and the trace's sign made positive)."""
+    J = _matrix(j * np.sign(j[:3].sum() or 1.0))
+    trace = np.trace(J)
+    w, V = np.linalg.eigh(trace / 2 * np.eye(3) - J)
+    w = np.maximum(w, floor * max(w.max(), trace / 2 * 1e-3, 1e-300))
+    S = (V * w) @ V.T
+    return np.trace(S) * np.eye(3) - S
+
+
+def _matrix(j):
+    xx, yy, zz, xy, xz, yz = j
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+# --- parametrisation --------------------------------------------------------------
+def tensor_to_theta(J, scale_observable):
+    """The Cholesky parameters of a physical ``J`` ``(3, 3)`` (shape only: five, ``L00 = 1``)."""
+    S = np.trace(J) / 2 * np.eye(3) - J
+    L = np.linalg.cholesky(S)
+    if not scale_observable:
+        L = L / L[0, 0]
+    theta = np.array([np.log(L[0, 0]), np.log(L[1, 1]), np.log(L[2, 2]), L[1, 0], L[2, 0], L[2, 1]])
+    return theta if scale_observable else theta[1:]
+
+
+def theta_to_tensor(theta):
+    """``J (..., 3, 3)`` of Cholesky parameters ``(..., 6)``, or ``(..., 5)`` at unit trace."""
+    if theta.shape[-1] == 5:
+        theta = jnp.concatenate([jnp.zeros_like(theta[..., :1]), theta], -1)
+        shape_only = True
+    else:
+        shape_only = False
+    L = jnp.zeros((*theta.shape[:-1], 3, 3), theta.dtype)
+    for k, (a, b) in enumerate(_TRIANGLE):
+        L = L.at[..., a, b].set(jnp.exp(theta[..., k]) if a == b else theta[..., k])
+    S = L @ jnp.swapaxes(L, -1, -2)
+    trace = jnp.trace(S, axis1=-2, axis2=-1)[..., None, None]
+    J = trace * jnp.eye(3, dtype=theta.dtype) - S
+    return J / (2 * trace) if shape_only else J
+
+
+def tensor_components(J):
+    """``(..., 6)``: ``(xx, yy, zz, xy, xz, yz)`` of ``J (..., 3, 3)``."""
+    return jnp.stack([J[..., a, b] for a, b in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))], -1)
+
+
+# --- known inputs ---------------------------------------------------------------
+class CubicSpline:
+    """The not-a-knot cubic spline through samples ``(t_k, y_k)``, ``y`` ``(..., n, 3)``: a
+    function ``h(t) -> (..., 3)``, twice continuously differentiable (so RK4 keeps its
+    order), exact for cubics, with an ``O(dt^4)`` error everywhere; its derivative comes by
+    autodiff, and the end values are held outside the samples. ``M``, the second derivatives
+    at the knots, is computed from concrete samples when not given.
+
+    >>> t = np.array([0.0, 1.0, 3.0, 4.0])
+    >>> h = CubicSpline(t, np.stack([t**3] * 3, -1))
+    >>> [round(float(x), 9) for x in h(2.0)]  # t^3
+    [8.0, 8.0, 8.0]
+    """
+
+    def __init__(self, t, y, M=None):
+        self.t, self.y = t, y
+        self.M = spline_second_derivatives(t, y) if M is None else M
+
+    def __call__(self, t):
+        knots = jnp.asarray(self.t)
+        # held at the ends; ``where``, unlike ``clip``, keeps the slope 1 at the first knot itself
+        t = jnp.where(t < knots[0], knots[0], jnp.where(t > knots[-1], knots[-1], t))
+        i = jnp.clip(jnp.searchsorted(knots, t) - 1, 0, len(self.t) - 2)
+        t0, t1 = knots[i], knots[i + 1]
+        h = t1 - t0
+        a, b = (t1 - t) / h, (t - t0) / h
+        y, M = jnp.asarray(self.y), jnp.asarray(self.M)
+        y0, y1, M0, M1 = y[..., i, :], y[..., i + 1, :], M[..., i, :], M[..., i + 1, :]
+        return a * y0 + b * y1 + ((a**3 - a) * M0 + (b**3 - b) * M1) * h**2 / 6
+
+
+def spline_second_derivatives(t, y):
+    """The not-a-knot spline's second derivatives at the knots ``t`` (the third derivative
+    continuous at the second and the last-but-one knot; natural, ``0`` at the ends, below four
+    knots)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    M = np.zeros(y.shape)
+    n = len(t)
+    if n < 3:
+        return M
+    h = np.diff(t)
+    slope = np.diff(y, axis=-2) / h[:, None]
+    rhs = 6 * (slope[..., 1:, :] - slope[..., :-1, :])
+    lower, diagonal, upper = h[1:-1].copy(), 2 * (h[:-1] + h[1:]), h[1:-1].copy()
+    if n >= 4:  # M_0 and M_{n-1} eliminated by the not-a-knot conditions
+        diagonal[0] += h[0] * (h[0] + h[1]) / h[1]
+        upper[0] -= h[0] ** 2 / h[1]
+        diagonal[-1] += h[-1] * (h[-1] + h[-2]) / h[-2]
+        lower[-1] -= h[-1] ** 2 / h[-2]
+    M[..., 1:-1, :] = _tridiagonal(lower, diagonal, upper, rhs)
+    if n >= 4:
+        M[..., 0, :] = ((h[0] + h[1]) * M[..., 1, :] - h[0] * M[..., 2, :]) / h[1]
+        M[..., -1, :] = ((h[-1] + h[-2]) * M[..., -2, :] - h[-1] * M[..., -3, :]) / h[-2]
+    return M
+
+
+def _tridiagonal(lower, diagonal, upper, rhs):
+    """Thomas's algorithm on ``rhs`` ``(..., n, m)`` (the matrix is diagonally dominant)."""
+    n = len(diagonal)
+    c, d = np.zeros(n), np.zeros(rhs.shape)
+    c[0], d[..., 0, :] = upper[0] / diagonal[0] if n > 1 else 0.0, rhs[..., 0, :] / diagonal[0]
+    for k in range(1, n):
+        pivot = diagonal[k] - lower[k - 1] * c[k - 1]
+        c[k] = upper[k] / pivot if k < n - 1 else 0.0
+        d[..., k, :] = (rhs[..., k, :] - lower[k - 1] * d[..., k - 1, :]) / pivot
+    for k in range(n - 2, -1, -1):
+        d[..., k, :] -= c[k] * d[..., k + 1, :]
+    return d
+
+
+# --- the model --------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class TensorModel:
+    """The forward model of a tensor fit: its static layout (``n_t`` samples, blocks of
+    ``every`` steps ending at the samples ``index``, see ``propagate``'s ``times``).
+
+    ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0`` and, with ``bias``,
+    the gyro bias; the measured rates are ``omega(t) + bias``. ``data`` is ``(omega_obs,
+    weights, grid, spline)``: the rates ``(B, n_t, 3)``, their weights (``1 / sigma``, ``(B,)``),
+    the blocks ``(starts, ends)`` and the rotor's spline ``(t_h, h, M)`` or ``None``."""
+
+    n_t: int
+    n_tensor: int
+    bias: bool
+    every: int
+    index: tuple
+
+    def parts(self, theta):
+        J = theta_to_tensor(theta[:, : self.n_tensor])
+        omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
+        bias = theta[:, self.n_tensor + 3 :] if self.bias else jnp.zeros_like(omega0)
+        return J, omega0, bias
+
+    def rates(self, theta, data):
+        """The model's measured rates ``(B, n_t, 3)``."""
+        _, _, grid, spline = data
+        J, omega0, bias = self.parts(theta)
+        identity = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
+        state0 = unchecked(QuaternionState, omega=omega0, q=identity)
+        rotor = None if spline is None else CubicSpline(*spline)
+        dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), None, rotor)
+        ys, _ = on_grid(state0, dynamics, grid, self.every, self.index, (len(theta),))
+        return from_rows(ys, (len(theta),), time_axis=True).omega + bias[:, None, :]
+
+    def residuals(self, theta, data):
+        """Rate residuals over their noise, ``(B, n_t * 3)``."""
+        omega_obs, weights = data[:2]
+        return ((self.rates(theta, data) - omega_obs) * weights[:, None, None]).reshape(len(theta), -1)
+
+    def mask(self, n_window):
+        return window_mask(self.n_t, 3, n_window)
+
+
+# --- the fit ----------------------------------------------------------------------
+def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error):
+    """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
+    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and rotor samples ``(t_h, h)`` or ``None``."""
+    B, n_t = omega.shape[:2]
+    scale_observable = rotor_momentum is not None
+    spline = None
+    if scale_observable:
+        spline = (*rotor_momentum, spline_second_derivatives(*rotor_momentum))
+        rotor = jax.vmap(lambda s: jax.jvp(CubicSpline(*spline), (s,), (jnp.ones_like(s),)))(jnp.asarray(t))
+        h, h_dot = (np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), (B, n_t, 3)) for x in rotor)
+    window = smoothing_window(n_t)
+    starts, noise, period = [], np.empty(B), np.empty(B)
+    for b in range(B):
+        smooth, slope, leverage = local_polynomial(t, omega[b], window)
+        noise[b] = np.sqrt(np.mean((omega[b] - smooth) ** 2) / (1 - np.mean(leverage)))
+        period[b] = oscillation_period(t, smooth)
+        rotor = (h[b], h_dot[b]) if scale_observable else (None, None)
+        J0 = nearest_physical(linear_tensor_estimate(smooth, slope, *rotor)[0])
+        parts = [tensor_to_theta(J0, scale_observable), smooth[0]] + ([np.zeros(3)] if gyro_bias else [])
+        starts.append(np.concatenate(parts))
+    theta = np.stack(starts)
+    n_tensor = 6 if scale_observable else 5
+    data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))
+    rate_scale = np.where(data_rms > 0, data_rms, 1.0)
+    scale = np.ones(theta.shape)
+    scale[:, n_tensor:] = rate_scale[:, None]
+    span = t[-1] - t[0]
+    windows = windows_of(n_t, span / (n_t - 1), period)
+    accuracy = noise if sigma is None else np.broadcast_to(np.asarray(sigma, float), (B,))
+    iterations, step = 0, np.inf
+    # The model's step is set by the noise. Residuals far below the noise estimate (data
+    # without noise, where the local fits see only their own misfit) refine it once, from the
+    # fit's own residuals.
+    for refine in (False, True):
+        step, previous = min(model_step(omega, span, accuracy), span), step
+        if refine and step >= previous:
+            break
+        every, block_starts, block_ends, index = time_blocks(t, float(step))
+        model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index))
+        data = (omega, np.ones(B), (block_starts, block_ends), spline)
+        theta, more, converged = solve("lm", model, theta, scale, data, windows, max_iterations, 0, 0, noise)
+        iterations = iterations + more
+        rms = np.sqrt(
+            2 * np.asarray(total_cost(model, jnp.asarray(theta), data, np.full(B, n_t))) / (3 * n_t)
+        )
+        if sigma is not None or (rms >= 0.1 * accuracy).any():
+            break
+        accuracy, windows = rms, windows[-1:]
+    dof = max(3 * n_t - theta.shape[1], 1) / (3 * n_t)
+    floor = 1e-9 * data_rms
+    if sigma is not None:
+        sigmas = np.broadcast_to(np.asarray(sigma, float), (B,))
+    else:
+        sigmas = np.maximum(rms / np.sqrt(dof), floor)
+    data = (omega, 1 / sigmas, *data[2:])
+    fit = dict(residual_rms=rms, sigma=sigmas, iterations=iterations, scale_observable=scale_observable)
+    verdict = dict(
+        rms=rms, noise=np.maximum(noise, floor), period=period, t=t, max_relative_error=max_relative_error
+    )
+    return fit | _uncertainty(model, theta, data, converged, **verdict)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _linearised(model, theta):
+    """The reported quantities (``_derived``), the principal frame and their Jacobian
+    ``(B, D + 3, P)`` in the parameters (the principal axes' angles last)."""
+    natural, q_axes = jax.vmap(lambda th: _derived(model, th))(theta)
+
+    def derived_and_axes(th, q_hat):
+        nat, q = _derived(model, th)
+        return jnp.concatenate([nat, attitude_error(q, q_hat)])
+
+    return natural, q_axes, jax.vmap(jax.jacfwd(derived_and_axes))(theta, q_axes)
+
+
+def _derived(model, theta):
+    """What a tensor fit reports, from one body's parameters ``(P,)``: ``(natural, q_axes)``
+    with ``natural = (Iy/Ix, Iz/Ix, xx..yz, omega0, bias, moments)`` and the principal frame.
+
+    The moments are the eigenvalues, in ``principal_axes``' labelling: their derivative stays
+    finite where two are equal (an axisymmetric body), while the frame's does not."""
+    J, omega0, bias = model.parts(theta[None])
+    principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0]))
+    rank = jnp.argsort(jnp.argsort(principal.moments))
+    moments = jnp.linalg.eigvalsh(J[0])[rank]
+    parts = [moments[1:] / moments[0], tensor_components(J[0]), omega0[0]]
+    parts += [bias[0]] if model.bias else []
+    return jnp.concatenate(parts + [moments]), q_axes
+
+
+def _uncertainty(model, theta, data, converged, *, rms, noise, period, t, max_relative_error):
+    """The fit's estimates with their covariance (linear propagation), and the verdict: a fit
+    explains the data when its residuals are within twice the ``noise`` they show by
+    themselves (the local fits' own, floored at the model's accuracy)."""
+    F = gauss_newton_information(model, theta, data)
+    natural, q_axes, G = (np.asarray(x) for x in _linearised(model, jnp.asarray(theta)))
+    C = covariance_from_information(F, np.ones(theta.shape))
+    with np.errstate(invalid="ignore"):
+        full = np.einsum("bip,bpq,bjq->bij", G, C, G)
+    errors = np.sqrt(np.abs(np.diagonal(full, axis1=1, axis2=2)))
+    n_natural = natural.shape[1] - 3  # the moments close the derived vector, then the axes' angles
+    ratios, ratio_errors = natural[:, :2], errors[:, :2]
+    moments = natural[:, n_natural:]
+    axis_errors = errors[:, n_natural + 3 :]
+    identifiable = np.isfinite(ratio_errors) & (ratio_errors < max_relative_error * np.abs(ratios))
+    axes_known = np.isfinite(axis_errors) & (axis_errors < max_relative_error)
+    degenerate = ~identifiable.all(axis=1) | ~axes_known.all(axis=1)
+    omega = data[0]
+    explains = rms <= 2 * noise
+    moment_errors = errors[:, n_natural : n_natural + 3]
+    messages = tuple(
+        _verdict(
+            omega[b],
+            noise[b],
+            ratios[b],
+            ratio_errors[b],
+            identifiable[b],
+            moments[b],
+            moment_errors[b],
+            axis_errors[b],
+            axes_known[b],
+            explains[b],
+            rms[b],
+            period[b],
+            t,
+        )  # fmt: skip
+        for b in range(len(theta))
+    )
+    names = ("Iy/Ix", "Iz/Ix") + TENSOR_NAMES + ("p0", "q0", "r0")
+    names += ("bias_x", "bias_y", "bias_z") if model.bias else ()
+    P = len(names)
+    return dict(
+        ratios=ratios,
+        omega0=natural[:, 8:11],
+        covariance=full[:, :P, :P],
+        standard_errors=errors[:, :P],
+        parameters=names,
+        converged=converged & (explains | degenerate),
+        identifiable=identifiable,
+        degenerate=degenerate,
+        message=messages,
+        tensor=np.asarray(theta_to_tensor(jnp.asarray(theta[:, : model.n_tensor]))),
+        tensor_covariance=full[:, 2:8, 2:8],
+        principal_moments=moments,
+        principal_moment_errors=moment_errors,
+        principal_axes=q_axes,
+        principal_axis_errors=axis_errors,
+        gyro_bias=natural[:, 11:14] if model.bias else None,
+        gyro_bias_errors=errors[:, 11:14] if model.bias else None,
+    )
+
+
+AXISYMMETRY = 1e-6  # two principal moments closer than this (relative), or than 3 of their errors
+
+
+def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_errors, axis_errors,
+             axes_known, explains, rms, period, t):  # fmt: skip
+    """Why one tensor fit is degenerate or does not explain the data (``""`` when it does)."""
+    constant = np.abs(omega - omega.mean(axis=0)).max() <= 5 * noise
+    relative = ratio_errors / np.abs(ratios)
+    if not identifiable.all() and constant:
+        return explain_degeneracy(omega, noise, identifiable, relative, period, t)
+    i, j = sorted(itertools.combinations(range(3), 2), key=lambda p: abs(moments[p[0]] - moments[p[1]]))[0]
+    gap = abs(moments[i] - moments[j])
+    gap_error = np.hypot(moment_errors[i], moment_errors[j])
+    if not (identifiable.all() and axes_known.all()) and (
+        gap <= AXISYMMETRY * moments.max() or (np.isfinite(gap_error) and gap <= 3 * gap_error)
+    ):
+        k = 3 - i - j
+        return (
+            f"an axisymmetric body: principal moments {moments[i]:.6g} and {moments[j]:.6g} agree (to "
+            f"{gap:.2g}), so the principal frame is not determined about the axis of the third, "
+            f"{moments[k]:.6g}"
+        )
+    if not identifiable.all():
+        return explain_degeneracy(omega, noise, identifiable, relative, period, t)
+    if not axes_known.all():
+        lost = " and ".join("xyz"[i] for i in np.flatnonzero(~axes_known))
+        worst = np.nanmax(np.where(axes_known, 0, axis_errors))
+        return f"the principal frame is not determined about its {lost} axis (standard error {worst:.2g} rad)"
+    if not explains:
+        return (
+            f"the fit does not explain the data: residual rms {rms:.3g} rad/s against a noise of "
+            f"{noise:.3g} rad/s (a local minimum)"
+        )
+    return ""

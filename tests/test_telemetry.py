@@ -1,0 +1,196 @@
+"""Tensor identification from telemetry: uneven samples with gaps, gyro bias, wheel momentum."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import attjax as aj
+from attjax import _telemetry as telemetry
+from conftest import as_state
+
+
+def turned(moments, axis, angle):
+    """``R^T diag(moments) R`` for the rotation ``R`` by ``angle`` about ``axis``."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    return R.T @ np.diag(moments) @ R
+
+
+J_TRUE = turned([0.010, 0.020, 0.026], [0.3, -0.5, 0.8], 0.5)  # kg m^2: products of inertia ~3e-3
+OMEGA0 = np.array([0.02, 0.03, 0.01])
+BIAS = np.array([1e-4, -2e-4, 5e-5])  # rad/s
+
+
+def uneven_times(seed, n, gap=(300.0, 330.0)):
+    """Spacings of 1, 1.3, 1.7 and 3 s, and a gap."""
+    t = np.cumsum(np.r_[0.0, np.random.default_rng(seed).choice([1.0, 1.3, 1.7, 3.0], n)])
+    return t[(t < gap[0]) | (t > gap[1])]
+
+
+def wheel(t):
+    """A wheel-momentum profile (N m s), about a tenth of the body's own momentum."""
+    return 1e-4 * jnp.stack([jnp.sin(0.01 * t), 0.5 * jnp.cos(0.013 * t), 0.3 + 0 * t], -1)
+
+
+def test_local_polynomial_noise_estimate_is_calibrated_on_uneven_samples():
+    """White noise of sigma 1e-5 on cubics (which the local fits represent exactly): their
+    residuals, corrected for their leverage, give sigma back (to the 3% that 3,000 values
+    allow); and on a sine sampled at uneven times the slope is the derivative's."""
+    t = uneven_times(0, 1000, gap=(0, 0))
+    x = t / t[-1]
+    y = np.stack([x**3 - x, 2 * x**2, 0 * x], -1)
+    noisy = y + 1e-5 * np.random.default_rng(1).normal(size=y.shape)
+    smooth, _, leverage = telemetry.local_polynomial(t, noisy, 25)
+    noise = np.sqrt(np.mean((noisy - smooth) ** 2) / (1 - np.mean(leverage)))
+    assert abs(noise / 1e-5 - 1) < 0.03
+    _, slope, _ = telemetry.local_polynomial(t, np.sin(0.01 * t)[:, None], 25)
+    # the cubic's truncation error over windows of 25 samples (25-75 s): measured 1.4e-6 inside
+    # and 7.2e-6 at the ends, where the windows are one-sided, of a slope of 0.01
+    error = np.abs(slope[:, 0] - 0.01 * np.cos(0.01 * t))
+    assert error[12:-12].max() < 2e-6 and error.max() < 1e-5
+
+
+def test_spline_is_exact_for_cubics_and_keeps_its_slope_at_the_first_knot():
+    t = np.cumsum(np.r_[0.0, np.random.default_rng(2).uniform(0.5, 3.0, 30)])
+    y = np.stack([t**3 - 2 * t, 0.5 * t**2, np.ones_like(t)], -1)
+    spline = telemetry.CubicSpline(t, y)
+    s = jnp.concatenate([jnp.asarray(t[:1]), jnp.linspace(t[0], t[-1], 301)])
+    value, slope = jax.vmap(lambda x: jax.jvp(spline, (x,), (1.0,)))(s)
+    s = np.asarray(s)
+    exact = np.stack([s**3 - 2 * s, 0.5 * s**2, np.ones_like(s)], -1)
+    np.testing.assert_allclose(value, exact, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(slope, np.stack([3 * s**2 - 2, s, 0 * s], -1), rtol=1e-10, atol=1e-12)
+    outside = spline(jnp.asarray(t[-1] + 5.0))  # held at the end
+    np.testing.assert_allclose(outside, y[-1], rtol=1e-12)
+
+
+@pytest.mark.parametrize("n_parameters", [5, 6])
+def test_every_parameter_vector_is_a_physical_body(n_parameters):
+    theta = np.random.default_rng(3).normal(size=(200, n_parameters))  # up to 30:1 moments
+    J = np.asarray(telemetry.theta_to_tensor(jnp.asarray(theta)))
+    aj.InertiaTensor(J)  # validates: symmetric, positive definite, triangle inequality
+    if n_parameters == 5:
+        np.testing.assert_allclose(np.trace(J, axis1=1, axis2=2), 1.0, rtol=1e-14)
+    back = np.stack([telemetry.tensor_to_theta(j, n_parameters == 6) for j in J])
+    np.testing.assert_allclose(back, theta, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("with_wheel", [False, True])
+def test_linear_estimate_is_exact_on_exact_derivatives(with_wheel):
+    """Euler's equations are linear in the tensor's components: with the exact rates and rate
+    derivatives the least squares recover it, shape only without a wheel."""
+    rng = np.random.default_rng(4)
+    omega = rng.normal(scale=0.03, size=(40, 3))
+    h = np.asarray(wheel(jnp.arange(40.0))) if with_wheel else None
+    args = aj.Dynamics(aj.InertiaTensor(J_TRUE), rotor_momentum=h)
+    rates = aj.vector_field(aj.QuaternionState)(0.0, as_state(omega, np.tile([0, 0, 0, 1.0], (40, 1))), args)
+    j, scale_observable = telemetry.linear_tensor_estimate(omega, np.asarray(rates.omega), h)
+    truth = np.asarray(telemetry.tensor_components(J_TRUE))
+    assert scale_observable == with_wheel
+    np.testing.assert_allclose(j, truth if with_wheel else truth / np.trace(J_TRUE), rtol=1e-10, atol=1e-14)
+
+
+def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no_guess():
+    """Torque-free and rotor-free only the shape is observable: five parameters, unit trace."""
+    t = uneven_times(5, 400)
+    clean = aj.exact(as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), t)
+    fit = aj.fit_inertia(t, np.asarray(clean.omega) + BIAS, tensor=True)
+    assert fit.converged and not fit.degenerate and not fit.scale_observable
+    np.testing.assert_allclose(np.trace(fit.tensor), 1.0, rtol=1e-14)
+    shape = J_TRUE / np.trace(J_TRUE)
+    assert np.abs(fit.tensor - shape).max() < 1e-8 * np.abs(shape).max()  # measured 5e-14
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
+    np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=1e-8)
+    moments, frame = aj.principal_axes(aj.InertiaTensor(shape))
+    np.testing.assert_allclose(fit.principal_moments, moments.moments, rtol=1e-8)
+    assert (
+        np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))).max() < 1e-8
+    )
+
+
+def test_noise_free_tensor_with_a_wheel_profile_is_absolute():
+    """A known wheel-momentum history (sampled every 2 s, interpolated by the spline) makes the
+    scale observable: all six components."""
+    t = uneven_times(6, 400)
+    _, clean = aj.propagate(
+        as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t, rotor_momentum=wheel
+    )
+    t_wheel = np.arange(0.0, t[-1] + 2.0, 2.0)
+    samples = (t_wheel, np.asarray(wheel(jnp.asarray(t_wheel))))
+    fit = aj.fit_inertia(t, np.asarray(clean.omega) + BIAS, tensor=True, rotor_momentum=samples)
+    assert fit.converged and not fit.degenerate and fit.scale_observable
+    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 3e-10
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
+
+
+@pytest.fixture(scope="module")
+def noisy_trials():
+    """100 seeded trials of one tensor body with gaps, bias and noise 1e-5 rad/s, and their fits
+    with and without the bias estimated."""
+    n, sigma = 100, 1e-5
+    t = uneven_times(7, 300)
+    clean = aj.exact(as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), t)
+    noisy = np.asarray(clean.omega) + BIAS + sigma * np.random.default_rng(8).normal(size=clean.omega.shape)
+    return (
+        t,
+        noisy,
+        aj.fit_inertia(t, noisy, tensor=True),
+        aj.fit_inertia(t, noisy, tensor=True, gyro_bias=False),
+    )
+
+
+def test_tensor_uncertainty_is_calibrated_over_100_noisy_trials(noisy_trials):
+    """The principal-moment ratios and the principal axes' angles lie within 3 reported standard
+    errors in at least 95% of the trials, and their z-scores spread as a unit normal."""
+    _, _, fit, _ = noisy_trials
+    moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
+    truth = np.asarray(moments.moments[1:] / moments.moments[0])
+    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
+    assert np.mean(np.abs(z) < 3) >= 0.95
+    assert np.all((0.7 < np.std(z, axis=0)) & (np.std(z, axis=0) < 1.3)), np.std(z, axis=0)
+    assert fit.converged.all() and not fit.degenerate.any()
+    np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.1)
+    z_bias = (fit.gyro_bias - BIAS) / fit.gyro_bias_errors
+    assert np.mean(np.abs(z_bias) < 3) >= 0.95
+
+
+def test_ignoring_a_real_bias_biases_the_estimate(noisy_trials):
+    """Measured over the trials: with the bias estimated, the ratios' mean error is within
+    three standard errors of the mean; with it ignored, the mean error is many times that."""
+    _, _, fit, ignored = noisy_trials
+    moments, _ = aj.principal_axes(aj.InertiaTensor(J_TRUE))
+    truth = np.asarray(moments.moments[1:] / moments.moments[0])
+    for f, biased in ((fit, False), (ignored, True)):
+        error = f.ratios - truth
+        t_stat = np.abs(error.mean(0)) / (error.std(0) / np.sqrt(len(error)))
+        assert (t_stat.max() > 10) if biased else (t_stat.max() < 3), t_stat
+    assert np.abs(ignored.ratios - truth).mean() > 5 * np.abs(fit.ratios - truth).mean()
+    assert ignored.gyro_bias is None and "bias_x" not in ignored.parameters
+
+
+def test_batched_tensor_fit_equals_single_fits(noisy_trials):
+    t, noisy, fit, _ = noisy_trials
+    one = aj.fit_inertia(t, noisy[3], tensor=True)
+    # the batch shares its model's step (chosen from all its bodies): the estimates agree far
+    # within their standard errors
+    assert np.all(
+        np.abs(one.tensor - fit.tensor[3]) < 1e-3 * np.sqrt(np.diagonal(one.tensor_covariance)).max()
+    )
+    np.testing.assert_allclose(one.standard_errors, fit.standard_errors[3], rtol=1e-2)
+    assert one.converged == fit.converged[3] and one.message == fit.message[3]
+
+
+def test_degenerate_tensor_fits_say_why():
+    t = uneven_times(9, 300)
+    spin = np.tile([0.0, 0.0, 0.05], (len(t), 1))  # a pure spin: no ratio is identifiable
+    axisymmetric = turned([0.010, 0.020, 0.020], [0.3, -0.5, 0.8], 0.5)
+    clean = aj.exact(as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(axisymmetric), t)
+    noise = 1e-6 * np.random.default_rng(10).normal(size=(2, len(t), 3))
+    fit = aj.fit_inertia(t, np.stack([spin, np.asarray(clean.omega)]) + noise, tensor=True)
+    assert fit.degenerate.all()
+    assert "pure spin" in fit.message[0]
+    assert fit.message[1].startswith("an axisymmetric body: principal moments 0.39"), fit.message[1]
+    assert "the principal frame is not determined about the axis of the third, 0.20" in fit.message[1]
