@@ -264,6 +264,16 @@ def fit_inertia(
     too short a history). The fit computes in the default float precision (float64 with
     ``jax_enable_x64``); float32 data are promoted.
 
+    ``tensor=True`` fits the whole inertia tensor in the gyro (body) frame instead (see
+    ``_telemetry``): ``t`` may then be any increasing times, gaps included; a constant gyro
+    bias is estimated unless ``gyro_bias=False``; ``rotor_momentum=(t_h, h)`` gives the known
+    wheel momentum as samples ``(n_h,)``, ``(n_h, 3)`` (or ``(n, n_h, 3)``), interpolated by a
+    not-a-knot cubic spline, which makes the tensor's scale observable (without it the tensor
+    is at unit trace). The result adds ``tensor``, ``principal_moments``, ``principal_axes``
+    and ``gyro_bias`` with their errors; a principal axis whose angle error exceeds
+    ``max_relative_error`` rad also makes the fit degenerate. Rates only, with the RK4 model
+    and Levenberg-Marquardt, for now.
+
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
     >>> t = jnp.arange(1000.0)

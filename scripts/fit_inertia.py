@@ -1,11 +1,16 @@
-"""Fit the inertia ratios Iy/Ix and Iz/Ix of a torque-free body to a measured spin history.
+"""Fit the inertia of a body to a measured spin history: the ratios Iy/Ix and Iz/Ix, or the whole
+tensor in the gyro frame (--tensor).
 
     python scripts/fit_inertia.py DATA.csv [--sigma 1e-5] [--plot fit.png]
+    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias]
 
-DATA.csv has a header and the columns t,p,q,r (s, rad/s; uniform t), optionally
-q1,q2,q3,q4 (scalar-last attitude quaternions). Prints the ratios and the initial state
-with their standard errors, and writes a plot of the fit against the data with residuals.
-Only the ratios are identifiable: scaling the inertia changes nothing observable.
+DATA.csv has a header and the columns t,p,q,r (s, rad/s), optionally q1,q2,q3,q4
+(scalar-last attitude quaternions; ratio fits) or h1,h2,h3 (the wheels' momentum in body
+axes, N m s; implies --tensor). A ratio fit needs a uniform t; the tensor fit takes any
+increasing t, gaps included, and estimates a gyro bias. Prints the estimates with their
+standard errors and writes a figure of the fit against the data with residuals (and, for a
+tensor, one of the principal axes in the body frame). Torque-free and with no wheel only the
+ratios (the tensor's shape) are identifiable: scaling the inertia changes nothing observable.
 """
 
 import argparse
@@ -24,14 +29,17 @@ from attjax._identify import uniform_grid_problem  # noqa: E402
 
 RATE_COLUMNS = ("t", "p", "q", "r")
 QUATERNION_COLUMNS = ("q1", "q2", "q3", "q4")
+ROTOR_COLUMNS = ("h1", "h2", "h3")
+TORQUE_COLUMNS = ("tau1", "tau2", "tau3")
 
 
 class DataError(ValueError):
     """Malformed input, with the file, line or column it is about."""
 
 
-def read_history(path):
-    """``(t, omega (n, 3), q (n, 4) or None)`` from a CSV file, checked line by line."""
+def read_history(path, uniform=True):
+    """``(t, omega (n, 3), q (n, 4) or None, h (n, 3) or None)`` from a CSV file, checked line by
+    line (``uniform``: ``t`` must also be evenly spaced)."""
     path = pathlib.Path(path)
     try:
         handle = path.open(newline="")
@@ -45,11 +53,18 @@ def read_history(path):
             raise DataError(
                 f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header) or 'empty'})"
             )
-        partial = [c for c in QUATERNION_COLUMNS if c in header]
-        if partial and len(partial) < 4:
-            absent = [c for c in QUATERNION_COLUMNS if c not in header]
-            raise DataError(f"{path}: quaternion columns are incomplete: missing {', '.join(absent)}")
+        if any(c in header for c in TORQUE_COLUMNS):
+            raise DataError(f"{path}: torque columns (tau1, tau2, tau3) are not supported yet")
+        optional = {}
+        for name, group in (("quaternion", QUATERNION_COLUMNS), ("rotor momentum", ROTOR_COLUMNS)):
+            present = [c for c in group if c in header]
+            if present and len(present) < len(group):
+                absent = [c for c in group if c not in header]
+                raise DataError(f"{path}: {name} columns are incomplete: missing {', '.join(absent)}")
+            optional[name] = bool(present)
+        partial = optional["quaternion"]
         columns = RATE_COLUMNS + (QUATERNION_COLUMNS if partial else ())
+        columns += ROTOR_COLUMNS if optional["rotor momentum"] else ()
         index = [header.index(c) for c in columns]
         rows = []
         for line, row in enumerate(reader, start=2):
@@ -75,10 +90,15 @@ def read_history(path):
     problem, i, step = uniform_grid_problem(t)
     if problem == "order":
         raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
-    if problem == "spacing":
+    if problem == "spacing" and uniform:
         gap = t[i] - t[i - 1]
-        raise DataError(f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s")
-    q = None
+        raise DataError(
+            f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s "
+            "(--tensor fits any increasing times)"
+        )
+    q = h = None
+    if optional["rotor momentum"]:
+        h = data[:, -3:]
     if partial:
         q = data[:, 4:8]
         norm = np.linalg.norm(q, axis=1)
@@ -86,10 +106,12 @@ def read_history(path):
         if bad.any():
             k = int(np.argmax(bad))
             raise DataError(f"{path}, line {lines[k]}: quaternion norm {norm[k]:.9g} is not 1")
-    return t, data[:, 1:4], q
+    return t, data[:, 1:4], q, h
 
 
 def report(fit):
+    if fit.tensor is not None:
+        return tensor_report(fit)
     lines = []
     for name, value, error in zip(
         fit.parameters, np.r_[fit.ratios, fit.omega0], fit.standard_errors, strict=False
@@ -113,14 +135,78 @@ def report(fit):
     return "\n".join(lines)
 
 
-def plot(t, omega, fit, path):
+def tensor_report(fit):
+    errors = np.sqrt(np.diagonal(fit.tensor_covariance))
+    scale = "kg m^2" if fit.scale_observable else "unit trace: the scale is not observable"
+    lines = [f"  inertia tensor in the gyro frame ({scale}):"]
+    error = np.zeros((3, 3))
+    for k, (a, b) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+        error[a, b] = error[b, a] = errors[k]
+    for row, row_errors in zip(fit.tensor, error, strict=True):
+        lines.append("    " + "  ".join(f"{v: .8g} +- {e:.2g}" for v, e in zip(row, row_errors, strict=True)))
+    for k, (moment, error) in enumerate(zip(fit.principal_moments, fit.principal_moment_errors, strict=True)):
+        lines.append(f"  principal moment {k + 1} = {moment:.8g} +- {error:.2g}")
+    axes = np.asarray(aj.quaternion_to_matrix(fit.principal_axes))  # rows: the principal axes in body axes
+    for k in range(3):
+        lines.append(
+            f"  principal axis {k + 1} (body frame) = {np.array2string(axes[k], precision=6)} "
+            f"+- {fit.principal_axis_errors[k]:.2g} rad"
+        )
+    if fit.gyro_bias is not None:
+        for k, name in enumerate("pqr"):
+            lines.append(
+                f"  gyro bias {name} = {fit.gyro_bias[k]:.4g} +- {fit.gyro_bias_errors[k]:.2g} rad/s"
+            )
+    lines.append(
+        f"  residual rms {fit.residual_rms:.3g} rad/s (noise sigma {fit.sigma:.3g}); {fit.iterations} "
+        f"iterations, {'converged' if fit.converged else 'NOT converged'}"
+    )
+    if fit.message:
+        lines.append(f"  {'DEGENERATE' if fit.degenerate else 'WARNING'}: {fit.message}")
+    return "\n".join(lines)
+
+
+def model_rates(t, fit, h):
+    """The fitted model's measured rates at ``t``."""
+    if fit.tensor is None:
+        state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
+        return np.asarray(aj.exact(state0, fit.inertia, t - t[0]).omega)
+    from attjax._telemetry import CubicSpline
+
+    state0 = aj.QuaternionState(fit.omega0, np.array([0.0, 0, 0, 1]))
+    rotor = None if h is None else CubicSpline(t, h)
+    step = np.diff(t).min() / 4
+    _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor)
+    bias = 0.0 if fit.gyro_bias is None else fit.gyro_bias
+    return np.asarray(traj.omega) + bias
+
+
+def plot_axes(fit, path):
+    """The principal axes in the body (gyro) frame, each with its moment."""
+    import matplotlib.pyplot as plt
+
+    axes = np.asarray(aj.quaternion_to_matrix(fit.principal_axes))
+    fig = plt.figure(figsize=(5.5, 5.5), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    for k, (color, axis) in enumerate(zip(("C0", "C1", "C2"), axes, strict=True)):
+        ax.quiver(0, 0, 0, *axis, color=color, lw=2)
+        ax.text(*(1.08 * axis), f"{k + 1}: {fit.principal_moments[k]:.4g}", color=color)
+    for k, name in enumerate("xyz"):
+        ax.quiver(0, 0, 0, *np.eye(3)[k] * 0.7, color="0.6", lw=1, arrow_length_ratio=0.1)
+        ax.text(*(np.eye(3)[k] * 0.75), name, color="0.4")
+    ax.set(xlim=(-1, 1), ylim=(-1, 1), zlim=(-1, 1), xlabel="body x", ylabel="body y", zlabel="body z")
+    ax.set_title("principal axes in the gyro frame")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot(t, omega, fit, path, h=None):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
-    model = np.asarray(aj.exact(state0, fit.inertia, t - t[0]).omega)
+    model = model_rates(t, fit, h)
     fig, (top, bottom) = plt.subplots(
         2, 1, figsize=(9, 6.4), sharex=True, layout="constrained", gridspec_kw={"height_ratios": [2, 1]}
     )
@@ -129,10 +215,14 @@ def plot(t, omega, fit, path):
         top.plot(t, model[:, i], "-", lw=1, color="k" if i == 0 else color, label=f"{name} fit")
         bottom.plot(t, omega[:, i] - model[:, i], ".", ms=2, color=color, label=name)
     top.set_ylabel("body rate [rad/s]")
-    top.set_title(
+    title = (
         f"Iy/Ix = {fit.ratios[0]:.6g} +- {fit.ratio_errors[0]:.2g}, "
         f"Iz/Ix = {fit.ratios[1]:.6g} +- {fit.ratio_errors[1]:.2g}"
     )
+    if fit.tensor is not None:
+        moments = fit.principal_moments
+        title = "principal moments " + ", ".join(f"{m:.5g}" for m in moments) + f" ({title})"
+    top.set_title(title, fontsize=9)
     top.legend(fontsize=7, ncol=3)
     bottom.axhline(0, color="k", lw=0.8)
     bottom.set_ylabel("residual [rad/s]")
@@ -160,12 +250,23 @@ def main(argv=None):
     parser.add_argument(
         "--plot", type=pathlib.Path, help="figure of the fit and residuals (default: DATA_fit.png)"
     )
+    parser.add_argument("--tensor", action="store_true", help="fit the whole tensor in the gyro frame")
+    parser.add_argument("--no-bias", action="store_true", help="tensor fit: assume no gyro bias")
     args = parser.parse_args(argv)
     try:
-        t, omega, q = read_history(args.data)
-        fit = aj.fit_inertia(
-            t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess
-        )
+        t, omega, q, h = read_history(args.data, uniform=not args.tensor and "h1" not in _header(args.data))
+        tensor = args.tensor or h is not None
+        if tensor:
+            if q is not None or args.guess is not None or args.sigma_attitude is not None:
+                raise DataError(
+                    "the tensor fit takes rates only (no attitude columns, --guess or --sigma-attitude)"
+                )
+            fit = aj.fit_inertia(t, omega, sigma=args.sigma, tensor=True, gyro_bias=not args.no_bias,
+                                 rotor_momentum=None if h is None else (t, h))  # fmt: skip
+        else:
+            fit = aj.fit_inertia(
+                t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess
+            )
     except ValueError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
     print(
@@ -173,9 +274,22 @@ def main(argv=None):
     )
     print(report(fit))
     figure = args.plot or args.data.with_name(args.data.stem + "_fit.png")
-    plot(t, omega, fit, figure)
+    plot(t, omega, fit, figure, h)
     print(f"figure: {figure}")
+    if fit.tensor is not None:
+        axes_figure = figure.with_name(figure.stem + "_axes.png")
+        plot_axes(fit, axes_figure)
+        print(f"figure: {axes_figure}")
     return fit
+
+
+def _header(path):
+    """The CSV's column names (empty when it cannot be read: ``read_history`` says why)."""
+    try:
+        with pathlib.Path(path).open(newline="") as handle:
+            return [h.strip() for h in next(csv.reader(handle), [])]
+    except OSError:
+        return []
 
 
 if __name__ == "__main__":
