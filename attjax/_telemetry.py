@@ -29,7 +29,6 @@ from ._least_squares import (
     covariance_from_information,
     gauss_newton_information,
     model_step,
-    oscillation_period,
     solve,
     total_cost,
     window_mask,
@@ -72,9 +71,24 @@ def local_polynomial(t, y, window, order=3):
     return value, slope, leverage
 
 
-def smoothing_window(n):
-    """Samples per local fit: a twentieth of the history, odd, between 5 and 31."""
-    return int(min(max(5, (n // 20) | 1), 31, n if n % 2 else n - 1))
+def fastest_period(t, omega):
+    """Twice the mean spacing of the mean-crossings of the fastest-crossing rate, after a first
+    pass of 7-sample local fits (``inf`` when none crosses)."""
+    x = local_polynomial(t, omega, min(7, len(t)))[0]
+    x = x - x.mean(axis=0)
+    crossings = np.count_nonzero(np.signbit(x[1:]) != np.signbit(x[:-1]), axis=0).max()
+    return 2 * (t[-1] - t[0]) / crossings if crossings else np.inf
+
+
+def smoothing_window(t, period):
+    """Samples per local fit: a twentieth of the history (odd, 5 to 31), and no more than span
+    a sixth of the ``period``, so that a cubic follows the rates where samples are sparse."""
+    n = len(t)
+    window = int(min(max(5, (n // 20) | 1), 31, n if n % 2 else n - 1))
+    if np.isfinite(period):
+        per_sixth = int(period / 6 / ((t[-1] - t[0]) / (n - 1)))
+        window = max(min(5, window), min(window, per_sixth - 1 + per_sixth % 2))
+    return window
 
 
 # --- the linear start -------------------------------------------------------------
@@ -279,12 +293,11 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         spline = (*rotor_momentum, spline_second_derivatives(*rotor_momentum))
         rotor = jax.vmap(lambda s: jax.jvp(CubicSpline(*spline), (s,), (jnp.ones_like(s),)))(jnp.asarray(t))
         h, h_dot = (np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), (B, n_t, 3)) for x in rotor)
-    window = smoothing_window(n_t)
     starts, noise, period = [], np.empty(B), np.empty(B)
     for b in range(B):
-        smooth, slope, leverage = local_polynomial(t, omega[b], window)
+        period[b] = fastest_period(t, omega[b])
+        smooth, slope, leverage = local_polynomial(t, omega[b], smoothing_window(t, period[b]))
         noise[b] = np.sqrt(np.mean((omega[b] - smooth) ** 2) / (1 - np.mean(leverage)))
-        period[b] = oscillation_period(t, smooth)
         rotor = (h[b], h_dot[b]) if scale_observable else (None, None)
         J0 = nearest_physical(linear_tensor_estimate(smooth, slope, *rotor)[0])
         parts = [tensor_to_theta(J0, scale_observable), smooth[0]] + ([np.zeros(3)] if gyro_bias else [])
@@ -293,7 +306,11 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     n_tensor = 6 if scale_observable else 5
     data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)
+    # the parameters' scales: 1 for L's log diagonal, L's own size for its other entries, the
+    # rates' for omega0 and the bias
+    logs = np.concatenate([np.zeros((B, 1)), theta[:, :2]], 1) if n_tensor == 5 else theta[:, :3]
     scale = np.ones(theta.shape)
+    scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
     scale[:, n_tensor:] = rate_scale[:, None]
     span = t[-1] - t[0]
     windows = windows_of(n_t, span / (n_t - 1), period)
@@ -328,7 +345,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     verdict = dict(
         rms=rms, noise=np.maximum(noise, floor), period=period, t=t, max_relative_error=max_relative_error
     )
-    return fit | _uncertainty(model, theta, data, converged, **verdict)
+    return fit | _uncertainty(model, theta, scale, data, converged, **verdict)
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -359,13 +376,13 @@ def _derived(model, theta):
     return jnp.concatenate(parts + [moments]), q_axes
 
 
-def _uncertainty(model, theta, data, converged, *, rms, noise, period, t, max_relative_error):
+def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t, max_relative_error):
     """The fit's estimates with their covariance (linear propagation), and the verdict: a fit
     explains the data when its residuals are within twice the ``noise`` they show by
     themselves (the local fits' own, floored at the model's accuracy)."""
     F = gauss_newton_information(model, theta, data)
     natural, q_axes, G = (np.asarray(x) for x in _linearised(model, jnp.asarray(theta)))
-    C = covariance_from_information(F, np.ones(theta.shape))
+    C = covariance_from_information(F, scale)  # in the parameters' scales: rank by their units
     with np.errstate(invalid="ignore"):
         full = np.einsum("bip,bpq,bjq->bij", G, C, G)
     errors = np.sqrt(np.abs(np.diagonal(full, axis1=1, axis2=2)))

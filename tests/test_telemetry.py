@@ -141,6 +141,7 @@ def noisy_trials():
     )
 
 
+@pytest.mark.xdist_group("noisy_trials")
 def test_tensor_uncertainty_is_calibrated_over_100_noisy_trials(noisy_trials):
     """The principal-moment ratios and the principal axes' angles lie within 3 reported standard
     errors in at least 95% of the trials, and their z-scores spread as a unit normal."""
@@ -157,6 +158,7 @@ def test_tensor_uncertainty_is_calibrated_over_100_noisy_trials(noisy_trials):
     assert np.mean(np.abs(z_bias) < 3) >= 0.95
 
 
+@pytest.mark.xdist_group("noisy_trials")
 def test_ignoring_a_real_bias_biases_the_estimate(noisy_trials):
     """Measured over the trials: with the bias estimated, the ratios' mean error is within
     three standard errors of the mean; with it ignored, the mean error is many times that."""
@@ -171,6 +173,7 @@ def test_ignoring_a_real_bias_biases_the_estimate(noisy_trials):
     assert ignored.gyro_bias is None and "bias_x" not in ignored.parameters
 
 
+@pytest.mark.xdist_group("noisy_trials")
 def test_batched_tensor_fit_equals_single_fits(noisy_trials):
     t, noisy, fit, _ = noisy_trials
     one = aj.fit_inertia(t, noisy[3], tensor=True)
