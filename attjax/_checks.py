@@ -60,3 +60,12 @@ def broadcast_batch(named_shapes):
     except ValueError:
         listing = ", ".join(f"{k}: {v}" for k, v in named_shapes.items())
         raise ValueError(f"batch shapes do not broadcast ({listing})") from None
+
+
+def check_increasing(label, name, t):
+    """``ValueError`` naming the first sample of the 1-D ``t`` that does not exceed the previous."""
+    bad = ~(np.diff(t) > 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0]) + 1
+        previous = f"{name}[{i - 1}] = {t[i - 1]}"
+        raise ValueError(f"{label} must increase, but {name}[{i}] = {t[i]} follows {previous}")

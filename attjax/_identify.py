@@ -20,13 +20,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_finite, first_bad, where_text
+from ._checks import check_finite, check_increasing, first_bad, where_text
 from ._exact import exact
 from ._fit_result import InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
 from ._integrate import positive_int, propagate
 from ._least_squares import (
     covariance_from_information,
+    default_window,
     jacobian,
     model_step,
     oscillation_period,
@@ -140,7 +141,7 @@ def initial_guess(t, omega):
     noise (rad/s) is the filter residual's spread, corrected for the filter's own leverage.
     """
     n, dt = len(t), t[1] - t[0]
-    window = int(min(max(5, (n // 20) | 1), 31, n if n % 2 else n - 1))
+    window = default_window(n)
     order = min(3, window - 2)  # at least one degree of freedom left for the noise estimate
     value, slope = _savgol(window, order, window // 2)
     smooth = np.stack([np.convolve(omega[:, i], value[::-1], "valid") for i in range(3)], -1)
@@ -554,11 +555,7 @@ def _rotor_samples(rotor_momentum, n_bodies):
     if t_h.ndim != 1 or len(t_h) < 2:
         raise ValueError(f"rotor_momentum's times must be 1-D with at least 2 samples, got shape {t_h.shape}")
     check_finite("rotor_momentum times", t_h)
-    if not (np.diff(t_h) > 0).all():
-        i = first_bad(~(np.diff(t_h) > 0))[0] + 1
-        raise ValueError(
-            f"rotor_momentum's times must increase, but t_h[{i}] = {t_h[i]} follows {t_h[i - 1]}"
-        )
+    check_increasing("rotor_momentum's times", "t_h", t_h)
     if h.shape not in ((len(t_h), 3), (n_bodies, len(t_h), 3)):
         shapes = f"({len(t_h)}, 3) or ({n_bodies}, {len(t_h)}, 3)"
         raise ValueError(f"rotor_momentum's momenta must have shape {shapes}, got {h.shape}")

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import broadcast_batch, check_finite, concrete
+from ._checks import broadcast_batch, check_finite, check_increasing, concrete
 from ._compile import LoopCompiler, carry_layout
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
@@ -288,10 +288,7 @@ def check_times(times):
     if t.ndim != 1 or len(t) < 2:
         raise ValueError(f"times must be a 1-D array of at least 2 times, got shape {t.shape}")
     check_finite("times", t)
-    bad = ~(np.diff(t) > 0)
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0]) + 1
-        raise ValueError(f"times must increase, but times[{i}] = {t[i]} follows times[{i - 1}] = {t[i - 1]}")
+    check_increasing("times", "times", t)
     return t
 
 

@@ -183,6 +183,12 @@ def covariance_from_information(F, S):
 RK4_ERROR_CONSTANT = 1e-3  # |omega_rk4 - omega| <= C (w h)^4 (w T) w: C = 6e-4 measured on 20 bodies
 
 
+def default_window(n):
+    """Samples per local fit of the data-driven starts: a twentieth of the ``n``, odd, from 5
+    to 31 (and at most ``n``)."""
+    return int(min(max(5, (n // 20) | 1), 31, n if n % 2 else n - 1))
+
+
 def model_step(omega, span, noise):
     """The longest RK4 step (s) that keeps the model's error below 1% of the noise, and below
     1e-11 of the rates for noise-free data, over ``span`` s (``inf`` for rates that are zero)."""

@@ -27,6 +27,7 @@ from ._fit_result import explain_degeneracy
 from ._integrate import on_grid, time_blocks
 from ._least_squares import (
     covariance_from_information,
+    default_window,
     gauss_newton_information,
     model_step,
     solve,
@@ -81,10 +82,10 @@ def fastest_period(t, omega):
 
 
 def smoothing_window(t, period):
-    """Samples per local fit: a twentieth of the history (odd, 5 to 31), and no more than span
-    a sixth of the ``period``, so that a cubic follows the rates where samples are sparse."""
+    """Samples per local fit: ``default_window``, and no wider than a sixth of the
+    ``period``, so that a cubic follows the rates where samples are sparse."""
     n = len(t)
-    window = int(min(max(5, (n // 20) | 1), 31, n if n % 2 else n - 1))
+    window = default_window(n)
     if np.isfinite(period):
         per_sixth = int(period / 6 / ((t[-1] - t[0]) / (n - 1)))
         window = max(min(5, window), min(window, per_sixth - 1 + per_sixth % 2))

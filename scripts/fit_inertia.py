@@ -39,7 +39,8 @@ class DataError(ValueError):
 
 def read_history(path, uniform=True):
     """``(t, omega (n, 3), q (n, 4) or None, h (n, 3) or None)`` from a CSV file, checked line by
-    line (``uniform``: ``t`` must also be evenly spaced)."""
+    line (``uniform``: ``t`` must also be evenly spaced, unless there are rotor columns, which
+    mean a tensor fit)."""
     path = pathlib.Path(path)
     try:
         handle = path.open(newline="")
@@ -90,7 +91,7 @@ def read_history(path, uniform=True):
     problem, i, step = uniform_grid_problem(t)
     if problem == "order":
         raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
-    if problem == "spacing" and uniform:
+    if problem == "spacing" and uniform and not optional["rotor momentum"]:
         gap = t[i] - t[i - 1]
         raise DataError(
             f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s "
@@ -254,7 +255,7 @@ def main(argv=None):
     parser.add_argument("--no-bias", action="store_true", help="tensor fit: assume no gyro bias")
     args = parser.parse_args(argv)
     try:
-        t, omega, q, h = read_history(args.data, uniform=not args.tensor and "h1" not in _header(args.data))
+        t, omega, q, h = read_history(args.data, uniform=not args.tensor)
         tensor = args.tensor or h is not None
         if tensor:
             if q is not None or args.guess is not None or args.sigma_attitude is not None:
@@ -281,15 +282,6 @@ def main(argv=None):
         plot_axes(fit, axes_figure)
         print(f"figure: {axes_figure}")
     return fit
-
-
-def _header(path):
-    """The CSV's column names (empty when it cannot be read: ``read_history`` says why)."""
-    try:
-        with pathlib.Path(path).open(newline="") as handle:
-            return [h.strip() for h in next(csv.reader(handle), [])]
-    except OSError:
-        return []
 
 
 if __name__ == "__main__":
