@@ -21,6 +21,8 @@ class InertiaFit:
     level that scales it (the one given, or the residuals' own). ``residual_rms`` (rates,
     rad/s) and ``attitude_rms`` (rad), ``iterations``, ``converged``, ``identifiable``
     ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
+    ``recovered``: whether the first fit stopped in a local minimum (residuals above twice
+    the data's noise) and multiple shooting found the answer (``None`` for a tensor fit).
 
     A tensor fit (``fit_inertia(..., tensor=True)``) also gives the ``tensor`` ``(..., 3, 3)`` in
     the gyro frame (at unit trace unless ``scale_observable``) and ``tensor_covariance``
@@ -57,6 +59,7 @@ class InertiaFit:
     scale_observable: bool | None = None
     gyro_bias: np.ndarray | None = None
     gyro_bias_errors: np.ndarray | None = None
+    recovered: np.ndarray | None = None
 
     @property
     def ratio_errors(self):

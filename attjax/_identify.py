@@ -10,6 +10,10 @@ solver works on ``u = (log(s_x / s_z), log(s_y / s_z))``: every ``u`` in the pla
 physical body, so every iterate is one (flat bodies, ``s_i = 0``, are the limit ``u -> inf``).
 The rates ``omega0`` are free; the initial attitude (when quaternions are observed) is
 ``q0 = dq(delta) * q_ref``, a small body-frame rotation ``delta`` of a reference.
+
+Recovery. A fit that stops in a local minimum (residuals above twice the data's noise: near
+the separatrix, where the time spent by the unstable axis moves every later oscillation) is
+refitted by multiple shooting (``_Segments``) and then once more over the whole history.
 """
 
 import dataclasses
@@ -38,7 +42,7 @@ from ._least_squares import (
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply
-from ._telemetry import fit_tensor
+from ._telemetry import fit_tensor, local_polynomial
 
 MIN_SAMPLES = 3
 
@@ -119,6 +123,83 @@ def _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights):
         a = attitude_error(traj.q, q_obs) * w_att[:, None, None]
         r = jnp.concatenate([r, a.reshape(len(ratios), -1)], -1)
     return r
+
+
+# --- recovery from a local minimum: multiple shooting ---------------------------------
+MAX_SEGMENTS = 16
+CONTINUITY_WEIGHTS = (1.0, 10.0, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Segments:
+    """Multiple shooting on the rates: the history cut into ``n_segments`` segments of
+    ``length`` samples, each propagated from rates of its own, ``theta = (u1, u2, omega_1,
+    ..., omega_K)``. Residuals are the misfit of every sample and the jump from each segment's
+    end to the next one's start, weighted by ``continuity``. One long shot's misfit is
+    multi-modal in the ratios; short segments' is not, and a growing ``continuity`` weight
+    closes the jumps, leading to the long shot's answer.
+
+    ``data = (omega_obs, present, weights, continuity)``: the rates laid out ``(B, K, L, 3)``
+    (zero-padded past the history's end), ``present`` ``(K, L)`` (0 on the padding), the
+    weights ``1 / sigma`` ``(B,)`` and the continuity weight."""
+
+    n_t: int
+    n_segments: int
+    length: int
+    dt: float
+    substeps: int
+
+    def residuals(self, theta, data):
+        omega_obs, present, weights, continuity = data
+        B, K = theta.shape[0], self.n_segments
+        n = B * K
+        ratios = jnp.repeat(u_to_ratios(theta[:, :2]), K, axis=0)
+        inertia = unchecked(Inertia, Ix=jnp.ones(n, theta.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
+        starts = theta[:, 2:].reshape(B, K, 3)
+        q = jnp.zeros((n, 4), theta.dtype).at[:, 3].set(1)
+        state0 = unchecked(QuaternionState, omega=starts.reshape(n, 3), q=q)
+        n_steps, every = self.length * self.substeps, self.substeps
+        _, traj = propagate(state0, inertia, dt=self.dt / every, n_steps=n_steps, save_every=every)
+        omega = traj.omega.reshape(B, K, self.length + 1, 3)
+        misfit = (omega[:, :, :-1] - omega_obs) * present[None, :, :, None]
+        jumps = (omega[:, :-1, -1] - starts[:, 1:]) * continuity
+        return jnp.concatenate([misfit.reshape(B, -1), jumps.reshape(B, -1)], 1) * weights[:, None]
+
+    def mask(self, n_window):
+        return jnp.ones((len(n_window), 3 * (self.n_segments * self.length + self.n_segments - 1)))
+
+
+def _recover(model, theta, t, omega, noise, first_window, max_iterations):
+    """Multiple shooting from the fitted ratios ``theta (B, 5)`` (segments of half the first
+    horizon, an eighth of the rates' period: a quarter failed on the separatrix's side; at
+    most ``MAX_SEGMENTS``), then the whole history in one shot from its result: ``(theta,
+    iterations, converged, n_segments)``."""
+    B, n_t = omega.shape[:2]
+    length = max(-(-int(first_window) // 2), -(-n_t // MAX_SEGMENTS), 2)
+    K = -(-n_t // length)
+    padded = np.zeros((B, K * length, 3))
+    padded[:, :n_t] = omega
+    present = (np.arange(K * length) < n_t).astype(float).reshape(K, length)
+    segments = _Segments(n_t, K, length, model.dt, model.substeps)
+    smooth = [local_polynomial(t, w, min(default_window(n_t), n_t))[0] for w in omega]
+    starts = np.stack([s[::length] for s in smooth])  # (B, K, 3)
+    x = np.concatenate([theta[:, :2], starts.reshape(B, -1)], 1)
+    rate_scale = np.sqrt(np.mean(omega**2, axis=(1, 2)))[:, None]
+    x_scale = np.concatenate([np.ones((B, 2)), np.repeat(rate_scale, 3 * K, 1)], 1)
+    data = (padded.reshape(B, K, length, 3), present, 1 / noise, 1.0)
+    iterations = np.zeros(B, int)
+    for weight in CONTINUITY_WEIGHTS:
+        data = (*data[:3], weight)
+        x, more, _ = solve("lm", segments, x, x_scale, data, [np.full(B, n_t)], max_iterations, 0, 0)
+        iterations += more
+    one_shot = np.concatenate([x[:, :2], x[:, 2:5]], 1)
+    unit = (jnp.ones(B), jnp.ones(B))
+    q_ref = np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
+    data = (q_ref, omega, np.zeros((B, n_t, 4)), unit)
+    one_shot, more, converged = solve(
+        "lm", model, one_shot, x_scale[:, :5], data, [np.full(B, n_t)], max_iterations, 0, 0
+    )
+    return one_shot, iterations + more, converged, K
 
 
 # --- the data-driven start -----------------------------------------------------------
@@ -354,6 +435,23 @@ def fit_inertia(
     )
     theta[:, :5] = theta5
     sigmas, rms = _noise(rate_model, theta[:, :5], q_ref, omega, q, sigma, None, P, data_rms)
+    # Perhaps a local minimum: residuals significantly above the noise the data show by
+    # themselves (4 standard deviations of a rms over 3 n_t residuals). Multiple shooting
+    # (Levenberg-Marquardt's) tries again, and the better fit is kept.
+    significant = 4 / np.sqrt(3 * n_t)
+    suspect = (rms[0] > (1 + significant) * np.maximum(noise, 1e-9 * data_rms)) & (method == "lm")
+    recovered, n_segments = np.zeros(B, bool), 0
+    if suspect.any():
+        at = np.flatnonzero(suspect)
+        retry, more, retry_converged, n_segments = _recover(
+            rate_model, theta[at, :5], t, omega[at], noise[at], windows[0][at].max(), max_iterations
+        )
+        iterations[at] += more
+        _, retry_rms = _noise(rate_model, retry, q_ref[at], omega[at], q[at], sigma, None, P, data_rms[at])
+        better = retry_rms[0] < rms[0][at]
+        theta[at[better], :5], converged[at[better]] = retry[better], retry_converged[better]
+        recovered[at] = retry_rms[0] < (1 - significant) * rms[0][at]
+        sigmas, rms = _noise(rate_model, theta[:, :5], q_ref, omega, q, sigma, None, P, data_rms)
     if attitude:
         sigmas, rms = _noise(full_model, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms)
         for _ in range(2):  # refit with the noise-weighted attitudes, then re-estimate the noise
@@ -387,6 +485,8 @@ def fit_inertia(
         noise,
         t,
         single,
+        recovered,
+        n_segments,
     )
 
 
@@ -451,9 +551,12 @@ def _result(
     noise,
     t,
     single,
+    recovered,
+    n_segments,
 ):
     """The ``InertiaFit`` at the optimum ``theta``; ``rms`` are its residuals' (rates,
-    attitudes), ``data_rms`` the rates' own scale, per body."""
+    attitudes), ``data_rms`` the rates' own scale, per body; ``recovered`` the bodies that
+    multiple shooting over ``n_segments`` took out of a local minimum."""
     B = omega.shape[0]
     ratios, omega0, q0 = (np.asarray(x) for x in _natural(jnp.asarray(theta), jnp.asarray(q_ref)))
     weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
@@ -489,7 +592,8 @@ def _result(
         if explains[b]
         else (
             f"the fit does not explain the data: residual rms {rate_rms[b]:.3g} rad/s against a noise of "
-            f"{noise[b]:.3g} rad/s (a local minimum; try ratios_guess)"
+            f"{noise[b]:.3g} rad/s (a local minimum, also after multiple shooting over {n_segments} "
+            "segments; try ratios_guess)"
         )
         for b in range(B)
     )
@@ -514,6 +618,7 @@ def _result(
         identifiable=pick(identifiable),
         degenerate=pick(degenerate),
         message=messages[0] if single else messages,
+        recovered=pick(recovered),
     )
 
 

@@ -131,6 +131,8 @@ def report(fit):
         + ("" if fit.attitude_rms is None else f", attitude {fit.attitude_rms:.3g} rad")
         + f"; {fit.iterations} iterations, {'converged' if fit.converged else 'NOT converged'}"
     )
+    if fit.recovered:
+        lines.append("  the first fit stopped in a local minimum; multiple shooting found this one")
     if fit.message:
         lines.append(f"  {'DEGENERATE' if fit.degenerate else 'WARNING'}: {fit.message}")
     return "\n".join(lines)

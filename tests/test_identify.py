@@ -186,3 +186,19 @@ def test_long_noisy_histories_of_unseen_bodies_need_no_guess():
     assert fit.converged.all() and not fit.degenerate.any()
     assert np.all(np.abs(fit.ratios - ratios) < 4 * fit.ratio_errors)
     assert np.allclose(fit.residual_rms, 1e-5, rtol=0.05)
+
+
+def test_near_separatrix_local_minima_are_left_by_multiple_shooting():
+    """The flat body I = (1, 2, 3) a hair below and a hair above its separatrix (r0 = 0.01732
+    and 0.017321 against 0.0173205), 3,000 s at 1 s, noise 1e-5 rad/s: one long shot stops in
+    a local minimum 20-50 standard errors off (residuals 6-40% above the noise); multiple
+    shooting finds the answer on both sides with no guess, and says it did."""
+    rng = np.random.default_rng(3)
+    t = jnp.arange(3000.0)
+    rates = np.array([(0.03, 0.001, 0.01732), (0.03, 0.001, 0.017321)])
+    clean = history(np.array([(2.0, 3.0)] * 2), rates, t=t)
+    sigma = 1e-5
+    fit = aj.fit_inertia(t, np.asarray(clean.omega) + sigma * rng.normal(size=clean.omega.shape))
+    assert fit.recovered.all() and fit.converged.all() and fit.message == ("", "")
+    assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
+    assert np.allclose(fit.residual_rms, sigma, rtol=0.03)
