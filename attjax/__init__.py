@@ -72,6 +72,7 @@ from ._torques import EARTH_MU as EARTH_MU
 from ._torques import CircularOrbit as CircularOrbit
 from ._torques import ConstantTorque as ConstantTorque
 from ._torques import GravityGradient as GravityGradient
+from ._torques import TorqueHistory as TorqueHistory
 from ._torques import TorqueSum as TorqueSum
 from ._torques import jacobi_integral as jacobi_integral
 from ._vector_field import Dynamics as Dynamics
@@ -99,6 +100,7 @@ __all__ = [
     "SUMMARY_FIELDS",
     "Splitting",
     "SweepResult",
+    "TorqueHistory",
     "TorqueSum",
     "andoyer_hamiltonian",
     "elliptic",

@@ -23,6 +23,7 @@ is not unrolled. A model of your own may offer ``rows`` too: ``rows(inertia)`` r
 ``f(t, omega, q) -> (tau_x, tau_y, tau_z)`` on component tuples, with ``inertia`` offering
 ``times(v)`` (``J v``) and ``cross_times(v)`` (``v x J v``) on component tuples.
 
+A measured torque (thrusters, magnetorquers) given as samples is a ``TorqueHistory``.
 Torques add: ``GravityGradient(orbit) + ConstantTorque(body=...) + my_function``, or a
 list. Only circular orbits are built in; a Keplerian orbit (or any other) is a torque of
 your own whose ``t`` gives the position.
@@ -34,9 +35,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import broadcast_batch, check_finite, check_last_axis, concrete, first_bad, where_text
+from ._checks import (
+    broadcast_batch,
+    check_finite,
+    check_increasing,
+    check_last_axis,
+    concrete,
+    first_bad,
+    where_text,
+)
 from ._pytree import batch_shape_of, flatten_batch, is_pytree, pytree_dataclass
 from ._rotations import components, rotate_components
+from ._spline import CubicSpline, spline_second_derivatives
 from ._tensor import InertiaTerms
 
 EARTH_MU = 3.986004418e14  # m^3 / s^2
@@ -323,6 +333,63 @@ class ConstantTorque(TorqueModel):
     def __call__(self, t, state, args):
         tau = self.rows(None)(t, None, _unit(state.q))
         return jnp.stack(jnp.broadcast_arrays(*tau), -1) * jnp.ones_like(jnp.asarray(state.omega))
+
+
+class _TorqueHistoryRows:
+    def __init__(self, model):
+        self.spline = CubicSpline(model.t, model.values, model.second_derivatives)
+
+    def __call__(self, t, omega, q):
+        return components(self.spline(t))
+
+
+@pytree_dataclass
+class TorqueHistory(TorqueModel):
+    """A body torque known as samples: ``values`` ``(..., n, 3)`` N m in body components at the
+    increasing times ``t`` ``(n,)``, interpolated by the not-a-knot cubic spline (twice
+    continuously differentiable, so RK4 keeps its order; exact for cubics; held at the end
+    values outside the samples). Leading axes of ``values`` are the ensemble's batch.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> t = jnp.array([0.0, 10.0, 20.0, 40.0])
+    >>> tau = TorqueHistory(t, jnp.stack([1e-6 * t, 0 * t, 0 * t], -1))
+    >>> s = aj.QuaternionState(jnp.zeros(3), jnp.array([0.0, 0, 0, 1]))
+    >>> [round(float(x), 12) for x in tau(15.0, s, None)]
+    [1.5e-05, 0.0, 0.0]
+    """
+
+    t: object
+    values: object
+    second_derivatives: object = None
+    event_ndim: ClassVar = {"t": None, "values": 2, "second_derivatives": 2}
+
+    def __post_init__(self):
+        t, values = concrete(self.t), concrete(self.values)
+        if t is None or values is None:
+            raise ValueError("TorqueHistory needs concrete samples (its spline is set from them), not traced")
+        t, values = np.asarray(t[0], float), np.asarray(values[0], float)
+        if t.ndim != 1 or len(t) < 2:
+            raise ValueError(f"TorqueHistory.t must be 1-D with at least 2 samples, got shape {t.shape}")
+        check_finite("TorqueHistory.t", t)
+        check_increasing("TorqueHistory.t", "t", t)
+        if values.shape[-2:] != (len(t), 3):
+            raise ValueError(
+                f"TorqueHistory.values must have shape (..., {len(t)}, 3), one torque per time, "
+                f"got {values.shape}"
+            )
+        check_finite("TorqueHistory.values", values)
+        object.__setattr__(self, "t", jnp.asarray(t))
+        object.__setattr__(self, "values", jnp.asarray(values))
+        if self.second_derivatives is None:
+            object.__setattr__(self, "second_derivatives", jnp.asarray(spline_second_derivatives(t, values)))
+
+    def rows(self, inertia):
+        return _TorqueHistoryRows(self)
+
+    def __call__(self, t, state, args):
+        return CubicSpline(self.t, self.values, self.second_derivatives)(t) * jnp.ones_like(
+            jnp.asarray(state.omega)
+        )
 
 
 def jacobi_integral(state, inertia, orbit, t, rotor_momentum=None):

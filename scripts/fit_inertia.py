@@ -174,7 +174,7 @@ def model_rates(t, fit, h):
     if fit.tensor is None:
         state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
         return np.asarray(aj.exact(state0, fit.inertia, t - t[0]).omega)
-    from attjax._telemetry import CubicSpline
+    from attjax._spline import CubicSpline
 
     state0 = aj.QuaternionState(fit.omega0, np.array([0.0, 0, 0, 1]))
     rotor = None if h is None else CubicSpline(t, h)

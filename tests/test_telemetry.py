@@ -7,6 +7,7 @@ import pytest
 
 import attjax as aj
 from attjax import _telemetry as telemetry
+from attjax._spline import CubicSpline
 from conftest import as_state
 
 
@@ -55,7 +56,7 @@ def test_local_polynomial_noise_estimate_is_calibrated_on_uneven_samples():
 def test_spline_is_exact_for_cubics_and_keeps_its_slope_at_the_first_knot():
     t = np.cumsum(np.r_[0.0, np.random.default_rng(2).uniform(0.5, 3.0, 30)])
     y = np.stack([t**3 - 2 * t, 0.5 * t**2, np.ones_like(t)], -1)
-    spline = telemetry.CubicSpline(t, y)
+    spline = CubicSpline(t, y)
     s = jnp.concatenate([jnp.asarray(t[:1]), jnp.linspace(t[0], t[-1], 301)])
     value, slope = jax.vmap(lambda x: jax.jvp(spline, (x,), (1.0,)))(s)
     s = np.asarray(s)

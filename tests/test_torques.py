@@ -216,6 +216,46 @@ def test_constant_inertial_torque_adds_momentum_linearly():
     assert coarse / fine > 2**3.7, (coarse, fine)
 
 
+def test_torque_history_converges_at_order_4_to_dop853_on_its_spline():
+    """A sampled torque (31 samples over 600 s) on a tensor body: RK4 on the not-a-knot spline
+    converges at order 4 to DOP853 on scipy's not-a-knot spline of the same samples, and a
+    batch of histories equals single runs."""
+    from scipy.integrate import solve_ivp
+    from scipy.interpolate import CubicSpline
+
+    J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])  # a CubeSat
+    cubesat = aj.InertiaTensor(jnp.asarray(J))
+    tk = np.linspace(0.0, 600.0, 31)
+    tau = np.stack([2e-6 * np.sin(tk / 60), 1e-6 * np.cos(tk / 90), 5e-7 * tk / 600], -1)
+    spline = CubicSpline(tk, tau)  # not-a-knot by default
+
+    def f(t, w):
+        return np.linalg.solve(J, spline(t) - np.cross(w, J @ w))
+
+    samples = np.arange(0.0, 601.0, 60.0)
+    w0 = np.array([0.004, -0.006, 0.008])
+    ref = solve_ivp(f, (0, 600), w0, method="DOP853", t_eval=samples, rtol=1e-13, atol=1e-16).y.T
+    state = as_state(np.stack([w0, w0]), np.tile([0.0, 0, 0, 1], (2, 1)))
+    history = aj.TorqueHistory(tk, np.stack([tau, 2 * tau]))
+    errors = []
+    for dt in (4.0, 2.0, 1.0):
+        _, traj = aj.propagate(
+            state, cubesat, dt=dt, n_steps=int(600 / dt), save_every=int(60 / dt), torque=history
+        )
+        errors.append(np.abs(np.asarray(traj.omega[0]) - ref).max())
+    order = np.log2(np.array(errors[:-1]) / errors[1:])
+    assert np.all(order > 3.7) and errors[-1] < 1e-10, errors  # measured 1.1e-8, 6.4e-10, 4.6e-11
+    _, double = aj.propagate(
+        as_state(w0, [0.0, 0, 0, 1]),
+        cubesat,
+        dt=1.0,
+        n_steps=600,
+        save_every=60,
+        torque=aj.TorqueHistory(tk, 2 * tau),
+    )
+    np.testing.assert_allclose(traj.omega[1], double.omega, rtol=0, atol=1e-15)
+
+
 def test_constant_body_torque_on_a_sphere_is_uniform_acceleration():
     tau = np.array([1e-4, 0.0, -2e-4])
     n = 100
@@ -250,7 +290,8 @@ def test_functions_of_ones_own_match_the_built_ins_and_add():
     # the right-hand side adds the torques too
     d = aj.quaternion_rhs(TUMBLE, TENSOR, t=3.0, torque=[gg, ct])
     tau = gg(3.0, TUMBLE, aj.Dynamics(TENSOR)) + ct(3.0, TUMBLE, None)
-    J = np.asarray(TENSOR.matrix)
+    J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])  # a CubeSat
+    cubesat = aj.InertiaTensor(jnp.asarray(J))
     w = np.asarray(TUMBLE.omega)
     np.testing.assert_allclose(d.omega, np.linalg.solve(J, tau - np.cross(w, J @ w)), rtol=1e-12)
 
@@ -422,6 +463,10 @@ def test_float32_with_gravity_gradient():
         (lambda: aj.ConstantTorque(), r"needs body=... or inertial=..."),
         (lambda: aj.ConstantTorque(body=[1.0, 2.0]), r"ConstantTorque.body must have shape \(..., 3\)"),
         (lambda: aj.ConstantTorque(inertial=[1.0, np.inf, 0.0]), r"ConstantTorque.inertial must be finite"),
+        (lambda: aj.TorqueHistory([0.0, 2.0, 1.0], np.zeros((3, 3))), r"t must increase, but t\[2\] = 1.0"),
+        (lambda: aj.TorqueHistory([0.0, 1.0], np.zeros((3, 3))), r"values must have shape \(..., 2, 3\)"),
+        (lambda: aj.TorqueHistory([0.0], np.zeros((1, 3))), r"at least 2 samples"),
+        (lambda: aj.TorqueHistory([0.0, 1.0], [[0, 0, 0], [0, np.nan, 0]]), r"values must be finite"),
     ],
 )
 def test_bad_torque_models(make, message):
