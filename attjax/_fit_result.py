@@ -21,15 +21,17 @@ class InertiaFit:
     level that scales it (the one given, or the residuals' own). ``residual_rms`` (rates,
     rad/s) and ``attitude_rms`` (rad), ``iterations``, ``converged``, ``identifiable``
     ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
-    ``recovered``: whether the first fit stopped in a local minimum (residuals above twice
-    the data's noise) and multiple shooting found the answer (``None`` for a tensor fit).
+    ``recovered``: whether the first fit stopped in a local minimum (residuals significantly
+    above the data's noise) and multiple shooting found the answer (``None`` for a tensor fit).
 
     A tensor fit (``fit_inertia(..., tensor=True)``) also gives the ``tensor`` ``(..., 3, 3)`` in
     the gyro frame (at unit trace unless ``scale_observable``) and ``tensor_covariance``
     ``(..., 6, 6)`` over ``(xx, yy, zz, xy, xz, yz)``; the ``principal_moments`` ``(..., 3)`` and
     ``principal_axes`` (the quaternion from the gyro frame to the principal frame, as
     ``principal_axes`` gives it) with their standard errors (``principal_axis_errors``: the
-    angles, rad, about the principal axes); and the ``gyro_bias`` ``(..., 3)`` with its errors.
+    angles, rad, about the principal axes); the ``gyro_bias`` ``(..., 3)`` with its errors, and
+    with ``disturbance_torque=True`` the constant ``disturbance_torque`` ``(..., 3)`` (N m, body
+    frame; at the unit-trace tensor's scale unless ``scale_observable``) with its errors.
     Its ``ratios`` are those of the principal moments, ``omega0`` the true rates at ``t[0]``,
     and ``parameters`` are ``(Iy/Ix, Iz/Ix, xx, ..., yz, p0, q0, r0[, bias_x, ...])``, all
     derived from the fitted ones by linear propagation (so ``covariance`` is singular).
@@ -59,6 +61,8 @@ class InertiaFit:
     scale_observable: bool | None = None
     gyro_bias: np.ndarray | None = None
     gyro_bias_errors: np.ndarray | None = None
+    disturbance_torque: np.ndarray | None = None
+    disturbance_torque_errors: np.ndarray | None = None
     recovered: np.ndarray | None = None
 
     @property

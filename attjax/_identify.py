@@ -321,6 +321,8 @@ def fit_inertia(
     tensor=False,
     rotor_momentum=None,
     gyro_bias=None,
+    torque=None,
+    disturbance_torque=False,
 ):
     """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
 
@@ -351,8 +353,10 @@ def fit_inertia(
     bias is estimated unless ``gyro_bias=False``; ``rotor_momentum=(t_h, h)`` gives the known
     wheel momentum as samples ``(n_h,)``, ``(n_h, 3)`` (or ``(n, n_h, 3)``), interpolated by a
     not-a-knot cubic spline, which makes the tensor's scale observable (without it the tensor
-    is at unit trace). The result adds ``tensor``, ``principal_moments``, ``principal_axes``
-    and ``gyro_bias`` with their errors; a principal axis whose angle error exceeds
+    is at unit trace); ``torque=(t_tau, tau)`` a known body torque history the same way (so
+    does it); ``disturbance_torque=True`` also fits an unknown constant body torque. The
+    result adds ``tensor``, ``principal_moments``, ``principal_axes``, ``gyro_bias`` (and
+    ``disturbance_torque``) with their errors; a principal axis whose angle error exceeds
     ``max_relative_error`` rad also makes the fit degenerate. Rates only, with the RK4 model
     and Levenberg-Marquardt, for now.
 
@@ -365,9 +369,11 @@ def fit_inertia(
     ([0.95, 0.26], True, False)
     """
     if tensor:
-        return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, gyro_bias, method,
+        inputs = dict(rotor_momentum=rotor_momentum, torque=torque, disturbance=bool(disturbance_torque))
+        return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method,
                            model, substeps, ratios_guess, max_iterations, max_relative_error)  # fmt: skip
-    for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias)):
+    for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias), ("torque", torque),
+                        ("disturbance_torque", disturbance_torque or None)):  # fmt: skip
         if value is not None:
             raise ValueError(f"{name} needs the tensor fit (tensor=True)")
     t, dt = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
@@ -622,7 +628,7 @@ def _result(
     )
 
 
-def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, gyro_bias, method, model,
+def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method, model,
                 substeps, ratios_guess, max_iterations, max_relative_error):  # fmt: skip
     """``fit_inertia(..., tensor=True)``: validated, fitted, wrapped as an ``InertiaFit``."""
     unsupported = {"q_obs": q_obs, "sigma_attitude": sigma_attitude, "substeps": substeps,
@@ -637,10 +643,14 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, gyro
     omega = np.asarray(omega_obs, float)
     single = omega.ndim == 2
     omega = omega[None] if single else omega
-    rotor = None if rotor_momentum is None else _rotor_samples(rotor_momentum, omega.shape[0])
+    rotor, torque = (
+        None if inputs[name] is None else _input_samples(name, inputs[name], omega.shape[0])
+        for name in ("rotor_momentum", "torque")
+    )
     fields = fit_tensor(
         t, omega, sigma=sigma, rotor_momentum=rotor, gyro_bias=True if gyro_bias is None else bool(gyro_bias),
-        max_iterations=max_iterations, max_relative_error=max_relative_error,
+        max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
+        disturbance=inputs["disturbance"],
     )  # fmt: skip
     pick = (lambda x: x[0]) if single else (lambda x: x)
     shared = ("parameters", "scale_observable")
@@ -648,21 +658,25 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, gyro
     return InertiaFit(q0=None, sigma_attitude=None, attitude_rms=None, **fields)
 
 
-def _rotor_samples(rotor_momentum, n_bodies):
-    """Validated rotor-momentum samples ``(t_h (n_h,), h (n_h, 3) or (B, n_h, 3))``."""
+_SAMPLES = {"rotor_momentum": ("t_h", "h", "momenta"), "torque": ("t_tau", "tau", "torques")}
+
+
+def _input_samples(name, samples, n_bodies):
+    """Validated samples of a known input ``(t_k (n_k,), y (n_k, 3) or (B, n_k, 3))``."""
+    t_name, y_name, what = _SAMPLES[name]
     try:
-        t_h, h = rotor_momentum
+        t_k, y = samples
     except (TypeError, ValueError):
         raise ValueError(
-            "rotor_momentum must be samples (t_h, h): times (n_h,) and momenta (n_h, 3)"
+            f"{name} must be samples ({t_name}, {y_name}): times (n,) and {what} (n, 3)"
         ) from None
-    t_h, h = np.asarray(t_h, float), np.asarray(h, float)
-    if t_h.ndim != 1 or len(t_h) < 2:
-        raise ValueError(f"rotor_momentum's times must be 1-D with at least 2 samples, got shape {t_h.shape}")
-    check_finite("rotor_momentum times", t_h)
-    check_increasing("rotor_momentum's times", "t_h", t_h)
-    if h.shape not in ((len(t_h), 3), (n_bodies, len(t_h), 3)):
-        shapes = f"({len(t_h)}, 3) or ({n_bodies}, {len(t_h)}, 3)"
-        raise ValueError(f"rotor_momentum's momenta must have shape {shapes}, got {h.shape}")
-    check_finite("rotor_momentum", h)
-    return t_h, h
+    t_k, y = np.asarray(t_k, float), np.asarray(y, float)
+    if t_k.ndim != 1 or len(t_k) < 2:
+        raise ValueError(f"{name}'s times must be 1-D with at least 2 samples, got shape {t_k.shape}")
+    check_finite(f"{name} times", t_k)
+    check_increasing(f"{name}'s times", t_name, t_k)
+    if y.shape not in ((len(t_k), 3), (n_bodies, len(t_k), 3)):
+        shapes = f"({len(t_k)}, 3) or ({n_bodies}, {len(t_k)}, 3)"
+        raise ValueError(f"{name}'s {what} must have shape {shapes}, got {y.shape}")
+    check_finite(name, y)
+    return t_k, y

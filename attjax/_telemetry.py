@@ -41,10 +41,12 @@ from ._rotations import attitude_error
 from ._spline import CubicSpline, spline_second_derivatives
 from ._state import from_rows
 from ._tensor import InertiaTensor, principal_axes
+from ._torques import ConstantTorque, TorqueHistory, sum_of
 from ._vector_field import unchecked_dynamics
 
 TENSOR_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
 _TRIANGLE = ((0, 0), (1, 1), (2, 2), (1, 0), (2, 0), (2, 1))  # L's entries, in theta's order
+_SPLINE = ("t", "values", "second_derivatives")
 
 
 # --- derivatives of unevenly sampled rates ----------------------------------------
@@ -108,19 +110,27 @@ def _cross_matrix(v):
     return jnp.stack([jnp.stack(r, -1) for r in ((zero, -z, y), (z, zero, -x), (-y, x, zero))], -2)
 
 
-def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None):
-    """``(j, scale_observable)``: Euler's equations ``J w' + w x (J w + h) + h' = 0`` solved by
-    least squares for ``j = (xx, yy, zz, xy, xz, yz)`` from samples ``(n, 3)`` of the rates and
-    their derivative (and of the rotor momentum and its derivative). Without a rotor the
-    equations are homogeneous: ``j`` is their least singular vector, at unit trace."""
+def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, disturbance=False):
+    """``(j, d)``: Euler's equations ``J w' + w x (J w + h) + h' = tau + d`` solved by least
+    squares for ``j = (xx, yy, zz, xy, xz, yz)`` (and, with ``disturbance``, a constant torque
+    ``d``, else ``None``) from samples ``(n, 3)`` of the rates and their derivative, the rotor
+    momentum and its derivative and the known torque. With neither rotor nor torque the
+    equations are homogeneous: ``(j, d)`` is their least singular vector, at unit trace."""
     omega, omega_dot = np.asarray(omega), np.asarray(omega_dot)
     A = _times_components(omega_dot) + _cross_matrix(omega) @ _times_components(omega)
-    A = np.asarray(A).reshape(-1, 6)
-    if h is None:
-        j = np.linalg.svd(A, full_matrices=False)[2][-1]
-        return j / j[:3].sum(), False
-    b = -(np.cross(omega, h) + (0 if h_dot is None else h_dot)).reshape(-1)
-    return np.linalg.lstsq(A, b, rcond=None)[0], True
+    A = np.asarray(A)
+    if disturbance:
+        A = np.concatenate([A, np.broadcast_to(-np.eye(3), (len(A), 3, 3))], -1)
+    A = A.reshape(-1, A.shape[-1])
+    if h is None and tau is None:
+        x = np.linalg.svd(A, full_matrices=False)[2][-1]
+        x = x / x[:3].sum()
+    else:
+        b = np.zeros(omega.shape) if tau is None else np.array(tau, float)
+        if h is not None:
+            b -= np.cross(omega, h) + (0 if h_dot is None else h_dot)
+        x = np.linalg.lstsq(A, b.reshape(-1), rcond=None)[0]
+    return x[:6], x[6:] if disturbance else None
 
 
 def nearest_physical(j, floor=0.02):
@@ -177,31 +187,41 @@ class TensorModel:
     """The forward model of a tensor fit: its static layout (``n_t`` samples, blocks of
     ``every`` steps ending at the samples ``index``, see ``propagate``'s ``times``).
 
-    ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0`` and, with ``bias``,
-    the gyro bias; the measured rates are ``omega(t) + bias``. ``data`` is ``(omega_obs,
-    weights, grid, spline)``: the rates ``(B, n_t, 3)``, their weights (``1 / sigma``, ``(B,)``),
-    the blocks ``(starts, ends)`` and the rotor's spline ``(t_h, h, M)`` or ``None``."""
+    ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0``, with ``bias`` the
+    gyro bias (the measured rates are ``omega(t) + bias``) and with ``disturbance`` a constant
+    body torque. ``data`` is ``(omega_obs, weights, grid, rotor, torque)``: the rates ``(B, n_t,
+    3)``, their weights (``1 / sigma``, ``(B,)``), the blocks ``(starts, ends)``, and the
+    splines ``(t_k, values, M)`` of the rotor momentum and of the known torque, or ``None``."""
 
     n_t: int
     n_tensor: int
     bias: bool
     every: int
     index: tuple
+    disturbance: bool = False
 
     def parts(self, theta):
+        """``(J, omega0, bias, disturbance)``, the last two zero when not fitted."""
         J = theta_to_tensor(theta[:, : self.n_tensor])
         omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
-        bias = theta[:, self.n_tensor + 3 :] if self.bias else jnp.zeros_like(omega0)
-        return J, omega0, bias
+        rest = theta[:, self.n_tensor + 3 :]
+        bias = rest[:, :3] if self.bias else jnp.zeros_like(omega0)
+        d = rest[:, -3:] if self.disturbance else jnp.zeros_like(omega0)
+        return J, omega0, bias, d
 
     def rates(self, theta, data):
         """The model's measured rates ``(B, n_t, 3)``."""
-        _, _, grid, spline = data
-        J, omega0, bias = self.parts(theta)
+        _, _, grid, rotor_spline, torque_spline = data
+        J, omega0, bias, d = self.parts(theta)
         identity = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
         state0 = unchecked(QuaternionState, omega=omega0, q=identity)
-        rotor = None if spline is None else CubicSpline(*spline)
-        dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), None, rotor)
+        rotor = None if rotor_spline is None else CubicSpline(*rotor_spline)
+        terms = []
+        if torque_spline is not None:
+            terms.append(unchecked(TorqueHistory, **dict(zip(_SPLINE, torque_spline, strict=True))))
+        terms += [unchecked(ConstantTorque, body=d, inertial=None)] if self.disturbance else []
+        torque = sum_of(terms) if terms else None
+        dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
         ys, _ = on_grid(state0, dynamics, grid, self.every, self.index, (len(theta),))
         return from_rows(ys, (len(theta),), time_axis=True).omega + bias[:, None, :]
 
@@ -215,25 +235,39 @@ class TensorModel:
 
 
 # --- the fit ----------------------------------------------------------------------
-def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error):
+def _at_samples(spline, t, shape):
+    """``(value, slope)`` of a spline ``(t_k, y, M)`` at the times ``t``, each ``shape``."""
+    pairs = jax.vmap(lambda s: jax.jvp(CubicSpline(*spline), (s,), (jnp.ones_like(s),)))(jnp.asarray(t))
+    return tuple(np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), shape) for x in pairs)
+
+
+def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
+               torque=None, disturbance=False):  # fmt: skip
     """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
-    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and rotor samples ``(t_h, h)`` or ``None``."""
+    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)``, and rotor and torque samples ``(t_k,
+    y_k)`` or ``None``; ``disturbance`` fits a constant body torque too."""
     B, n_t = omega.shape[:2]
-    scale_observable = rotor_momentum is not None
-    spline = None
-    if scale_observable:
+    scale_observable = rotor_momentum is not None or torque is not None
+    spline = torque_spline = None
+    h = h_dot = tau = np.zeros((B, n_t, 3))
+    if rotor_momentum is not None:
         spline = (*rotor_momentum, spline_second_derivatives(*rotor_momentum))
-        rotor = jax.vmap(lambda s: jax.jvp(CubicSpline(*spline), (s,), (jnp.ones_like(s),)))(jnp.asarray(t))
-        h, h_dot = (np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), (B, n_t, 3)) for x in rotor)
+        h, h_dot = _at_samples(spline, t, (B, n_t, 3))
+    if torque is not None:
+        torque_spline = (*torque, spline_second_derivatives(*torque))
+        tau = _at_samples(torque_spline, t, (B, n_t, 3))[0]
     starts, noise, period = [], np.empty(B), np.empty(B)
     for b in range(B):
         period[b] = fastest_period(t, omega[b])
         smooth, slope, leverage = local_polynomial(t, omega[b], smoothing_window(t, period[b]))
         noise[b] = np.sqrt(np.mean((omega[b] - smooth) ** 2) / (1 - np.mean(leverage)))
-        rotor = (h[b], h_dot[b]) if scale_observable else (None, None)
-        J0 = nearest_physical(linear_tensor_estimate(smooth, slope, *rotor)[0])
+        known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
+        known |= dict(tau=tau[b]) if torque is not None else {}
+        j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=disturbance)
+        J0 = nearest_physical(j)
+        d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
         parts = [tensor_to_theta(J0, scale_observable), smooth[0]] + ([np.zeros(3)] if gyro_bias else [])
-        starts.append(np.concatenate(parts))
+        starts.append(np.concatenate(parts + ([d] if disturbance else [])))
     theta = np.stack(starts)
     n_tensor = 6 if scale_observable else 5
     data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))
@@ -244,6 +278,9 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     scale = np.ones(theta.shape)
     scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
     scale[:, n_tensor:] = rate_scale[:, None]
+    if disturbance:  # a torque's scale: the gyroscopic one, tr(J) |omega|^2
+        trace = np.trace(np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor]))), axis1=1, axis2=2)
+        scale[:, -3:] = (trace * rate_scale**2)[:, None]
     span = t[-1] - t[0]
     windows = windows_of(n_t, span / (n_t - 1), period)
     accuracy = noise if sigma is None else np.broadcast_to(np.asarray(sigma, float), (B,))
@@ -256,8 +293,8 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         if refine and step >= previous:
             break
         every, block_starts, block_ends, index = time_blocks(t, float(step))
-        model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index))
-        data = (omega, np.ones(B), (block_starts, block_ends), spline)
+        model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index), disturbance)
+        data = (omega, np.ones(B), (block_starts, block_ends), spline, torque_spline)
         theta, more, converged = solve("lm", model, theta, scale, data, windows, max_iterations, 0, 0, noise)
         iterations = iterations + more
         rms = np.sqrt(
@@ -299,12 +336,13 @@ def _derived(model, theta):
 
     The moments are the eigenvalues, in ``principal_axes``' labelling: their derivative stays
     finite where two are equal (an axisymmetric body), while the frame's does not."""
-    J, omega0, bias = model.parts(theta[None])
+    J, omega0, bias, d = model.parts(theta[None])
     principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0]))
     rank = jnp.argsort(jnp.argsort(principal.moments))
     moments = jnp.linalg.eigvalsh(J[0])[rank]
     parts = [moments[1:] / moments[0], tensor_components(J[0]), omega0[0]]
     parts += [bias[0]] if model.bias else []
+    parts += [d[0]] if model.disturbance else []
     return jnp.concatenate(parts + [moments]), q_axes
 
 
@@ -348,7 +386,9 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
     )
     names = ("Iy/Ix", "Iz/Ix") + TENSOR_NAMES + ("p0", "q0", "r0")
     names += ("bias_x", "bias_y", "bias_z") if model.bias else ()
+    names += ("torque_x", "torque_y", "torque_z") if model.disturbance else ()
     P = len(names)
+    at_bias, at_torque = 11, 11 + 3 * model.bias
     return dict(
         ratios=ratios,
         omega0=natural[:, 8:11],
@@ -365,8 +405,10 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
         principal_moment_errors=moment_errors,
         principal_axes=q_axes,
         principal_axis_errors=axis_errors,
-        gyro_bias=natural[:, 11:14] if model.bias else None,
-        gyro_bias_errors=errors[:, 11:14] if model.bias else None,
+        gyro_bias=natural[:, at_bias : at_bias + 3] if model.bias else None,
+        gyro_bias_errors=errors[:, at_bias : at_bias + 3] if model.bias else None,
+        disturbance_torque=natural[:, at_torque : at_torque + 3] if model.disturbance else None,
+        disturbance_torque_errors=errors[:, at_torque : at_torque + 3] if model.disturbance else None,
     )
 
 

@@ -95,10 +95,10 @@ class TorqueSum(TorqueModel):
     def flatten_batch(self, batch, n):
         """``(rows, axes)`` (see ``_pytree.flatten_batch``); a static term stands for itself in both."""
         pairs = [flatten_batch(term, batch, n) if is_pytree(term) else (term, term) for term in self.terms]
-        return _sum_of(p[0] for p in pairs), _sum_of(p[1] for p in pairs)
+        return sum_of(p[0] for p in pairs), sum_of(p[1] for p in pairs)
 
 
-def _sum_of(terms):
+def sum_of(terms):
     """A ``TorqueSum`` of ``terms`` as they are (no checks: the axes trees of ``flatten_batch``)."""
     total = object.__new__(TorqueSum)
     total.terms = tuple(terms)
@@ -112,7 +112,7 @@ def _flatten_sum(total):
 
 
 def _unflatten_sum(static, dynamic):
-    return _sum_of(s if s is not None else d for s, d in zip(static, dynamic, strict=True))
+    return sum_of(s if s is not None else d for s, d in zip(static, dynamic, strict=True))
 
 
 jax.tree_util.register_pytree_node(TorqueSum, _flatten_sum, _unflatten_sum)

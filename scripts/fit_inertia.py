@@ -2,15 +2,17 @@
 tensor in the gyro frame (--tensor).
 
     python scripts/fit_inertia.py DATA.csv [--sigma 1e-5] [--plot fit.png]
-    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias]
+    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--disturbance]
 
 DATA.csv has a header and the columns t,p,q,r (s, rad/s), optionally q1,q2,q3,q4
-(scalar-last attitude quaternions; ratio fits) or h1,h2,h3 (the wheels' momentum in body
-axes, N m s; implies --tensor). A ratio fit needs a uniform t; the tensor fit takes any
-increasing t, gaps included, and estimates a gyro bias. Prints the estimates with their
-standard errors and writes a figure of the fit against the data with residuals (and, for a
-tensor, one of the principal axes in the body frame). Torque-free and with no wheel only the
-ratios (the tensor's shape) are identifiable: scaling the inertia changes nothing observable.
+(scalar-last attitude quaternions; ratio fits), h1,h2,h3 (the wheels' momentum in body
+axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); the last two imply --tensor. A
+ratio fit needs a uniform t; the tensor fit takes any increasing t, gaps included, and
+estimates a gyro bias (and, with --disturbance, an unknown constant body torque). Prints
+the estimates with their standard errors and writes a figure of the fit against the data
+with residuals (and, for a tensor, one of the principal axes in the body frame). With
+neither wheels nor known torques only the ratios (the tensor's shape) are identifiable:
+scaling the inertia changes nothing observable.
 """
 
 import argparse
@@ -38,9 +40,9 @@ class DataError(ValueError):
 
 
 def read_history(path, uniform=True):
-    """``(t, omega (n, 3), q (n, 4) or None, h (n, 3) or None)`` from a CSV file, checked line by
-    line (``uniform``: ``t`` must also be evenly spaced, unless there are rotor columns, which
-    mean a tensor fit)."""
+    """``(t, omega (n, 3), q (n, 4) or None, h (n, 3) or None, tau (n, 3) or None)`` from a CSV
+    file, checked line by line (``uniform``: ``t`` must also be evenly spaced, unless there are
+    rotor or torque columns, which mean a tensor fit)."""
     path = pathlib.Path(path)
     try:
         handle = path.open(newline="")
@@ -54,18 +56,15 @@ def read_history(path, uniform=True):
             raise DataError(
                 f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header) or 'empty'})"
             )
-        if any(c in header for c in TORQUE_COLUMNS):
-            raise DataError(f"{path}: torque columns (tau1, tau2, tau3) are not supported yet")
         optional = {}
-        for name, group in (("quaternion", QUATERNION_COLUMNS), ("rotor momentum", ROTOR_COLUMNS)):
+        groups = {"quaternion": QUATERNION_COLUMNS, "rotor momentum": ROTOR_COLUMNS, "torque": TORQUE_COLUMNS}
+        for name, group in groups.items():
             present = [c for c in group if c in header]
             if present and len(present) < len(group):
                 absent = [c for c in group if c not in header]
                 raise DataError(f"{path}: {name} columns are incomplete: missing {', '.join(absent)}")
             optional[name] = bool(present)
-        partial = optional["quaternion"]
-        columns = RATE_COLUMNS + (QUATERNION_COLUMNS if partial else ())
-        columns += ROTOR_COLUMNS if optional["rotor momentum"] else ()
+        columns = RATE_COLUMNS + sum((groups[name] for name in groups if optional[name]), ())
         index = [header.index(c) for c in columns]
         rows = []
         for line, row in enumerate(reader, start=2):
@@ -91,23 +90,25 @@ def read_history(path, uniform=True):
     problem, i, step = uniform_grid_problem(t)
     if problem == "order":
         raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
-    if problem == "spacing" and uniform and not optional["rotor momentum"]:
+    known_inputs = optional["rotor momentum"] or optional["torque"]
+    if problem == "spacing" and uniform and not known_inputs:
         gap = t[i] - t[i - 1]
         raise DataError(
             f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s "
             "(--tensor fits any increasing times)"
         )
-    q = h = None
-    if optional["rotor momentum"]:
-        h = data[:, -3:]
-    if partial:
-        q = data[:, 4:8]
+    parts, at = {}, 4
+    for name in groups:
+        parts[name] = data[:, at : at + len(groups[name])] if optional[name] else None
+        at += len(groups[name]) if optional[name] else 0
+    q = parts["quaternion"]
+    if q is not None:
         norm = np.linalg.norm(q, axis=1)
         bad = np.abs(norm - 1) > 1e-6
         if bad.any():
             k = int(np.argmax(bad))
             raise DataError(f"{path}, line {lines[k]}: quaternion norm {norm[k]:.9g} is not 1")
-    return t, data[:, 1:4], q, h
+    return t, data[:, 1:4], q, parts["rotor momentum"], parts["torque"]
 
 
 def report(fit):
@@ -160,6 +161,13 @@ def tensor_report(fit):
             lines.append(
                 f"  gyro bias {name} = {fit.gyro_bias[k]:.4g} +- {fit.gyro_bias_errors[k]:.2g} rad/s"
             )
+    if fit.disturbance_torque is not None:
+        unit = "N m" if fit.scale_observable else "per unit trace of the tensor"
+        for k, name in enumerate("xyz"):
+            lines.append(
+                f"  disturbance torque {name} = {fit.disturbance_torque[k]:.4g} "
+                f"+- {fit.disturbance_torque_errors[k]:.2g} {unit}"
+            )
     lines.append(
         f"  residual rms {fit.residual_rms:.3g} rad/s (noise sigma {fit.sigma:.3g}); {fit.iterations} "
         f"iterations, {'converged' if fit.converged else 'NOT converged'}"
@@ -169,7 +177,7 @@ def tensor_report(fit):
     return "\n".join(lines)
 
 
-def model_rates(t, fit, h):
+def model_rates(t, fit, h, tau=None):
     """The fitted model's measured rates at ``t``."""
     if fit.tensor is None:
         state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
@@ -178,8 +186,11 @@ def model_rates(t, fit, h):
 
     state0 = aj.QuaternionState(fit.omega0, np.array([0.0, 0, 0, 1]))
     rotor = None if h is None else CubicSpline(t, h)
+    torque = [] if tau is None else [aj.TorqueHistory(t, tau)]
+    torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
     step = np.diff(t).min() / 4
-    _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor)
+    _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor,
+                           torque=torque or None)  # fmt: skip
     bias = 0.0 if fit.gyro_bias is None else fit.gyro_bias
     return np.asarray(traj.omega) + bias
 
@@ -203,13 +214,13 @@ def plot_axes(fit, path):
     plt.close(fig)
 
 
-def plot(t, omega, fit, path, h=None):
+def plot(t, omega, fit, path, h=None, tau=None):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model = model_rates(t, fit, h)
+    model = model_rates(t, fit, h, tau)
     fig, (top, bottom) = plt.subplots(
         2, 1, figsize=(9, 6.4), sharex=True, layout="constrained", gridspec_kw={"height_ratios": [2, 1]}
     )
@@ -255,17 +266,21 @@ def main(argv=None):
     )
     parser.add_argument("--tensor", action="store_true", help="fit the whole tensor in the gyro frame")
     parser.add_argument("--no-bias", action="store_true", help="tensor fit: assume no gyro bias")
+    parser.add_argument(
+        "--disturbance", action="store_true", help="tensor fit: also fit an unknown constant body torque"
+    )
     args = parser.parse_args(argv)
     try:
-        t, omega, q, h = read_history(args.data, uniform=not args.tensor)
-        tensor = args.tensor or h is not None
-        if tensor:
+        t, omega, q, h, tau = read_history(args.data, uniform=not (args.tensor or args.disturbance))
+        if args.tensor or args.disturbance or h is not None or tau is not None:
             if q is not None or args.guess is not None or args.sigma_attitude is not None:
                 raise DataError(
                     "the tensor fit takes rates only (no attitude columns, --guess or --sigma-attitude)"
                 )
             fit = aj.fit_inertia(t, omega, sigma=args.sigma, tensor=True, gyro_bias=not args.no_bias,
-                                 rotor_momentum=None if h is None else (t, h))  # fmt: skip
+                                 rotor_momentum=None if h is None else (t, h),
+                                 torque=None if tau is None else (t, tau),
+                                 disturbance_torque=args.disturbance)  # fmt: skip
         else:
             fit = aj.fit_inertia(
                 t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess
@@ -277,7 +292,7 @@ def main(argv=None):
     )
     print(report(fit))
     figure = args.plot or args.data.with_name(args.data.stem + "_fit.png")
-    plot(t, omega, fit, figure, h)
+    plot(t, omega, fit, figure, h, tau)
     print(f"figure: {figure}")
     if fit.tensor is not None:
         axes_figure = figure.with_name(figure.stem + "_axes.png")

@@ -164,6 +164,24 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
             r"rotor_momentum's times must increase, but t_h\[2\] = 1.0",
         ),
         (np.array([0.0, 2.0, 1.0]), np.ones((3, 3)), {"tensor": True}, r"t must increase, but t\[2\] = 1.0"),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"disturbance_torque": True},
+            "disturbance_torque needs the tensor fit",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"torque": (np.arange(5.0), np.ones((5, 3)))},
+            "torque needs the tensor",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"tensor": True, "torque": (np.arange(4.0), np.ones((3, 3)))},
+            r"torque's torques must have shape \(4, 3\) or \(1, 4, 3\), got \(3, 3\)",
+        ),
     ],
 )
 def test_bad_input_is_refused(t, omega, kwargs, message):

@@ -147,8 +147,9 @@ def test_fit_inertia_script_reports_and_plots(tmp_path, capsys, spin_history):
     )
 
 
-def test_fit_inertia_script_fits_a_tensor_with_wheels_at_uneven_times(tmp_path, capsys):
-    """Columns h1..h3 (any order) and uneven times: the tensor fit, its report and both figures."""
+def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_times(tmp_path, capsys):
+    """Columns h1..h3 and tau1..tau3 (any order), uneven times and --disturbance: the tensor
+    fit with an unknown constant torque, its report and both figures."""
     import jax.numpy as jnp
 
     import attjax as aj
@@ -157,20 +158,26 @@ def test_fit_inertia_script_fits_a_tensor_with_wheels_at_uneven_times(tmp_path, 
     t = np.cumsum(np.r_[0.0, rng.choice([1.0, 1.3, 1.7, 3.0], 300)])
     J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])
     h = np.stack([0 * t, 2e-5 * np.sin(0.01 * t), 1e-4 + 0 * t], -1)
+    tau = np.stack([1e-6 * np.cos(0.02 * t), 0 * t, -5e-7 + 0 * t], -1)
+    disturbance = np.array([2e-7, -1e-7, 0.0])
     s0 = aj.QuaternionState(jnp.array([0.02, -0.03, 0.04]), jnp.array([0.0, 0, 0, 1]))
     _, truth = aj.propagate(s0, aj.InertiaTensor(J), dt=0.5, times=t, rotor_momentum=lambda s: jnp.stack(
-        [0 * s, 2e-5 * jnp.sin(0.01 * s), 1e-4 + 0 * s], -1))  # fmt: skip
+        [0 * s, 2e-5 * jnp.sin(0.01 * s), 1e-4 + 0 * s], -1),
+        torque=[aj.TorqueHistory(t, tau), aj.ConstantTorque(body=disturbance)])  # fmt: skip
     omega = np.asarray(truth.omega) + [1e-4, 0, -1e-4] + 1e-5 * rng.normal(size=(len(t), 3))
-    data = write_csv(tmp_path / "cubesat.csv", ["h3", "t", "p", "q", "r", "h1", "h2"],
-                     np.column_stack([h[:, 2], t, omega, h[:, :2]]))  # fmt: skip
-    fit = fit_script.main([str(data)])
+    header = ["h3", "tau2", "t", "p", "q", "r", "h1", "tau1", "tau3", "h2"]
+    rows = np.column_stack([h[:, 2], tau[:, 1], t, omega, h[:, 0], tau[:, 0], tau[:, 2], h[:, 1]])
+    data = write_csv(tmp_path / "cubesat.csv", header, rows)
+    fit = fit_script.main([str(data), "--disturbance"])
     out = capsys.readouterr().out
     assert "inertia tensor in the gyro frame (kg m^2)" in out and "converged" in out and "NOT" not in out
     assert "principal axis 3 (body frame)" in out and "gyro bias r = " in out
+    assert "disturbance torque z = " in out and " N m" in out
     errors = np.sqrt(np.diagonal(fit.tensor_covariance))
     truth = np.array([J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])
     estimate = fit.tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
     assert np.all(np.abs(estimate - truth) < 4 * errors), (estimate - truth) / errors
+    assert np.all(np.abs(fit.disturbance_torque - disturbance) < 4 * fit.disturbance_torque_errors)
     assert (tmp_path / "cubesat_fit.png").stat().st_size > 10_000
     assert (tmp_path / "cubesat_fit_axes.png").stat().st_size > 10_000
 
@@ -180,7 +187,7 @@ def test_fit_inertia_script_fits_a_tensor_with_wheels_at_uneven_times(tmp_path, 
     [
         (["t", "p", "q"], None, "missing column(s) r"),
         (["t", "p", "q", "r", "h1"], None, "rotor momentum columns are incomplete: missing h2, h3"),
-        (["t", "p", "q", "r", "tau1"], None, "torque columns (tau1, tau2, tau3) are not supported yet"),
+        (["t", "p", "q", "r", "tau1", "tau3"], None, "torque columns are incomplete: missing tau2"),
         (["t", "p", "q", "r", "q1", "q2"], None, "quaternion columns are incomplete: missing q3, q4"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((4, 2), np.nan), "line 6, column q: not finite"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 5.0), "line 9: t = 5 does not increase"),

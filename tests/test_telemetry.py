@@ -1,4 +1,5 @@
-"""Tensor identification from telemetry: uneven samples with gaps, gyro bias, wheel momentum."""
+"""Tensor identification from telemetry: uneven samples with gaps, gyro bias, wheel momentum,
+known torques and an unknown disturbance torque."""
 
 import jax
 import jax.numpy as jnp
@@ -78,19 +79,28 @@ def test_every_parameter_vector_is_a_physical_body(n_parameters):
     np.testing.assert_allclose(back, theta, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("with_wheel", [False, True])
-def test_linear_estimate_is_exact_on_exact_derivatives(with_wheel):
-    """Euler's equations are linear in the tensor's components: with the exact rates and rate
-    derivatives the least squares recover it, shape only without a wheel."""
+@pytest.mark.parametrize("inputs", ["none", "wheel", "torque and disturbance", "disturbance"])
+def test_linear_estimate_is_exact_on_exact_derivatives(inputs):
+    """Euler's equations are linear in the tensor's components (and in a constant disturbance
+    torque): with the exact rates and rate derivatives the least squares recover them, shape
+    only (unit trace) with neither a wheel nor a known torque."""
     rng = np.random.default_rng(4)
     omega = rng.normal(scale=0.03, size=(40, 3))
-    h = np.asarray(wheel(jnp.arange(40.0))) if with_wheel else None
-    args = aj.Dynamics(aj.InertiaTensor(J_TRUE), rotor_momentum=h)
+    h = np.asarray(wheel(jnp.arange(40.0))) if inputs == "wheel" else None
+    tau = rng.normal(scale=1e-5, size=(40, 3)) if inputs == "torque and disturbance" else None
+    d = np.array([2e-6, -1e-6, 3e-6]) if "disturbance" in inputs else None
+    total = None if d is None else aj.ConstantTorque(body=d + (0 if tau is None else tau))
+    args = aj.Dynamics(aj.InertiaTensor(J_TRUE), torque=total, rotor_momentum=h)
     rates = aj.vector_field(aj.QuaternionState)(0.0, as_state(omega, np.tile([0, 0, 0, 1.0], (40, 1))), args)
-    j, scale_observable = telemetry.linear_tensor_estimate(omega, np.asarray(rates.omega), h)
+    j, d_fit = telemetry.linear_tensor_estimate(
+        omega, np.asarray(rates.omega), h, tau=tau, disturbance=d is not None
+    )
     truth = np.asarray(telemetry.tensor_components(J_TRUE))
-    assert scale_observable == with_wheel
-    np.testing.assert_allclose(j, truth if with_wheel else truth / np.trace(J_TRUE), rtol=1e-10, atol=1e-14)
+    scale = 1 if inputs in ("wheel", "torque and disturbance") else np.trace(J_TRUE)
+    np.testing.assert_allclose(j, truth / scale, rtol=1e-10, atol=1e-14)
+    assert (d_fit is None) == (d is None)
+    if d is not None:
+        np.testing.assert_allclose(d_fit, d / scale, rtol=1e-9, atol=1e-16)
 
 
 def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no_guess():
@@ -124,6 +134,69 @@ def test_noise_free_tensor_with_a_wheel_profile_is_absolute():
     assert fit.converged and not fit.degenerate and fit.scale_observable
     assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 3e-10
     np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
+
+
+def torque_history(t):
+    """A known body torque (N m): thrusters or magnetorquers, a few percent of the gyroscopic one."""
+    return np.stack([2e-6 * np.sin(t / 40), 1e-6 * np.cos(t / 70), 5e-7 * np.sin(t / 25 + 1)], -1)
+
+
+DISTURBANCE = np.array([3e-7, -2e-7, 1e-7])  # N m, body frame
+
+
+def test_noise_free_tensor_with_a_known_torque_and_an_unknown_disturbance_is_absolute():
+    """A known torque history (sampled every 2 s) makes the scale observable; an unknown
+    constant disturbance torque and the gyro bias are fitted beside the six components."""
+    t = uneven_times(6, 400)
+    t_tau = np.arange(0.0, t[-1] + 2.0, 2.0)
+    known = aj.TorqueHistory(t_tau, torque_history(t_tau))
+    _, clean = aj.propagate(
+        as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t,
+        torque=[known, aj.ConstantTorque(body=DISTURBANCE)],
+    )  # fmt: skip
+    fit = aj.fit_inertia(
+        t, np.asarray(clean.omega) + BIAS, tensor=True, torque=(t_tau, torque_history(t_tau)),
+        disturbance_torque=True,
+    )  # fmt: skip
+    assert fit.converged and not fit.degenerate and fit.scale_observable
+    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 5e-14
+    np.testing.assert_allclose(fit.disturbance_torque, DISTURBANCE, rtol=1e-8)  # measured 1e-12
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
+    assert fit.parameters[-3:] == ("torque_x", "torque_y", "torque_z")
+
+
+def test_an_unknown_disturbance_torque_is_estimated_calibrated_and_ignoring_it_biases():
+    """El Hariry et al.'s finding, measured: 40 noisy trials (1e-5 rad/s, bias, gaps) of a body
+    under a small constant torque (3e-9 N m, about 1e-4 of the gyroscopic one). Fitted, the
+    torque (at the unit-trace scale) and the ratios are within their errors (z spreads 0.79-0.96
+    measured) and unbiased; ignored, the fit still looks converged, but the ratios' mean error
+    doubles and is 9-10 of its standard errors off zero (t-statistic 0.1 fitted)."""
+    n, disturbance = 40, 0.01 * DISTURBANCE
+    t = uneven_times(7, 300)
+    _, clean = aj.propagate(
+        as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t,
+        torque=aj.ConstantTorque(body=disturbance),
+    )  # fmt: skip
+    noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(8).normal(size=clean.omega.shape)
+    moments, _ = aj.principal_axes(aj.InertiaTensor(J_TRUE))
+    truth = np.asarray(moments.moments[1:] / moments.moments[0])
+    fitted = aj.fit_inertia(t, noisy, tensor=True, disturbance_torque=True)
+    ignored = aj.fit_inertia(t, noisy, tensor=True)
+    assert fitted.converged.all() and ignored.converged.all() and ignored.disturbance_torque is None
+    z = np.concatenate(
+        [
+            (fitted.ratios - truth) / fitted.ratio_errors,
+            (fitted.disturbance_torque - disturbance / np.trace(J_TRUE)) / fitted.disturbance_torque_errors,
+        ],
+        1,
+    )
+    assert np.mean(np.abs(z) < 3) >= 0.95 and np.all((0.7 < z.std(0)) & (z.std(0) < 1.3)), z.std(0)
+    t_stat = {}
+    for name, f in (("fitted", fitted), ("ignored", ignored)):
+        error = f.ratios - truth
+        t_stat[name] = np.abs(error.mean(0)) / (error.std(0) / np.sqrt(n))
+    assert t_stat["fitted"].max() < 3 and t_stat["ignored"].min() > 5, t_stat
+    assert np.abs(ignored.ratios - truth).mean() > 1.5 * np.abs(fitted.ratios - truth).mean()
 
 
 @pytest.fixture(scope="module")

@@ -290,8 +290,7 @@ def test_functions_of_ones_own_match_the_built_ins_and_add():
     # the right-hand side adds the torques too
     d = aj.quaternion_rhs(TUMBLE, TENSOR, t=3.0, torque=[gg, ct])
     tau = gg(3.0, TUMBLE, aj.Dynamics(TENSOR)) + ct(3.0, TUMBLE, None)
-    J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])  # a CubeSat
-    cubesat = aj.InertiaTensor(jnp.asarray(J))
+    J = np.asarray(TENSOR.matrix)
     w = np.asarray(TUMBLE.omega)
     np.testing.assert_allclose(d.omega, np.linalg.solve(J, tau - np.cross(w, J @ w)), rtol=1e-12)
 
