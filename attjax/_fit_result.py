@@ -31,7 +31,9 @@ class InertiaFit:
     ``principal_axes`` gives it) with their standard errors (``principal_axis_errors``: the
     angles, rad, about the principal axes); the ``gyro_bias`` ``(..., 3)`` with its errors, and
     with ``disturbance_torque=True`` the constant ``disturbance_torque`` ``(..., 3)`` (N m, body
-    frame; at the unit-trace tensor's scale unless ``scale_observable``) with its errors.
+    frame; at the unit-trace tensor's scale unless ``scale_observable``) with its errors. With
+    ``loss="huber"``, ``outliers`` ``(..., n_t)`` marks the samples whose residual (on any
+    axis) exceeds 4.5 standard deviations of the noise.
     Its ``ratios`` are those of the principal moments, ``omega0`` the true rates at ``t[0]``,
     and ``parameters`` are ``(Iy/Ix, Iz/Ix, xx, ..., yz, p0, q0, r0[, bias_x, ...])``, all
     derived from the fitted ones by linear propagation (so ``covariance`` is singular).
@@ -63,6 +65,7 @@ class InertiaFit:
     gyro_bias_errors: np.ndarray | None = None
     disturbance_torque: np.ndarray | None = None
     disturbance_torque_errors: np.ndarray | None = None
+    outliers: np.ndarray | None = None
     recovered: np.ndarray | None = None
 
     @property

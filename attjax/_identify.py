@@ -323,6 +323,7 @@ def fit_inertia(
     gyro_bias=None,
     torque=None,
     disturbance_torque=False,
+    loss="squared",
 ):
     """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
 
@@ -356,7 +357,9 @@ def fit_inertia(
     is at unit trace); ``torque=(t_tau, tau)`` a known body torque history the same way (so
     does it); ``disturbance_torque=True`` also fits an unknown constant body torque. The
     result adds ``tensor``, ``principal_moments``, ``principal_axes``, ``gyro_bias`` (and
-    ``disturbance_torque``) with their errors; a principal axis whose angle error exceeds
+    ``disturbance_torque``) with their errors; ``loss="huber"`` uses Huber's loss (iteratively
+    reweighted, the noise from the inliers) and reports the ``outliers``, samples beyond 4.5
+    standard deviations; a principal axis whose angle error exceeds
     ``max_relative_error`` rad also makes the fit degenerate. Rates only, with the RK4 model
     and Levenberg-Marquardt, for now.
 
@@ -368,12 +371,16 @@ def fit_inertia(
     >>> [round(float(x), 9) for x in fit.ratios], bool(fit.converged), bool(fit.degenerate)
     ([0.95, 0.26], True, False)
     """
+    if loss not in ("squared", "huber"):
+        raise ValueError(f"loss must be 'squared' or 'huber', got {loss!r}")
     if tensor:
-        inputs = dict(rotor_momentum=rotor_momentum, torque=torque, disturbance=bool(disturbance_torque))
+        inputs = dict(rotor_momentum=rotor_momentum, torque=torque, disturbance=bool(disturbance_torque),
+                      huber=loss == "huber")  # fmt: skip
         return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method,
                            model, substeps, ratios_guess, max_iterations, max_relative_error)  # fmt: skip
     for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias), ("torque", torque),
-                        ("disturbance_torque", disturbance_torque or None)):  # fmt: skip
+                        ("disturbance_torque", disturbance_torque or None),
+                        ("loss='huber'", None if loss == "squared" else loss)):  # fmt: skip
         if value is not None:
             raise ValueError(f"{name} needs the tensor fit (tensor=True)")
     t, dt = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
@@ -650,7 +657,7 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
     fields = fit_tensor(
         t, omega, sigma=sigma, rotor_momentum=rotor, gyro_bias=True if gyro_bias is None else bool(gyro_bias),
         max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
-        disturbance=inputs["disturbance"],
+        disturbance=inputs["disturbance"], huber=inputs["huber"],
     )  # fmt: skip
     pick = (lambda x: x[0]) if single else (lambda x: x)
     shared = ("parameters", "scale_observable")

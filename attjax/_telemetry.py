@@ -31,7 +31,6 @@ from ._least_squares import (
     gauss_newton_information,
     model_step,
     solve,
-    total_cost,
     window_mask,
     windows_of,
 )
@@ -190,8 +189,9 @@ class TensorModel:
     ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0``, with ``bias`` the
     gyro bias (the measured rates are ``omega(t) + bias``) and with ``disturbance`` a constant
     body torque. ``data`` is ``(omega_obs, weights, grid, rotor, torque)``: the rates ``(B, n_t,
-    3)``, their weights (``1 / sigma``, ``(B,)``), the blocks ``(starts, ends)``, and the
-    splines ``(t_k, values, M)`` of the rotor momentum and of the known torque, or ``None``."""
+    3)``, their weights (``1 / sigma``, times Huber's, ``(B, n_t, 3)``), the blocks ``(starts,
+    ends)``, and the splines ``(t_k, values, M)`` of the rotor momentum and of the known
+    torque, or ``None``."""
 
     n_t: int
     n_tensor: int
@@ -228,7 +228,7 @@ class TensorModel:
     def residuals(self, theta, data):
         """Rate residuals over their noise, ``(B, n_t * 3)``."""
         omega_obs, weights = data[:2]
-        return ((self.rates(theta, data) - omega_obs) * weights[:, None, None]).reshape(len(theta), -1)
+        return ((self.rates(theta, data) - omega_obs) * weights).reshape(len(theta), -1)
 
     def mask(self, n_window):
         return window_mask(self.n_t, 3, n_window)
@@ -241,11 +241,29 @@ def _at_samples(spline, t, shape):
     return tuple(np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), shape) for x in pairs)
 
 
+HUBER = 1.345  # Huber's threshold, in noise standard deviations: 95% efficiency on Gaussian noise
+OUTLIER = 4.5  # a sample is reported an outlier beyond this many (robust) standard deviations
+ROBUST_PASSES = 3  # reweighting passes of the Huber fit
+
+
+def robust_sigma(r):
+    """The noise of residuals ``(B, n, 3)`` per body from their median absolute deviation."""
+    r = r.reshape(len(r), -1)
+    return 1.4826 * np.median(np.abs(r - np.median(r, axis=1, keepdims=True)), axis=1)
+
+
+def huber_weights(r, sigma):
+    """Huber's weights ``min(1, k sigma / |r|)`` of residuals ``(B, n, 3)`` (``k = HUBER``)."""
+    with np.errstate(divide="ignore"):
+        return np.minimum(1.0, HUBER * sigma[:, None, None] / np.abs(r))
+
+
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
-               torque=None, disturbance=False):  # fmt: skip
+               torque=None, disturbance=False, huber=False):  # fmt: skip
     """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
     on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)``, and rotor and torque samples ``(t_k,
-    y_k)`` or ``None``; ``disturbance`` fits a constant body torque too."""
+    y_k)`` or ``None``; ``disturbance`` fits a constant body torque too, ``huber`` uses Huber's
+    loss (iteratively reweighted) and reports the outliers."""
     B, n_t = omega.shape[:2]
     scale_observable = rotor_momentum is not None or torque is not None
     spline = torque_spline = None
@@ -257,10 +275,18 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         torque_spline = (*torque, spline_second_derivatives(*torque))
         tau = _at_samples(torque_spline, t, (B, n_t, 3))[0]
     starts, noise, period = [], np.empty(B), np.empty(B)
+    weights = np.ones((B, n_t, 3))
     for b in range(B):
         period[b] = fastest_period(t, omega[b])
-        smooth, slope, leverage = local_polynomial(t, omega[b], smoothing_window(t, period[b]))
-        noise[b] = np.sqrt(np.mean((omega[b] - smooth) ** 2) / (1 - np.mean(leverage)))
+        window = smoothing_window(t, period[b])
+        smooth, slope, leverage = local_polynomial(t, omega[b], window)
+        if huber:  # the local fits again, with the samples far off the first ones replaced
+            spread = robust_sigma((omega[b] - smooth)[None])[0] / np.sqrt(1 - np.mean(leverage))
+            far = np.abs(omega[b] - smooth) > OUTLIER * spread
+            weights[b][far] = 0.0
+            smooth, slope, leverage = local_polynomial(t, np.where(far, smooth, omega[b]), window)
+        residual = (omega[b] - smooth)[weights[b] > 0]
+        noise[b] = np.sqrt(np.mean(residual**2) / (1 - np.mean(leverage)))
         known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
         known |= dict(tau=tau[b]) if torque is not None else {}
         j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=disturbance)
@@ -294,12 +320,19 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
             break
         every, block_starts, block_ends, index = time_blocks(t, float(step))
         model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index), disturbance)
-        data = (omega, np.ones(B), (block_starts, block_ends), spline, torque_spline)
+        data = (omega, weights, (block_starts, block_ends), spline, torque_spline)
         theta, more, converged = solve("lm", model, theta, scale, data, windows, max_iterations, 0, 0, noise)
         iterations = iterations + more
-        rms = np.sqrt(
-            2 * np.asarray(total_cost(model, jnp.asarray(theta), data, np.full(B, n_t))) / (3 * n_t)
-        )
+        for _ in range(ROBUST_PASSES if huber else 0):  # iteratively reweighted least squares
+            r = np.asarray(_model_rates(model, jnp.asarray(theta), data)) - omega
+            weights = huber_weights(r, robust_sigma(r))
+            data = (omega, weights, *data[2:])
+            last = windows[-1:]
+            theta, more, converged = solve("lm", model, theta, scale, data, last, max_iterations, 0, 0)
+            iterations = iterations + more
+        r = np.asarray(_model_rates(model, jnp.asarray(theta), data)) - omega
+        inlier = (weights > 0.3) if huber else np.ones(r.shape, bool)  # beyond OUTLIER / HUBER sigmas
+        rms = np.sqrt(np.sum(np.where(inlier, r, 0) ** 2, axis=(1, 2)) / np.sum(inlier, axis=(1, 2)))
         if sigma is not None or (rms >= 0.1 * accuracy).any():
             break
         accuracy, windows = rms, windows[-1:]
@@ -308,13 +341,22 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     if sigma is not None:
         sigmas = np.broadcast_to(np.asarray(sigma, float), (B,))
     else:
-        sigmas = np.maximum(rms / np.sqrt(dof), floor)
-    data = (omega, 1 / sigmas, *data[2:])
+        sigmas = np.maximum(rms / np.sqrt(dof), floor)  # with Huber's loss, of the inliers
+    if huber:
+        weights = huber_weights(r, sigmas)
+    data = (omega, weights / sigmas[:, None, None], *data[2:])
     fit = dict(residual_rms=rms, sigma=sigmas, iterations=iterations, scale_observable=scale_observable)
+    if huber:
+        fit["outliers"] = np.abs(r).max(axis=-1) > OUTLIER * sigmas[:, None]
     verdict = dict(
         rms=rms, noise=np.maximum(noise, floor), period=period, t=t, max_relative_error=max_relative_error
     )
     return fit | _uncertainty(model, theta, scale, data, converged, **verdict)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _model_rates(model, theta, data):
+    return model.rates(theta, data)
 
 
 @functools.partial(jax.jit, static_argnums=0)

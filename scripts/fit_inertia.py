@@ -2,13 +2,14 @@
 tensor in the gyro frame (--tensor).
 
     python scripts/fit_inertia.py DATA.csv [--sigma 1e-5] [--plot fit.png]
-    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--disturbance]
+    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--disturbance] [--huber]
 
 DATA.csv has a header and the columns t,p,q,r (s, rad/s), optionally q1,q2,q3,q4
 (scalar-last attitude quaternions; ratio fits), h1,h2,h3 (the wheels' momentum in body
 axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); the last two imply --tensor. A
 ratio fit needs a uniform t; the tensor fit takes any increasing t, gaps included, and
-estimates a gyro bias (and, with --disturbance, an unknown constant body torque). Prints
+estimates a gyro bias (and, with --disturbance, an unknown constant body torque; with
+--huber, it uses Huber's loss and lists the outliers). Prints
 the estimates with their standard errors and writes a figure of the fit against the data
 with residuals (and, for a tensor, one of the principal axes in the body frame). With
 neither wheels nor known torques only the ratios (the tensor's shape) are identifiable:
@@ -172,6 +173,11 @@ def tensor_report(fit):
         f"  residual rms {fit.residual_rms:.3g} rad/s (noise sigma {fit.sigma:.3g}); {fit.iterations} "
         f"iterations, {'converged' if fit.converged else 'NOT converged'}"
     )
+    if fit.outliers is not None:
+        at = np.flatnonzero(fit.outliers)
+        listed = ", ".join(str(i) for i in at[:20]) + (", ..." if len(at) > 20 else "")
+        where = f", at sample indices {listed}" if len(at) else ""
+        lines.append(f"  {len(at)} outlier(s) beyond 4.5 sigma{where}")
     if fit.message:
         lines.append(f"  {'DEGENERATE' if fit.degenerate else 'WARNING'}: {fit.message}")
     return "\n".join(lines)
@@ -269,10 +275,12 @@ def main(argv=None):
     parser.add_argument(
         "--disturbance", action="store_true", help="tensor fit: also fit an unknown constant body torque"
     )
+    parser.add_argument("--huber", action="store_true", help="tensor fit: Huber's loss, outliers listed")
     args = parser.parse_args(argv)
     try:
-        t, omega, q, h, tau = read_history(args.data, uniform=not (args.tensor or args.disturbance))
-        if args.tensor or args.disturbance or h is not None or tau is not None:
+        tensor_options = args.tensor or args.disturbance or args.huber
+        t, omega, q, h, tau = read_history(args.data, uniform=not tensor_options)
+        if tensor_options or h is not None or tau is not None:
             if q is not None or args.guess is not None or args.sigma_attitude is not None:
                 raise DataError(
                     "the tensor fit takes rates only (no attitude columns, --guess or --sigma-attitude)"
@@ -280,7 +288,8 @@ def main(argv=None):
             fit = aj.fit_inertia(t, omega, sigma=args.sigma, tensor=True, gyro_bias=not args.no_bias,
                                  rotor_momentum=None if h is None else (t, h),
                                  torque=None if tau is None else (t, tau),
-                                 disturbance_torque=args.disturbance)  # fmt: skip
+                                 disturbance_torque=args.disturbance,
+                                 loss="huber" if args.huber else "squared")  # fmt: skip
         else:
             fit = aj.fit_inertia(
                 t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess

@@ -170,6 +170,13 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
             {"disturbance_torque": True},
             "disturbance_torque needs the tensor fit",
         ),
+        (np.arange(5.0), np.ones((5, 3)), {"loss": "huber"}, "loss='huber' needs the tensor fit"),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"loss": "cauchy", "tensor": True},
+            "loss must be 'squared' or 'huber'",
+        ),
         (
             np.arange(5.0),
             np.ones((5, 3)),
