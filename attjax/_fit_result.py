@@ -31,7 +31,8 @@ class InertiaFit:
     ``principal_axes`` gives it) with their standard errors (``principal_axis_errors``: the
     angles, rad, about the principal axes); the ``gyro_bias`` ``(..., 3)`` with its errors, and
     with ``disturbance_torque=True`` the constant ``disturbance_torque`` ``(..., 3)`` (N m, body
-    frame; at the unit-trace tensor's scale unless ``scale_observable``) with its errors. With
+    frame; at the unit-trace tensor's scale unless ``scale_observable``) with its errors, and
+    with ``gyro_scale_factors=True`` the ``gyro_scale_factors`` ``(..., 3)`` with theirs. With
     ``loss="huber"``, ``outliers`` ``(..., n_t)`` marks the samples whose residual (on any
     axis) exceeds 4.5 standard deviations of the noise.
     Its ``ratios`` are those of the principal moments, ``omega0`` the true rates at ``t[0]``,
@@ -66,6 +67,8 @@ class InertiaFit:
     disturbance_torque: np.ndarray | None = None
     disturbance_torque_errors: np.ndarray | None = None
     outliers: np.ndarray | None = None
+    gyro_scale_factors: np.ndarray | None = None
+    gyro_scale_factor_errors: np.ndarray | None = None
     recovered: np.ndarray | None = None
 
     @property

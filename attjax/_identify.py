@@ -324,6 +324,7 @@ def fit_inertia(
     torque=None,
     disturbance_torque=False,
     loss="squared",
+    gyro_scale_factors=False,
 ):
     """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
 
@@ -357,11 +358,12 @@ def fit_inertia(
     is at unit trace); ``torque=(t_tau, tau)`` a known body torque history the same way (so
     does it); ``disturbance_torque=True`` also fits an unknown constant body torque. The
     result adds ``tensor``, ``principal_moments``, ``principal_axes``, ``gyro_bias`` (and
-    ``disturbance_torque``) with their errors; ``loss="huber"`` uses Huber's loss (iteratively
-    reweighted, the noise from the inliers) and reports the ``outliers``, samples beyond 4.5
-    standard deviations; a principal axis whose angle error exceeds
-    ``max_relative_error`` rad also makes the fit degenerate. Rates only, with the RK4 model
-    and Levenberg-Marquardt, for now.
+    ``disturbance_torque``) with their errors; ``gyro_scale_factors=True`` fits the gyro's
+    scale factors ``s`` too (measured rates ``(1 + s) omega + bias``, per axis);
+    ``loss="huber"`` uses Huber's loss (iteratively reweighted, the noise from the inliers)
+    and reports the ``outliers``, samples beyond 4.5 standard deviations; a principal axis
+    whose angle error exceeds ``max_relative_error`` rad also makes the fit degenerate. Rates
+    only, with the RK4 model and Levenberg-Marquardt, for now.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
@@ -375,12 +377,13 @@ def fit_inertia(
         raise ValueError(f"loss must be 'squared' or 'huber', got {loss!r}")
     if tensor:
         inputs = dict(rotor_momentum=rotor_momentum, torque=torque, disturbance=bool(disturbance_torque),
-                      huber=loss == "huber")  # fmt: skip
+                      huber=loss == "huber", scale_factors=bool(gyro_scale_factors))  # fmt: skip
         return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method,
                            model, substeps, ratios_guess, max_iterations, max_relative_error)  # fmt: skip
     for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias), ("torque", torque),
                         ("disturbance_torque", disturbance_torque or None),
-                        ("loss='huber'", None if loss == "squared" else loss)):  # fmt: skip
+                        ("loss='huber'", None if loss == "squared" else loss),
+                        ("gyro_scale_factors", gyro_scale_factors or None)):  # fmt: skip
         if value is not None:
             raise ValueError(f"{name} needs the tensor fit (tensor=True)")
     t, dt = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
@@ -657,7 +660,7 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
     fields = fit_tensor(
         t, omega, sigma=sigma, rotor_momentum=rotor, gyro_bias=True if gyro_bias is None else bool(gyro_bias),
         max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
-        disturbance=inputs["disturbance"], huber=inputs["huber"],
+        disturbance=inputs["disturbance"], huber=inputs["huber"], scale_factors=inputs["scale_factors"],
     )  # fmt: skip
     pick = (lambda x: x[0]) if single else (lambda x: x)
     shared = ("parameters", "scale_observable")

@@ -199,20 +199,29 @@ class TensorModel:
     every: int
     index: tuple
     disturbance: bool = False
+    scale_factors: bool = False
+
+    @property
+    def extras(self):
+        """The fitted 3-vectors after ``omega0``, in ``theta``'s order."""
+        fitted = (("bias", self.bias), ("scale", self.scale_factors), ("torque", self.disturbance))
+        return tuple(name for name, on in fitted if on)
 
     def parts(self, theta):
-        """``(J, omega0, bias, disturbance)``, the last two zero when not fitted."""
+        """``(J, omega0, bias, scale, disturbance)``, the last three zero when not fitted."""
         J = theta_to_tensor(theta[:, : self.n_tensor])
         omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
-        rest = theta[:, self.n_tensor + 3 :]
-        bias = rest[:, :3] if self.bias else jnp.zeros_like(omega0)
-        d = rest[:, -3:] if self.disturbance else jnp.zeros_like(omega0)
-        return J, omega0, bias, d
+        at = {name: self.n_tensor + 3 * (k + 1) for k, name in enumerate(self.extras)}
+        bias, scale, d = (
+            theta[:, at[name] : at[name] + 3] if name in at else jnp.zeros_like(omega0)
+            for name in ("bias", "scale", "torque")
+        )
+        return J, omega0, bias, scale, d
 
     def rates(self, theta, data):
-        """The model's measured rates ``(B, n_t, 3)``."""
+        """The model's measured rates ``(B, n_t, 3)``: ``(1 + scale) omega(t) + bias``."""
         _, _, grid, rotor_spline, torque_spline = data
-        J, omega0, bias, d = self.parts(theta)
+        J, omega0, bias, scale, d = self.parts(theta)
         identity = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
         state0 = unchecked(QuaternionState, omega=omega0, q=identity)
         rotor = None if rotor_spline is None else CubicSpline(*rotor_spline)
@@ -223,7 +232,8 @@ class TensorModel:
         torque = sum_of(terms) if terms else None
         dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
         ys, _ = on_grid(state0, dynamics, grid, self.every, self.index, (len(theta),))
-        return from_rows(ys, (len(theta),), time_axis=True).omega + bias[:, None, :]
+        omega = from_rows(ys, (len(theta),), time_axis=True).omega
+        return (1 + scale[:, None, :]) * omega + bias[:, None, :]
 
     def residuals(self, theta, data):
         """Rate residuals over their noise, ``(B, n_t * 3)``."""
@@ -259,11 +269,11 @@ def huber_weights(r, sigma):
 
 
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
-               torque=None, disturbance=False, huber=False):  # fmt: skip
+               torque=None, disturbance=False, huber=False, scale_factors=False):  # fmt: skip
     """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
     on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)``, and rotor and torque samples ``(t_k,
-    y_k)`` or ``None``; ``disturbance`` fits a constant body torque too, ``huber`` uses Huber's
-    loss (iteratively reweighted) and reports the outliers."""
+    y_k)`` or ``None``; ``disturbance`` fits a constant body torque too, ``scale_factors`` the
+    gyro's, and ``huber`` uses Huber's loss (iteratively reweighted), reporting the outliers."""
     B, n_t = omega.shape[:2]
     scale_observable = rotor_momentum is not None or torque is not None
     spline = torque_spline = None
@@ -293,6 +303,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         J0 = nearest_physical(j)
         d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
         parts = [tensor_to_theta(J0, scale_observable), smooth[0]] + ([np.zeros(3)] if gyro_bias else [])
+        parts += [np.zeros(3)] if scale_factors else []
         starts.append(np.concatenate(parts + ([d] if disturbance else [])))
     theta = np.stack(starts)
     n_tensor = 6 if scale_observable else 5
@@ -304,6 +315,9 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     scale = np.ones(theta.shape)
     scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
     scale[:, n_tensor:] = rate_scale[:, None]
+    if scale_factors:  # dimensionless
+        at = n_tensor + 3 + 3 * bool(gyro_bias)
+        scale[:, at : at + 3] = 1.0
     if disturbance:  # a torque's scale: the gyroscopic one, tr(J) |omega|^2
         trace = np.trace(np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor]))), axis1=1, axis2=2)
         scale[:, -3:] = (trace * rate_scale**2)[:, None]
@@ -319,7 +333,8 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         if refine and step >= previous:
             break
         every, block_starts, block_ends, index = time_blocks(t, float(step))
-        model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index), disturbance)
+        model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index), disturbance,
+                            scale_factors)  # fmt: skip
         data = (omega, weights, (block_starts, block_ends), spline, torque_spline)
         theta, more, converged = solve("lm", model, theta, scale, data, windows, max_iterations, 0, 0, noise)
         iterations = iterations + more
@@ -378,13 +393,12 @@ def _derived(model, theta):
 
     The moments are the eigenvalues, in ``principal_axes``' labelling: their derivative stays
     finite where two are equal (an axisymmetric body), while the frame's does not."""
-    J, omega0, bias, d = model.parts(theta[None])
+    J, omega0, bias, scale, d = model.parts(theta[None])
     principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0]))
     rank = jnp.argsort(jnp.argsort(principal.moments))
     moments = jnp.linalg.eigvalsh(J[0])[rank]
     parts = [moments[1:] / moments[0], tensor_components(J[0]), omega0[0]]
-    parts += [bias[0]] if model.bias else []
-    parts += [d[0]] if model.disturbance else []
+    parts += [{"bias": bias, "scale": scale, "torque": d}[name][0] for name in model.extras]
     return jnp.concatenate(parts + [moments]), q_axes
 
 
@@ -427,10 +441,13 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
         for b in range(len(theta))
     )
     names = ("Iy/Ix", "Iz/Ix") + TENSOR_NAMES + ("p0", "q0", "r0")
-    names += ("bias_x", "bias_y", "bias_z") if model.bias else ()
-    names += ("torque_x", "torque_y", "torque_z") if model.disturbance else ()
+    names += tuple(f"{name}_{axis}" for name in model.extras for axis in "xyz")
     P = len(names)
-    at_bias, at_torque = 11, 11 + 3 * model.bias
+    at = {name: 11 + 3 * k for k, name in enumerate(model.extras)}
+
+    def extra(name, values):
+        return values[:, at[name] : at[name] + 3] if name in at else None
+
     return dict(
         ratios=ratios,
         omega0=natural[:, 8:11],
@@ -447,10 +464,12 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
         principal_moment_errors=moment_errors,
         principal_axes=q_axes,
         principal_axis_errors=axis_errors,
-        gyro_bias=natural[:, at_bias : at_bias + 3] if model.bias else None,
-        gyro_bias_errors=errors[:, at_bias : at_bias + 3] if model.bias else None,
-        disturbance_torque=natural[:, at_torque : at_torque + 3] if model.disturbance else None,
-        disturbance_torque_errors=errors[:, at_torque : at_torque + 3] if model.disturbance else None,
+        gyro_bias=extra("bias", natural),
+        gyro_bias_errors=extra("bias", errors),
+        gyro_scale_factors=extra("scale", natural),
+        gyro_scale_factor_errors=extra("scale", errors),
+        disturbance_torque=extra("torque", natural),
+        disturbance_torque_errors=extra("torque", errors),
     )
 
 

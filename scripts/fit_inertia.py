@@ -2,14 +2,15 @@
 tensor in the gyro frame (--tensor).
 
     python scripts/fit_inertia.py DATA.csv [--sigma 1e-5] [--plot fit.png]
-    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--disturbance] [--huber]
+    python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--scale-factors] [--disturbance] [--huber]
 
 DATA.csv has a header and the columns t,p,q,r (s, rad/s), optionally q1,q2,q3,q4
 (scalar-last attitude quaternions; ratio fits), h1,h2,h3 (the wheels' momentum in body
 axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); the last two imply --tensor. A
 ratio fit needs a uniform t; the tensor fit takes any increasing t, gaps included, and
-estimates a gyro bias (and, with --disturbance, an unknown constant body torque; with
---huber, it uses Huber's loss and lists the outliers). Prints
+estimates a gyro bias (and, with --scale-factors, the gyro's scale factors; with
+--disturbance, an unknown constant body torque; with --huber, it uses Huber's loss and
+lists the outliers). Prints
 the estimates with their standard errors and writes a figure of the fit against the data
 with residuals (and, for a tensor, one of the principal axes in the body frame). With
 neither wheels nor known torques only the ratios (the tensor's shape) are identifiable:
@@ -162,6 +163,12 @@ def tensor_report(fit):
             lines.append(
                 f"  gyro bias {name} = {fit.gyro_bias[k]:.4g} +- {fit.gyro_bias_errors[k]:.2g} rad/s"
             )
+    if fit.gyro_scale_factors is not None:
+        for k, name in enumerate("pqr"):
+            lines.append(
+                f"  gyro scale factor {name} = {fit.gyro_scale_factors[k]:.4g} "
+                f"+- {fit.gyro_scale_factor_errors[k]:.2g}"
+            )
     if fit.disturbance_torque is not None:
         unit = "N m" if fit.scale_observable else "per unit trace of the tensor"
         for k, name in enumerate("xyz"):
@@ -276,9 +283,10 @@ def main(argv=None):
         "--disturbance", action="store_true", help="tensor fit: also fit an unknown constant body torque"
     )
     parser.add_argument("--huber", action="store_true", help="tensor fit: Huber's loss, outliers listed")
+    parser.add_argument("--scale-factors", action="store_true", help="tensor fit: the gyro's scale factors")
     args = parser.parse_args(argv)
     try:
-        tensor_options = args.tensor or args.disturbance or args.huber
+        tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors
         t, omega, q, h, tau = read_history(args.data, uniform=not tensor_options)
         if tensor_options or h is not None or tau is not None:
             if q is not None or args.guess is not None or args.sigma_attitude is not None:
@@ -289,7 +297,8 @@ def main(argv=None):
                                  rotor_momentum=None if h is None else (t, h),
                                  torque=None if tau is None else (t, tau),
                                  disturbance_torque=args.disturbance,
-                                 loss="huber" if args.huber else "squared")  # fmt: skip
+                                 loss="huber" if args.huber else "squared",
+                                 gyro_scale_factors=args.scale_factors)  # fmt: skip
         else:
             fit = aj.fit_inertia(
                 t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess

@@ -174,6 +174,12 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
         (
             np.arange(5.0),
             np.ones((5, 3)),
+            {"gyro_scale_factors": True},
+            "gyro_scale_factors needs the tensor",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
             {"loss": "cauchy", "tensor": True},
             "loss must be 'squared' or 'huber'",
         ),

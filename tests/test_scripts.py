@@ -148,8 +148,9 @@ def test_fit_inertia_script_reports_and_plots(tmp_path, capsys, spin_history):
 
 
 def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_times(tmp_path, capsys):
-    """Columns h1..h3 and tau1..tau3 (any order), uneven times, --disturbance and --huber: the
-    tensor fit with an unknown constant torque, robust to a spike, its report and both figures."""
+    """Columns h1..h3 and tau1..tau3 (any order), uneven times, --disturbance, --huber and
+    --scale-factors: the tensor fit with an unknown constant torque and the gyro's scale
+    factors, robust to a spike, its report and both figures."""
     import jax.numpy as jnp
 
     import attjax as aj
@@ -169,12 +170,13 @@ def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_time
     header = ["h3", "tau2", "t", "p", "q", "r", "h1", "tau1", "tau3", "h2"]
     rows = np.column_stack([h[:, 2], tau[:, 1], t, omega, h[:, 0], tau[:, 0], tau[:, 2], h[:, 1]])
     data = write_csv(tmp_path / "cubesat.csv", header, rows)
-    fit = fit_script.main([str(data), "--disturbance", "--huber"])
+    fit = fit_script.main([str(data), "--disturbance", "--huber", "--scale-factors"])
     out = capsys.readouterr().out
     assert "inertia tensor in the gyro frame (kg m^2)" in out and "converged" in out and "NOT" not in out
     assert "principal axis 3 (body frame)" in out and "gyro bias r = " in out
     assert "disturbance torque z = " in out and " N m" in out
-    assert "1 outlier(s) beyond 4.5 sigma, at sample indices 100" in out
+    assert "1 outlier(s) beyond 4.5 sigma, at sample indices 100" in out and "gyro scale factor q = " in out
+    assert np.all(np.abs(fit.gyro_scale_factors) < 4 * fit.gyro_scale_factor_errors)  # none in the data
     errors = np.sqrt(np.diagonal(fit.tensor_covariance))
     truth = np.array([J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])
     estimate = fit.tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]

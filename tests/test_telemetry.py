@@ -121,19 +121,24 @@ def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no
     )
 
 
-def test_noise_free_tensor_with_a_wheel_profile_is_absolute():
+def test_noise_free_tensor_with_a_wheel_profile_is_absolute_with_gyro_scale_factors():
     """A known wheel-momentum history (sampled every 2 s, interpolated by the spline) makes the
-    scale observable: all six components."""
+    scale observable: all six components, beside the gyro's bias and scale factors
+    (``gyro_scale_factors=True``: measured rates ``(1 + s) omega + bias``)."""
     t = uneven_times(6, 400)
     _, clean = aj.propagate(
         as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t, rotor_momentum=wheel
     )
     t_wheel = np.arange(0.0, t[-1] + 2.0, 2.0)
     samples = (t_wheel, np.asarray(wheel(jnp.asarray(t_wheel))))
-    fit = aj.fit_inertia(t, np.asarray(clean.omega) + BIAS, tensor=True, rotor_momentum=samples)
+    scale_factors = np.array([2e-3, -1e-3, 5e-4])
+    measured = (1 + scale_factors) * np.asarray(clean.omega) + BIAS
+    fit = aj.fit_inertia(t, measured, tensor=True, rotor_momentum=samples, gyro_scale_factors=True)
     assert fit.converged and not fit.degenerate and fit.scale_observable
-    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 3e-10
+    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 2.7e-10
     np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
+    np.testing.assert_allclose(fit.gyro_scale_factors, scale_factors, atol=1e-8)  # measured 1.7e-10
+    assert fit.parameters[11:17] == ("bias_x", "bias_y", "bias_z", "scale_x", "scale_y", "scale_z")
 
 
 def torque_history(t):
