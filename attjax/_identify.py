@@ -11,9 +11,9 @@ physical body, so every iterate is one (flat bodies, ``s_i = 0``, are the limit 
 The rates ``omega0`` are free; the initial attitude (when quaternions are observed) is
 ``q0 = dq(delta) * q_ref``, a small body-frame rotation ``delta`` of a reference.
 
-Recovery. A fit that stops in a local minimum (residuals above twice the data's noise: near
-the separatrix, where the time spent by the unstable axis moves every later oscillation) is
-refitted by multiple shooting (``_Segments``) and then once more over the whole history.
+Recovery. A fit that stops in a local minimum (residuals significantly above the data's
+noise: near the separatrix, where the time spent by the unstable axis moves every later
+oscillation) is refitted by multiple shooting (``_Segments``) and then once more over the whole history.
 """
 
 import dataclasses
@@ -169,11 +169,12 @@ class _Segments:
         return jnp.ones((len(n_window), 3 * (self.n_segments * self.length + self.n_segments - 1)))
 
 
-def _recover(model, theta, t, omega, noise, first_window, max_iterations):
+def _recover(model, theta, t, data, noise, first_window, max_iterations):
     """Multiple shooting from the fitted ratios ``theta (B, 5)`` (segments of half the first
     horizon, an eighth of the rates' period: a quarter failed on the separatrix's side; at
-    most ``MAX_SEGMENTS``), then the whole history in one shot from its result: ``(theta,
-    iterations, converged, n_segments)``."""
+    most ``MAX_SEGMENTS``), then the whole history in one shot from its result, on the rate
+    fit's ``data``: ``(theta, iterations, converged, n_segments)``."""
+    omega = data[1]
     B, n_t = omega.shape[:2]
     length = max(-(-int(first_window) // 2), -(-n_t // MAX_SEGMENTS), 2)
     K = -(-n_t // length)
@@ -186,16 +187,12 @@ def _recover(model, theta, t, omega, noise, first_window, max_iterations):
     x = np.concatenate([theta[:, :2], starts.reshape(B, -1)], 1)
     rate_scale = np.sqrt(np.mean(omega**2, axis=(1, 2)))[:, None]
     x_scale = np.concatenate([np.ones((B, 2)), np.repeat(rate_scale, 3 * K, 1)], 1)
-    data = (padded.reshape(B, K, length, 3), present, 1 / noise, 1.0)
     iterations = np.zeros(B, int)
     for weight in CONTINUITY_WEIGHTS:
-        data = (*data[:3], weight)
-        x, more, _ = solve("lm", segments, x, x_scale, data, [np.full(B, n_t)], max_iterations, 0, 0)
+        shots = (padded.reshape(B, K, length, 3), present, 1 / noise, weight)
+        x, more, _ = solve("lm", segments, x, x_scale, shots, [np.full(B, n_t)], max_iterations, 0, 0)
         iterations += more
     one_shot = np.concatenate([x[:, :2], x[:, 2:5]], 1)
-    unit = (jnp.ones(B), jnp.ones(B))
-    q_ref = np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
-    data = (q_ref, omega, np.zeros((B, n_t, 4)), unit)
     one_shot, more, converged = solve(
         "lm", model, one_shot, x_scale[:, :5], data, [np.full(B, n_t)], max_iterations, 0, 0
     )
@@ -459,8 +456,9 @@ def fit_inertia(
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
         at = np.flatnonzero(suspect)
+        rate_data = (q_ref[at], omega[at], q[at], (jnp.ones(len(at)), jnp.ones(len(at))))
         retry, more, retry_converged, n_segments = _recover(
-            rate_model, theta[at, :5], t, omega[at], noise[at], windows[0][at].max(), max_iterations
+            rate_model, theta[at, :5], t, rate_data, noise[at], windows[0][at].max(), max_iterations
         )
         iterations[at] += more
         _, retry_rms = _noise(rate_model, retry, q_ref[at], omega[at], q[at], sigma, None, P, data_rms[at])
