@@ -41,7 +41,7 @@ from ._least_squares import (
 )
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
-from ._rotations import attitude_error, quaternion_multiply
+from ._rotations import attitude_error, quaternion_multiply, small_rotation
 from ._telemetry import fit_tensor, local_polynomial
 
 MIN_SAMPLES = 3
@@ -58,12 +58,6 @@ def u_to_ratios(u):
     sx, sy = jnp.exp(u[..., 0]), jnp.exp(u[..., 1])
     Ix = sy + 1
     return jnp.stack([(sx + 1) / Ix, (sx + sy) / Ix], -1)
-
-
-def _small_rotation(delta):
-    """Unit quaternion ``(delta/2, 1) / |.|``: a rotation by about ``|delta|`` rad."""
-    q = jnp.concatenate([0.5 * delta, jnp.ones_like(delta[..., :1])], -1)
-    return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
 
 
 # --- the model -----------------------------------------------------------------------
@@ -110,7 +104,7 @@ def _states(model, ratios, omega0, q0):
 
 def _natural(theta, q_ref):
     """``theta = (u1, u2, p0, q0, r0[, delta])`` -> ``(ratios, omega0, q0)``."""
-    q0 = q_ref if theta.shape[-1] == 5 else quaternion_multiply(_small_rotation(theta[:, 5:8]), q_ref)
+    q0 = q_ref if theta.shape[-1] == 5 else quaternion_multiply(small_rotation(theta[:, 5:8]), q_ref)
     return u_to_ratios(theta[:, :2]), theta[:, 2:5], q0
 
 
@@ -281,14 +275,22 @@ def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, uniform=True):
             f"t must be uniform (step {step:g}), but t[{i}] - t[{i - 1}] = {t[i] - t[i - 1]:g}; "
             "the tensor fit (tensor=True) takes any increasing times"
         )
-    omega = np.asarray(omega_obs)
-    if omega.ndim not in (2, 3) or omega.shape[-2:] != (len(t), 3):
-        raise ValueError(f"omega_obs must have shape ({len(t)}, 3) or (n, {len(t)}, 3), got {omega.shape}")
-    check_finite("omega_obs", omega)
+    if omega_obs is None and (q_obs is None or uniform):
+        raise ValueError("omega_obs is missing: fits from attitudes alone take tensor=True and q_obs")
+    if omega_obs is not None:
+        omega = np.asarray(omega_obs)
+        if omega.ndim not in (2, 3) or omega.shape[-2:] != (len(t), 3):
+            raise ValueError(
+                f"omega_obs must have shape ({len(t)}, 3) or (n, {len(t)}, 3), got {omega.shape}"
+            )
+        check_finite("omega_obs", omega)
     if q_obs is not None:
         q = np.asarray(q_obs)
-        if q.shape != omega.shape[:-1] + (4,):
-            raise ValueError(f"q_obs must have shape {omega.shape[:-1] + (4,)}, got {q.shape}")
+        shape = omega.shape[:-1] + (4,) if omega_obs is not None else None
+        if shape is None and (q.ndim not in (2, 3) or q.shape[-2:] != (len(t), 4)):
+            raise ValueError(f"q_obs must have shape ({len(t)}, 4) or (n, {len(t)}, 4), got {q.shape}")
+        if shape is not None and q.shape != shape:
+            raise ValueError(f"q_obs must have shape {shape}, got {q.shape}")
         check_finite("q_obs", q)
         check_unit_quaternions("q_obs", q)
     for name, value in (("sigma", sigma), ("sigma_attitude", sigma_attitude)):
@@ -359,8 +361,12 @@ def fit_inertia(
     scale factors ``s`` too (measured rates ``(1 + s) omega + bias``, per axis);
     ``loss="huber"`` uses Huber's loss (iteratively reweighted, the noise from the inliers)
     and reports the ``outliers``, samples beyond 4.5 standard deviations; a principal axis
-    whose angle error exceeds ``max_relative_error`` rad also makes the fit degenerate. Rates
-    only, with the RK4 model and Levenberg-Marquardt, for now.
+    whose angle error exceeds ``max_relative_error`` rad also makes the fit degenerate.
+    Attitudes ``q_obs`` may join the rates, or stand alone (``omega_obs=None``: star-tracker
+    quaternions with no gyro, so no bias); each group is weighted by its noise, given
+    (``sigma``, ``sigma_attitude``) or from its residuals, and the result adds ``q0`` (with
+    the errors of its rotation ``delta``). The tensor fit uses the RK4 model and
+    Levenberg-Marquardt.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
@@ -542,7 +548,7 @@ def _information(model, natural, q0, omega_obs, q_obs, weights):
     ``(Iy/Ix, Iz/Ix, p0, q0, r0[, delta])``, ``(B, P, P)``."""
 
     def whitened(nat):
-        q_start = quaternion_multiply(_small_rotation(nat[:, 5:8]), q0) if model.attitude else q0
+        q_start = quaternion_multiply(small_rotation(nat[:, 5:8]), q0) if model.attitude else q0
         return _residuals(model, nat[:, :2], nat[:, 2:5], q_start, omega_obs, q_obs, weights)
 
     _, J = jacobian(whitened, natural)
@@ -639,31 +645,40 @@ def _result(
 def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method, model,
                 substeps, ratios_guess, max_iterations, max_relative_error):  # fmt: skip
     """``fit_inertia(..., tensor=True)``: validated, fitted, wrapped as an ``InertiaFit``."""
-    unsupported = {"q_obs": q_obs, "sigma_attitude": sigma_attitude, "substeps": substeps,
-                   "ratios_guess": ratios_guess}  # fmt: skip
+    unsupported = {"substeps": substeps, "ratios_guess": ratios_guess}
     given = [name for name, value in unsupported.items() if value is not None]
     if method != "lm" or model != "rk4":
         given.append(f"method={method!r}" if method != "lm" else f"model={model!r}")
     if given:
-        raise ValueError(f"the tensor fit does not take {', '.join(given)} yet (rates, an RK4 model, LM)")
-    t, _ = _validate(t, omega_obs, None, sigma, None, uniform=False)
+        raise ValueError(f"the tensor fit does not take {', '.join(given)} yet (an RK4 model, LM)")
+    t, _ = _validate(t, omega_obs, q_obs, sigma, sigma_attitude, uniform=False)
     max_iterations = positive_int("max_iterations", max_iterations)
-    omega = np.asarray(omega_obs, float)
-    single = omega.ndim == 2
-    omega = omega[None] if single else omega
+    rates = omega_obs is not None
+    if not rates:
+        asked = {"gyro_bias": gyro_bias or None, "gyro_scale_factors": inputs["scale_factors"] or None,
+                 "sigma": sigma}  # fmt: skip
+        for name, value in asked.items():
+            if value is not None:
+                raise ValueError(f"{name} needs measured rates (omega_obs); this fit has attitudes only")
+    omega, q = (None if x is None else np.asarray(x, float) for x in (omega_obs, q_obs))
+    single = (omega if rates else q).ndim == 2
+    omega, q = (x[None] if single and x is not None else x for x in (omega, q))
+    n_bodies = (omega if rates else q).shape[0]
     rotor, torque = (
-        None if inputs[name] is None else _input_samples(name, inputs[name], omega.shape[0])
+        None if inputs[name] is None else _input_samples(name, inputs[name], n_bodies)
         for name in ("rotor_momentum", "torque")
     )
     fields = fit_tensor(
-        t, omega, sigma=sigma, rotor_momentum=rotor, gyro_bias=True if gyro_bias is None else bool(gyro_bias),
+        t, omega, sigma=sigma, rotor_momentum=rotor,
+        gyro_bias=rates if gyro_bias is None else bool(gyro_bias),
         max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
         disturbance=inputs["disturbance"], huber=inputs["huber"], scale_factors=inputs["scale_factors"],
+        q_obs=q, sigma_attitude=sigma_attitude,
     )  # fmt: skip
     pick = (lambda x: x[0]) if single else (lambda x: x)
     shared = ("parameters", "scale_observable")
     fields = {k: v if k in shared or v is None else pick(v) for k, v in fields.items()}
-    return InertiaFit(q0=None, sigma_attitude=None, attitude_rms=None, **fields)
+    return InertiaFit(**(dict(q0=None, sigma_attitude=None, attitude_rms=None) | fields))
 
 
 _SAMPLES = {"rotor_momentum": ("t_h", "h", "momenta"), "torque": ("t_tau", "tau", "torques")}

@@ -107,8 +107,8 @@ def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
 
 def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None):
     """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn (``method`` "lm" or
-    "adam"). A body whose current fit already explains the whole history (rms within 1.5x of
-    ``noise``, the data's own) skips to the last horizon."""
+    "adam"). A body whose current fit already explains the whole history (the residuals' rms
+    within 1.5x of ``noise``, the data's own in the residuals' units) skips to the last horizon."""
     data = jax.tree_util.tree_map(jnp.asarray, data)
     theta = jnp.asarray(theta)
     scale = jnp.asarray(scale)
@@ -121,7 +121,8 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         last = stage == len(windows) - 1
         if noise is not None and not last:
             full = np.asarray(total_cost(model, theta, data, np.full(B, n_t)))
-            explained = np.sqrt(2 * full / (3 * n_t)) <= 1.5 * noise
+            m = np.asarray(model.mask(jnp.full(B, n_t))).sum(axis=1)
+            explained = np.sqrt(2 * full / m) <= 1.5 * noise
             windows[stage:, explained] = n_t
         if not last and (windows[stage] == n_t).all():
             continue  # every body is on the whole history: only the last pass is needed

@@ -182,6 +182,13 @@ def rotate_components(q, v):
     return tuple(x - q4 * a + b for x, a, b in zip(v, w, ew, strict=True))
 
 
+def small_rotation(delta):
+    """Unit quaternion ``(delta/2, 1) / |.|``: a rotation by about ``|delta|`` rad (the inverse of
+    ``attitude_error`` to first order)."""
+    q = jnp.concatenate([0.5 * delta, jnp.ones_like(delta[..., :1])], -1)
+    return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+
+
 def attitude_error(q_model, q_obs):
     """Small-angle rotation (rad, body frame) from ``q_obs`` to ``q_model``, ``(..., 3)``."""
     conj = q_obs * jnp.array([-1.0, -1.0, -1.0, 1.0], q_obs.dtype)

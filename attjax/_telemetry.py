@@ -18,6 +18,7 @@ rates (any spacing: ``local_polynomial``). Levenberg-Marquardt then fits the RK4
 import dataclasses
 import functools
 import itertools
+import typing
 
 import jax
 import jax.numpy as jnp
@@ -36,7 +37,7 @@ from ._least_squares import (
 )
 from ._pytree import unchecked
 from ._quaternion import QuaternionState
-from ._rotations import attitude_error
+from ._rotations import attitude_error, quaternion_multiply, small_rotation
 from ._spline import CubicSpline, spline_second_derivatives
 from ._state import from_rows
 from ._tensor import InertiaTensor, principal_axes
@@ -181,17 +182,36 @@ def tensor_components(J):
 
 
 # --- the model --------------------------------------------------------------------
+class TensorData(typing.NamedTuple):
+    """What a tensor fit's residuals take besides the parameters (a pytree: what varies between
+    fits of one layout). ``omega`` the measured rates ``(B, n_t, 3)`` and ``weights`` theirs
+    (Huber's over the noise), or ``None`` for attitudes only; ``grid`` the model's blocks
+    ``(starts, ends)``; ``rotor`` and ``torque`` the splines ``(t_k, values, M)`` of the rotor
+    momentum and the known torque, or ``None``; with attitudes, ``q_ref`` ``(B, 4)`` (the first
+    measured one, which ``delta`` turns into ``q0``), ``q_obs`` ``(B, n_t, 4)`` and
+    ``q_weights`` ``(B, n_t, 3)``."""
+
+    omega: object
+    weights: object
+    grid: tuple
+    rotor: object = None
+    torque: object = None
+    q_ref: object = None
+    q_obs: object = None
+    q_weights: object = None
+
+
 @dataclasses.dataclass(frozen=True)
 class TensorModel:
     """The forward model of a tensor fit: its static layout (``n_t`` samples, blocks of
-    ``every`` steps ending at the samples ``index``, see ``propagate``'s ``times``).
+    ``every`` steps ending at the samples ``index``, see ``propagate``'s ``times``), and what
+    is measured (``rates``, ``attitude``) and fitted.
 
-    ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0``, with ``bias`` the
-    gyro bias (the measured rates are ``omega(t) + bias``) and with ``disturbance`` a constant
-    body torque. ``data`` is ``(omega_obs, weights, grid, rotor, torque)``: the rates ``(B, n_t,
-    3)``, their weights (``1 / sigma``, times Huber's, ``(B, n_t, 3)``), the blocks ``(starts,
-    ends)``, and the splines ``(t_k, values, M)`` of the rotor momentum and of the known
-    torque, or ``None``."""
+    ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0``, then the 3-vectors
+    of ``extras``: with attitudes ``delta`` (``q0 = small_rotation(delta) * q_ref``), with
+    ``bias`` the gyro bias, with ``scale_factors`` the gyro's (the measured rates are ``(1 +
+    scale) omega(t) + bias``) and with ``disturbance`` a constant body torque; ``data`` a
+    ``TensorData``."""
 
     n_t: int
     n_tensor: int
@@ -200,48 +220,60 @@ class TensorModel:
     index: tuple
     disturbance: bool = False
     scale_factors: bool = False
+    rates: bool = True
+    attitude: bool = False
 
     @property
     def extras(self):
         """The fitted 3-vectors after ``omega0``, in ``theta``'s order."""
-        fitted = (("bias", self.bias), ("scale", self.scale_factors), ("torque", self.disturbance))
+        fitted = (("delta", self.attitude), ("bias", self.bias), ("scale", self.scale_factors),
+                  ("torque", self.disturbance))  # fmt: skip
         return tuple(name for name, on in fitted if on)
 
     def parts(self, theta):
-        """``(J, omega0, bias, scale, disturbance)``, the last three zero when not fitted."""
+        """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale`` and
+        ``torque`` to ``(B, 3)``, zero when not fitted."""
         J = theta_to_tensor(theta[:, : self.n_tensor])
         omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
         at = {name: self.n_tensor + 3 * (k + 1) for k, name in enumerate(self.extras)}
-        bias, scale, d = (
-            theta[:, at[name] : at[name] + 3] if name in at else jnp.zeros_like(omega0)
-            for name in ("bias", "scale", "torque")
-        )
-        return J, omega0, bias, scale, d
+        vectors = {
+            name: theta[:, at[name] : at[name] + 3] if name in at else jnp.zeros_like(omega0)
+            for name in ("delta", "bias", "scale", "torque")
+        }
+        return J, omega0, vectors
 
-    def rates(self, theta, data):
-        """The model's measured rates ``(B, n_t, 3)``: ``(1 + scale) omega(t) + bias``."""
-        _, _, grid, rotor_spline, torque_spline = data
-        J, omega0, bias, scale, d = self.parts(theta)
-        identity = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
-        state0 = unchecked(QuaternionState, omega=omega0, q=identity)
-        rotor = None if rotor_spline is None else CubicSpline(*rotor_spline)
+    def misfits(self, theta, data):
+        """The model's measurements minus the data, unweighted, ``(B, n_t, 3)`` per group: the
+        rates ``(1 + scale) omega(t) + bias``, then the attitude errors (rad)."""
+        J, omega0, v = self.parts(theta)
+        q0 = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
+        if self.attitude:
+            q0 = quaternion_multiply(small_rotation(v["delta"]), data.q_ref)
+        state0 = unchecked(QuaternionState, omega=omega0, q=q0)
+        rotor = None if data.rotor is None else CubicSpline(*data.rotor)
         terms = []
-        if torque_spline is not None:
-            terms.append(unchecked(TorqueHistory, **dict(zip(_SPLINE, torque_spline, strict=True))))
-        terms += [unchecked(ConstantTorque, body=d, inertial=None)] if self.disturbance else []
+        if data.torque is not None:
+            terms.append(unchecked(TorqueHistory, **dict(zip(_SPLINE, data.torque, strict=True))))
+        terms += [unchecked(ConstantTorque, body=v["torque"], inertial=None)] if self.disturbance else []
         torque = sum_of(terms) if terms else None
         dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
-        ys, _ = on_grid(state0, dynamics, grid, self.every, self.index, (len(theta),))
-        omega = from_rows(ys, (len(theta),), time_axis=True).omega
-        return (1 + scale[:, None, :]) * omega + bias[:, None, :]
+        ys, _ = on_grid(state0, dynamics, data.grid, self.every, self.index, (len(theta),))
+        states = from_rows(ys, (len(theta),), time_axis=True)
+        groups = []
+        if self.rates:
+            groups.append((1 + v["scale"][:, None, :]) * states.omega + v["bias"][:, None, :] - data.omega)
+        if self.attitude:
+            groups.append(attitude_error(states.q, data.q_obs))
+        return groups
 
     def residuals(self, theta, data):
-        """Rate residuals over their noise, ``(B, n_t * 3)``."""
-        omega_obs, weights = data[:2]
-        return ((self.rates(theta, data) - omega_obs) * weights).reshape(len(theta), -1)
+        """The misfits over their noise, ``(B, n_t * 3)`` per group, concatenated."""
+        weights = [w for w in (data.weights, data.q_weights) if w is not None]
+        groups = zip(self.misfits(theta, data), weights, strict=True)
+        return jnp.concatenate([(r * w).reshape(len(theta), -1) for r, w in groups], -1)
 
     def mask(self, n_window):
-        return window_mask(self.n_t, 3, n_window)
+        return window_mask(self.n_t, 3 * (self.rates + self.attitude), n_window)
 
 
 # --- the fit ----------------------------------------------------------------------
@@ -268,13 +300,55 @@ def huber_weights(r, sigma):
         return np.minimum(1.0, HUBER * sigma[:, None, None] / np.abs(r))
 
 
+ATTITUDE_NOISE = 4 / np.sqrt(3)  # attitude noise (rad per axis) over its quaternion components
+
+
+def continuous_signs(q):
+    """Quaternions ``(..., n, 4)`` with each sign chosen to follow its predecessor's (``q`` and
+    ``-q`` are one attitude), for local fits across the samples."""
+    q = np.array(q, float)
+    flips = np.cumsum(np.sum(q[..., 1:, :] * q[..., :-1, :], -1) < 0, axis=-1) % 2
+    q[..., 1:, :] *= np.where(flips, -1.0, 1.0)[..., None]
+    return q
+
+
+def rates_of_attitudes(q, q_dot):
+    """Body rates ``2 vec(q' q*) / |q|^2`` ``(..., 3)`` of (smoothed) quaternions and their
+    derivatives ``(..., 4)``."""
+    conj = q * np.array([-1.0, -1.0, -1.0, 1.0])
+    product = np.asarray(quaternion_multiply(jnp.asarray(q_dot), jnp.asarray(conj)))
+    return 2 * product[..., :3] / np.sum(q**2, -1, keepdims=True)
+
+
+def _local_fit(t, y, window, robust):
+    """``(smooth, slope, noise, far)`` of local cubic fits to ``y`` ``(n, m)``, the noise from
+    their residuals (corrected for the leverage); with ``robust`` the samples beyond ``OUTLIER``
+    robust spreads (``far``) are replaced by the first fit's values and fitted again."""
+    smooth, slope, leverage = local_polynomial(t, y, window)
+    far = np.zeros(y.shape, bool)
+    if robust:
+        spread = robust_sigma((y - smooth)[None])[0] / np.sqrt(1 - np.mean(leverage))
+        far = np.abs(y - smooth) > OUTLIER * spread
+        smooth, slope, leverage = local_polynomial(t, np.where(far, smooth, y), window)
+    noise = np.sqrt(np.mean((y - smooth)[~far] ** 2) / (1 - np.mean(leverage)))
+    return smooth, slope, noise, far
+
+
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
-               torque=None, disturbance=False, huber=False, scale_factors=False):  # fmt: skip
+               torque=None, disturbance=False, huber=False, scale_factors=False, q_obs=None,
+               sigma_attitude=None):  # fmt: skip
     """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
-    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)``, and rotor and torque samples ``(t_k,
-    y_k)`` or ``None``; ``disturbance`` fits a constant body torque too, ``scale_factors`` the
-    gyro's, and ``huber`` uses Huber's loss (iteratively reweighted), reporting the outliers."""
-    B, n_t = omega.shape[:2]
+    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and/or attitudes ``q_obs`` ``(B, n_t,
+    4)`` (one may be ``None``), and rotor and torque samples ``(t_k, y_k)`` or ``None``;
+    ``disturbance`` fits a constant body torque too, ``scale_factors`` the gyro's, and
+    ``huber`` uses Huber's loss (iteratively reweighted), reporting the outliers.
+
+    Each group of measurements (rates, attitudes) is weighted by its noise: the given one, or
+    first the local fits' and then the residuals' own. Attitudes alone give the rates of the
+    start as ``rates_of_attitudes`` of their local fits."""
+    rates, attitude = omega is not None, q_obs is not None
+    groups = ("rates",) * rates + ("attitude",) * attitude
+    B, n_t = (omega if rates else q_obs).shape[:2]
     scale_observable = rotor_momentum is not None or torque is not None
     spline = torque_spline = None
     h = h_dot = tau = np.zeros((B, n_t, 3))
@@ -284,94 +358,153 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     if torque is not None:
         torque_spline = (*torque, spline_second_derivatives(*torque))
         tau = _at_samples(torque_spline, t, (B, n_t, 3))[0]
-    starts, noise, period = [], np.empty(B), np.empty(B)
-    weights = np.ones((B, n_t, 3))
+    if attitude:
+        q_obs = continuous_signs(q_obs)
+    n_tensor = 6 if scale_observable else 5
+    layout = TensorModel(n_t, n_tensor, bool(gyro_bias), 1, (), disturbance, scale_factors, rates, attitude)
+    seen = np.empty((B, n_t, 3))  # the rates: measured, or of the attitudes' local fits
+    noise, rate_noise, period = np.empty((len(groups), B)), np.empty(B), np.empty(B)
+    robust = np.ones((len(groups), B, n_t, 3))  # Huber's weights, per group
+    starts = []
     for b in range(B):
-        period[b] = fastest_period(t, omega[b])
-        window = smoothing_window(t, period[b])
-        smooth, slope, leverage = local_polynomial(t, omega[b], window)
-        if huber:  # the local fits again, with the samples far off the first ones replaced
-            spread = robust_sigma((omega[b] - smooth)[None])[0] / np.sqrt(1 - np.mean(leverage))
-            far = np.abs(omega[b] - smooth) > OUTLIER * spread
-            weights[b][far] = 0.0
-            smooth, slope, leverage = local_polynomial(t, np.where(far, smooth, omega[b]), window)
-        residual = (omega[b] - smooth)[weights[b] > 0]
-        noise[b] = np.sqrt(np.mean(residual**2) / (1 - np.mean(leverage)))
+        if attitude:
+            q_window = smoothing_window(t, fastest_period(t, q_obs[b]))
+            q_smooth, q_dot, q_noise, far = _local_fit(t, q_obs[b], q_window, huber)
+            noise[-1, b] = ATTITUDE_NOISE * q_noise
+            robust[-1, b][far.any(-1)] = 0.0
+        seen[b] = omega[b] if rates else rates_of_attitudes(q_smooth, q_dot)
+        period[b] = fastest_period(t, seen[b])
+        smooth, slope, rate_noise[b], far = _local_fit(t, seen[b], smoothing_window(t, period[b]), huber)
+        if rates:
+            noise[0, b] = rate_noise[b]
+            robust[0, b][far] = 0.0
         known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
         known |= dict(tau=tau[b]) if torque is not None else {}
         j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=disturbance)
         J0 = nearest_physical(j)
         d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
-        parts = [tensor_to_theta(J0, scale_observable), smooth[0]] + ([np.zeros(3)] if gyro_bias else [])
-        parts += [np.zeros(3)] if scale_factors else []
-        starts.append(np.concatenate(parts + ([d] if disturbance else [])))
+        vectors = dict(delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d)
+        starts.append(np.concatenate([tensor_to_theta(J0, scale_observable), smooth[0]]
+                                     + [vectors[name] for name in layout.extras]))  # fmt: skip
     theta = np.stack(starts)
-    n_tensor = 6 if scale_observable else 5
-    data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))
+    data_rms = np.sqrt(np.mean(seen**2, axis=(1, 2)))
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)
     # the parameters' scales: 1 for L's log diagonal, L's own size for its other entries, the
-    # rates' for omega0 and the bias
+    # rates' for omega0 and the bias, 1 for the attitude's rotation and the scale factors, the
+    # gyroscopic torque tr(J) |omega|^2 for the disturbance
     logs = np.concatenate([np.zeros((B, 1)), theta[:, :2]], 1) if n_tensor == 5 else theta[:, :3]
     scale = np.ones(theta.shape)
     scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
-    scale[:, n_tensor:] = rate_scale[:, None]
-    if scale_factors:  # dimensionless
-        at = n_tensor + 3 + 3 * bool(gyro_bias)
-        scale[:, at : at + 3] = 1.0
-    if disturbance:  # a torque's scale: the gyroscopic one, tr(J) |omega|^2
-        trace = np.trace(np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor]))), axis1=1, axis2=2)
-        scale[:, -3:] = (trace * rate_scale**2)[:, None]
+    scale[:, n_tensor : n_tensor + 3] = rate_scale[:, None]
+    trace = np.trace(np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor]))), axis1=1, axis2=2)
+    unit = dict(delta=1.0, bias=rate_scale[:, None], scale=1.0, torque=(trace * rate_scale**2)[:, None])
+    for k, name in enumerate(layout.extras):
+        scale[:, n_tensor + 3 * (k + 1) : n_tensor + 3 * (k + 2)] = unit[name]
+
     span = t[-1] - t[0]
+    per_span = np.array([1.0 if g == "rates" else span for g in groups])[:, None]
+
+    def rate_equivalent(x):
+        """The most demanding of the groups' accuracies ``(G, B)``, in rates (attitudes over the span)."""
+        return (x / per_span).min(axis=0)
+
+    given = [sigma if g == "rates" else sigma_attitude for g in groups]
+    floor = np.stack([1e-9 * data_rms if g == "rates" else np.full(B, 1e-9) for g in groups])
+    sigmas = np.stack([noise[k] if s is None else np.broadcast_to(np.asarray(s, float), (B,))
+                       for k, s in enumerate(given)])  # fmt: skip
+    accuracy = rate_equivalent(sigmas)
+    sigmas = np.maximum(sigmas, 1e-6 * floor)  # the weights of the first fits (never infinite)
     windows = windows_of(n_t, span / (n_t - 1), period)
-    accuracy = noise if sigma is None else np.broadcast_to(np.asarray(sigma, float), (B,))
     iterations, step = 0, np.inf
+
+    def weighted(data, weights):
+        return data._replace(
+            weights=weights[0] if rates else None, q_weights=weights[-1] if attitude else None
+        )
+
+    def refit(model, theta, data, windows):
+        theta, more, converged = solve(
+            "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B)
+        )
+        r = np.stack([np.asarray(x) for x in _misfits(model, jnp.asarray(theta), data)])
+        return theta, more, converged, r
+
+    def residual_rms(r):
+        inlier = (robust > 0.3) if huber else np.ones(r.shape, bool)  # beyond OUTLIER / HUBER sigmas
+        return np.sqrt(np.sum(np.where(inlier, r, 0) ** 2, axis=(2, 3)) / np.sum(inlier, axis=(2, 3)))
+
     # The model's step is set by the noise. Residuals far below the noise estimate (data
     # without noise, where the local fits see only their own misfit) refine it once, from the
     # fit's own residuals.
     for refine in (False, True):
-        step, previous = min(model_step(omega, span, accuracy), span), step
+        step, previous = min(model_step(seen, span, accuracy), span), step
         if refine and step >= previous:
             break
         every, block_starts, block_ends, index = time_blocks(t, float(step))
-        model = TensorModel(n_t, n_tensor, bool(gyro_bias), every, tuple(int(i) for i in index), disturbance,
-                            scale_factors)  # fmt: skip
-        data = (omega, weights, (block_starts, block_ends), spline, torque_spline)
-        theta, more, converged = solve("lm", model, theta, scale, data, windows, max_iterations, 0, 0, noise)
+        model = dataclasses.replace(layout, every=every, index=tuple(int(i) for i in index))
+        data = TensorData(omega, None, (block_starts, block_ends), spline, torque_spline,
+                          q_obs[:, 0] if attitude else None, q_obs)  # fmt: skip
+        data = weighted(data, robust / sigmas[..., None, None])
+        theta, more, converged, r = refit(model, theta, data, windows)
         iterations = iterations + more
         for _ in range(ROBUST_PASSES if huber else 0):  # iteratively reweighted least squares
-            r = np.asarray(_model_rates(model, jnp.asarray(theta), data)) - omega
-            weights = huber_weights(r, robust_sigma(r))
-            data = (omega, weights, *data[2:])
-            last = windows[-1:]
-            theta, more, converged = solve("lm", model, theta, scale, data, last, max_iterations, 0, 0)
+            spread = np.maximum(np.stack([robust_sigma(x) for x in r]), 1e-6 * floor)
+            robust = np.stack([huber_weights(x, s) for x, s in zip(r, spread, strict=True)])
+            data = weighted(data, robust / spread[..., None, None])
+            theta, more, converged, r = refit(model, theta, data, windows[-1:])
             iterations = iterations + more
-        r = np.asarray(_model_rates(model, jnp.asarray(theta), data)) - omega
-        inlier = (weights > 0.3) if huber else np.ones(r.shape, bool)  # beyond OUTLIER / HUBER sigmas
-        rms = np.sqrt(np.sum(np.where(inlier, r, 0) ** 2, axis=(1, 2)) / np.sum(inlier, axis=(1, 2)))
-        if sigma is not None or (rms >= 0.1 * accuracy).any():
+        rms = residual_rms(r)
+        if all(s is not None for s in given) or (rate_equivalent(rms) >= 0.1 * accuracy).any():
             break
-        accuracy, windows = rms, windows[-1:]
-    dof = max(3 * n_t - theta.shape[1], 1) / (3 * n_t)
-    floor = 1e-9 * data_rms
-    if sigma is not None:
-        sigmas = np.broadcast_to(np.asarray(sigma, float), (B,))
+        accuracy, windows = rate_equivalent(rms), windows[-1:]
+    m = 3 * n_t * len(groups)
+    dof = max(m - theta.shape[1], 1) / m
+
+    def noise_of(rms):
+        """The groups' noise: the given one, or the residuals' (with Huber's loss, the inliers')."""
+        return np.stack([np.maximum(rms[k] / np.sqrt(dof), floor[k]) if s is None
+                         else np.broadcast_to(np.asarray(s, float), (B,))
+                         for k, s in enumerate(given)])  # fmt: skip
+
+    sigmas = noise_of(rms)
+    if len(groups) == 2 and None in given:  # again, each group weighted by its own noise
+        if huber:
+            robust = np.stack([huber_weights(x, s) for x, s in zip(r, sigmas, strict=True)])
+        theta, more, converged, r = refit(
+            model, theta, weighted(data, robust / sigmas[..., None, None]), windows[-1:]
+        )
+        iterations = iterations + more
+        rms = residual_rms(r)
+        sigmas = noise_of(rms)
+    if huber:
+        robust = np.stack([huber_weights(x, s) for x, s in zip(r, sigmas, strict=True)])
+    data = weighted(data, robust / sigmas[..., None, None])
+    fit = dict(iterations=iterations, scale_observable=scale_observable)
+    fit |= dict(residual_rms=rms[0], sigma=sigmas[0]) if rates else dict(residual_rms=None, sigma=None)
+    fit |= dict(attitude_rms=rms[-1], sigma_attitude=sigmas[-1]) if attitude else {}
+    if huber:
+        fit["outliers"] = (np.abs(r) > OUTLIER * sigmas[..., None, None]).any(axis=(0, -1))
+    noise = np.maximum(noise, floor)
+    units = {"rates": "rad/s", "attitude": "rad"}
+    unexplained = [
+        next((f"the fit does not explain the data: {'' if g == 'rates' else 'attitude '}residual rms "
+              f"{rms[k, b]:.3g} {units[g]} against a noise of {noise[k, b]:.3g} {units[g]} (a local minimum)"
+              for k, g in enumerate(groups) if rms[k, b] > 2 * noise[k, b]), "")
+        for b in range(B)
+    ]  # fmt: skip
+    verdict = dict(seen=seen, rate_noise=np.maximum(rate_noise, 1e-9 * data_rms), unexplained=unexplained,
+                   period=period, t=t, max_relative_error=max_relative_error)  # fmt: skip
+    fit |= _uncertainty(model, theta, scale, data, converged, **verdict)
+    if attitude:
+        fit["q0"] = np.asarray(quaternion_multiply(small_rotation(jnp.asarray(fit.pop("delta"))), data.q_ref))
     else:
-        sigmas = np.maximum(rms / np.sqrt(dof), floor)  # with Huber's loss, of the inliers
-    if huber:
-        weights = huber_weights(r, sigmas)
-    data = (omega, weights / sigmas[:, None, None], *data[2:])
-    fit = dict(residual_rms=rms, sigma=sigmas, iterations=iterations, scale_observable=scale_observable)
-    if huber:
-        fit["outliers"] = np.abs(r).max(axis=-1) > OUTLIER * sigmas[:, None]
-    verdict = dict(
-        rms=rms, noise=np.maximum(noise, floor), period=period, t=t, max_relative_error=max_relative_error
-    )
-    return fit | _uncertainty(model, theta, scale, data, converged, **verdict)
+        fit.pop("delta")
+    return fit
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def _model_rates(model, theta, data):
-    return model.rates(theta, data)
+def _misfits(model, theta, data):
+    return model.misfits(theta, data)
 
 
 @functools.partial(jax.jit, static_argnums=0)
@@ -393,19 +526,20 @@ def _derived(model, theta):
 
     The moments are the eigenvalues, in ``principal_axes``' labelling: their derivative stays
     finite where two are equal (an axisymmetric body), while the frame's does not."""
-    J, omega0, bias, scale, d = model.parts(theta[None])
+    J, omega0, vectors = model.parts(theta[None])
     principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0]))
     rank = jnp.argsort(jnp.argsort(principal.moments))
     moments = jnp.linalg.eigvalsh(J[0])[rank]
     parts = [moments[1:] / moments[0], tensor_components(J[0]), omega0[0]]
-    parts += [{"bias": bias, "scale": scale, "torque": d}[name][0] for name in model.extras]
+    parts += [vectors[name][0] for name in model.extras]
     return jnp.concatenate(parts + [moments]), q_axes
 
 
-def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t, max_relative_error):
-    """The fit's estimates with their covariance (linear propagation), and the verdict: a fit
-    explains the data when its residuals are within twice the ``noise`` they show by
-    themselves (the local fits' own, floored at the model's accuracy)."""
+def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unexplained, period, t,
+                 max_relative_error):  # fmt: skip
+    """The fit's estimates with their covariance (linear propagation), and the verdict on the
+    rates ``seen`` (measured, or of the attitudes) with their noise; ``unexplained`` says, per
+    body, how the fit does not explain the data (``""`` when it does)."""
     F = gauss_newton_information(model, theta, data)
     natural, q_axes, G = (np.asarray(x) for x in _linearised(model, jnp.asarray(theta)))
     C = covariance_from_information(F, scale)  # in the parameters' scales: rank by their units
@@ -419,13 +553,12 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
     identifiable = np.isfinite(ratio_errors) & (ratio_errors < max_relative_error * np.abs(ratios))
     axes_known = np.isfinite(axis_errors) & (axis_errors < max_relative_error)
     degenerate = ~identifiable.all(axis=1) | ~axes_known.all(axis=1)
-    omega = data[0]
-    explains = rms <= 2 * noise
+    explains = np.array([not text for text in unexplained])
     moment_errors = errors[:, n_natural : n_natural + 3]
     messages = tuple(
         _verdict(
-            omega[b],
-            noise[b],
+            seen[b],
+            rate_noise[b],
             ratios[b],
             ratio_errors[b],
             identifiable[b],
@@ -433,8 +566,7 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
             moment_errors[b],
             axis_errors[b],
             axes_known[b],
-            explains[b],
-            rms[b],
+            unexplained[b],
             period[b],
             t,
         )  # fmt: skip
@@ -470,6 +602,7 @@ def _uncertainty(model, theta, scale, data, converged, *, rms, noise, period, t,
         gyro_scale_factor_errors=extra("scale", errors),
         disturbance_torque=extra("torque", natural),
         disturbance_torque_errors=extra("torque", errors),
+        delta=extra("delta", natural),
     )
 
 
@@ -477,7 +610,7 @@ AXISYMMETRY = 1e-6  # two principal moments closer than this (relative), or than
 
 
 def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_errors, axis_errors,
-             axes_known, explains, rms, period, t):  # fmt: skip
+             axes_known, unexplained, period, t):  # fmt: skip
     """Why one tensor fit is degenerate or does not explain the data (``""`` when it does)."""
     constant = np.abs(omega - omega.mean(axis=0)).max() <= 5 * noise
     relative = ratio_errors / np.abs(ratios)
@@ -501,9 +634,4 @@ def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_e
         lost = " and ".join("xyz"[i] for i in np.flatnonzero(~axes_known))
         worst = np.nanmax(np.where(axes_known, 0, axis_errors))
         return f"the principal frame is not determined about its {lost} axis (standard error {worst:.2g} rad)"
-    if not explains:
-        return (
-            f"the fit does not explain the data: residual rms {rms:.3g} rad/s against a noise of "
-            f"{noise:.3g} rad/s (a local minimum)"
-        )
-    return ""
+    return unexplained

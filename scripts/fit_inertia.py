@@ -4,15 +4,15 @@ tensor in the gyro frame (--tensor).
     python scripts/fit_inertia.py DATA.csv [--sigma 1e-5] [--plot fit.png]
     python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--scale-factors] [--disturbance] [--huber]
 
-DATA.csv has a header and the columns t,p,q,r (s, rad/s), optionally q1,q2,q3,q4
-(scalar-last attitude quaternions; ratio fits), h1,h2,h3 (the wheels' momentum in body
-axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); the last two imply --tensor. A
-ratio fit needs a uniform t; the tensor fit takes any increasing t, gaps included, and
-estimates a gyro bias (and, with --scale-factors, the gyro's scale factors; with
---disturbance, an unknown constant body torque; with --huber, it uses Huber's loss and
-lists the outliers). Prints
-the estimates with their standard errors and writes a figure of the fit against the data
-with residuals (and, for a tensor, one of the principal axes in the body frame). With
+DATA.csv has a header and the columns t,p,q,r (s, rad/s) and/or q1,q2,q3,q4 (scalar-last
+attitude quaternions, inertial to body), optionally h1,h2,h3 (the wheels' momentum in body
+axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); attitudes without rates, wheels
+and torques imply --tensor. A ratio fit needs a uniform t; the tensor fit takes any
+increasing t, gaps included, and estimates a gyro bias when there are rates (and, with
+--scale-factors, the gyro's scale factors; with --disturbance, an unknown constant body
+torque; with --huber, it uses Huber's loss and lists the outliers). Prints the estimates
+with their standard errors and writes a figure of the fit against the data with residuals
+(and, for a tensor, one of the principal axes in the body frame). With
 neither wheels nor known torques only the ratios (the tensor's shape) are identifiable:
 scaling the inertia changes nothing observable.
 """
@@ -26,10 +26,12 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import attjax as aj  # noqa: E402
 from attjax._identify import uniform_grid_problem  # noqa: E402
+from attjax._rotations import attitude_error  # noqa: E402
 
 RATE_COLUMNS = ("t", "p", "q", "r")
 QUATERNION_COLUMNS = ("q1", "q2", "q3", "q4")
@@ -53,20 +55,26 @@ def read_history(path, uniform=True):
     with handle:
         reader = csv.reader(handle)
         header = [h.strip() for h in next(reader, [])]
-        missing = [c for c in RATE_COLUMNS if c not in header]
+        required = RATE_COLUMNS if not set(QUATERNION_COLUMNS) <= set(header) else ("t",)
+        missing = [c for c in required if c not in header]
         if missing:
             raise DataError(
                 f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header) or 'empty'})"
             )
         optional = {}
-        groups = {"quaternion": QUATERNION_COLUMNS, "rotor momentum": ROTOR_COLUMNS, "torque": TORQUE_COLUMNS}
+        groups = {
+            "rate": RATE_COLUMNS[1:],
+            "quaternion": QUATERNION_COLUMNS,
+            "rotor momentum": ROTOR_COLUMNS,
+            "torque": TORQUE_COLUMNS,
+        }
         for name, group in groups.items():
             present = [c for c in group if c in header]
             if present and len(present) < len(group):
                 absent = [c for c in group if c not in header]
                 raise DataError(f"{path}: {name} columns are incomplete: missing {', '.join(absent)}")
             optional[name] = bool(present)
-        columns = RATE_COLUMNS + sum((groups[name] for name in groups if optional[name]), ())
+        columns = ("t",) + sum((groups[name] for name in groups if optional[name]), ())
         index = [header.index(c) for c in columns]
         rows = []
         for line, row in enumerate(reader, start=2):
@@ -92,14 +100,14 @@ def read_history(path, uniform=True):
     problem, i, step = uniform_grid_problem(t)
     if problem == "order":
         raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
-    known_inputs = optional["rotor momentum"] or optional["torque"]
+    known_inputs = optional["rotor momentum"] or optional["torque"] or not optional["rate"]
     if problem == "spacing" and uniform and not known_inputs:
         gap = t[i] - t[i - 1]
         raise DataError(
             f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s "
             "(--tensor fits any increasing times)"
         )
-    parts, at = {}, 4
+    parts, at = {}, 1
     for name in groups:
         parts[name] = data[:, at : at + len(groups[name])] if optional[name] else None
         at += len(groups[name]) if optional[name] else 0
@@ -110,7 +118,7 @@ def read_history(path, uniform=True):
         if bad.any():
             k = int(np.argmax(bad))
             raise DataError(f"{path}, line {lines[k]}: quaternion norm {norm[k]:.9g} is not 1")
-    return t, data[:, 1:4], q, parts["rotor momentum"], parts["torque"]
+    return t, parts["rate"], q, parts["rotor momentum"], parts["torque"]
 
 
 def report(fit):
@@ -129,16 +137,30 @@ def report(fit):
         lines.append(
             f"  attitude quaternion at t0 = {np.array2string(fit.q0, precision=8)} (errors {errors} rad)"
         )
-    lines.append(
-        f"  residual rms {fit.residual_rms:.3g} rad/s (noise sigma {fit.sigma:.3g})"
-        + ("" if fit.attitude_rms is None else f", attitude {fit.attitude_rms:.3g} rad")
-        + f"; {fit.iterations} iterations, {'converged' if fit.converged else 'NOT converged'}"
-    )
+    lines.append(f"  {residuals(fit)}; {fit.iterations} iterations, {verdict(fit)}")
     if fit.recovered:
         lines.append("  the first fit stopped in a local minimum; multiple shooting found this one")
     if fit.message:
         lines.append(f"  {'DEGENERATE' if fit.degenerate else 'WARNING'}: {fit.message}")
     return "\n".join(lines)
+
+
+def verdict(fit):
+    return "converged" if fit.converged else "NOT converged"
+
+
+def residuals(fit):
+    """The residuals' rms and the noise, of the rates and of the attitudes."""
+    parts = (
+        []
+        if fit.residual_rms is None
+        else [f"rate residual rms {fit.residual_rms:.3g} rad/s (noise sigma {fit.sigma:.3g})"]
+    )
+    if fit.attitude_rms is not None:
+        parts.append(
+            f"attitude residual rms {fit.attitude_rms:.3g} rad (noise sigma {fit.sigma_attitude:.3g})"
+        )
+    return ", ".join(parts)
 
 
 def tensor_report(fit):
@@ -176,10 +198,13 @@ def tensor_report(fit):
                 f"  disturbance torque {name} = {fit.disturbance_torque[k]:.4g} "
                 f"+- {fit.disturbance_torque_errors[k]:.2g} {unit}"
             )
-    lines.append(
-        f"  residual rms {fit.residual_rms:.3g} rad/s (noise sigma {fit.sigma:.3g}); {fit.iterations} "
-        f"iterations, {'converged' if fit.converged else 'NOT converged'}"
-    )
+    if fit.q0 is not None:
+        at = fit.parameters.index("delta_x")
+        errors = np.array2string(fit.standard_errors[at : at + 3], precision=3)
+        lines.append(
+            f"  attitude quaternion at t0 = {np.array2string(fit.q0, precision=8)} (errors {errors} rad)"
+        )
+    lines.append(f"  {residuals(fit)}; {fit.iterations} iterations, {verdict(fit)}")
     if fit.outliers is not None:
         at = np.flatnonzero(fit.outliers)
         listed = ", ".join(str(i) for i in at[:20]) + (", ..." if len(at) > 20 else "")
@@ -190,14 +215,14 @@ def tensor_report(fit):
     return "\n".join(lines)
 
 
-def model_rates(t, fit, h, tau=None):
-    """The fitted model's measured rates at ``t``."""
+def model_measurements(t, fit, h, tau=None):
+    """The fitted model's measured rates ``(n, 3)`` and attitudes ``(n, 4)`` at ``t``."""
+    state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
     if fit.tensor is None:
-        state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
-        return np.asarray(aj.exact(state0, fit.inertia, t - t[0]).omega)
+        traj = aj.exact(state0, fit.inertia, t - t[0])
+        return np.asarray(traj.omega), np.asarray(traj.q)
     from attjax._spline import CubicSpline
 
-    state0 = aj.QuaternionState(fit.omega0, np.array([0.0, 0, 0, 1]))
     rotor = None if h is None else CubicSpline(t, h)
     torque = [] if tau is None else [aj.TorqueHistory(t, tau)]
     torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
@@ -205,7 +230,8 @@ def model_rates(t, fit, h, tau=None):
     _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor,
                            torque=torque or None)  # fmt: skip
     bias = 0.0 if fit.gyro_bias is None else fit.gyro_bias
-    return np.asarray(traj.omega) + bias
+    scale = 0.0 if fit.gyro_scale_factors is None else fit.gyro_scale_factors
+    return (1 + scale) * np.asarray(traj.omega) + bias, np.asarray(traj.q)
 
 
 def plot_axes(fit, path):
@@ -227,21 +253,40 @@ def plot_axes(fit, path):
     plt.close(fig)
 
 
-def plot(t, omega, fit, path, h=None, tau=None):
+def plot(t, omega, fit, path, h=None, tau=None, q=None):
+    """The fit against the measured rates, with their residuals, and the attitude residuals."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model = model_rates(t, fit, h, tau)
-    fig, (top, bottom) = plt.subplots(
-        2, 1, figsize=(9, 6.4), sharex=True, layout="constrained", gridspec_kw={"height_ratios": [2, 1]}
+    model, q_model = model_measurements(t, fit, h, tau)
+    panels = (["rates", "rate residuals"] if omega is not None else []) + (
+        ["attitude"] if q is not None else []
     )
-    for i, (name, color) in enumerate(zip("pqr", ("C0", "C1", "C2"), strict=True)):
-        top.plot(t, omega[:, i], ".", ms=2, color=color, alpha=0.5, label=f"{name} measured")
-        top.plot(t, model[:, i], "-", lw=1, color="k" if i == 0 else color, label=f"{name} fit")
-        bottom.plot(t, omega[:, i] - model[:, i], ".", ms=2, color=color, label=name)
-    top.set_ylabel("body rate [rad/s]")
+    heights = {"rates": 2, "rate residuals": 1, "attitude": 1}
+    ratios = [heights[p] for p in panels]
+    size = (9, 2.2 + 1.4 * sum(ratios))
+    fig, axes = plt.subplots(len(panels), 1, figsize=size, sharex=True, layout="constrained",
+                             gridspec_kw={"height_ratios": ratios}, squeeze=False)  # fmt: skip
+    ax = dict(zip(panels, axes[:, 0], strict=True))
+    colors = ("C0", "C1", "C2")
+    if omega is not None:
+        for i, (name, color) in enumerate(zip("pqr", colors, strict=True)):
+            ax["rates"].plot(t, omega[:, i], ".", ms=2, color=color, alpha=0.5, label=f"{name} measured")
+            ax["rates"].plot(t, model[:, i], "-", lw=1, color="k" if i == 0 else color, label=f"{name} fit")
+            ax["rate residuals"].plot(t, omega[:, i] - model[:, i], ".", ms=2, color=color, label=name)
+        ax["rates"].set_ylabel("body rate [rad/s]")
+        ax["rates"].legend(fontsize=7, ncol=3)
+        ax["rate residuals"].set_ylabel("residual [rad/s]")
+    if q is not None:
+        error = np.asarray(attitude_error(jnp.asarray(q_model), jnp.asarray(q)))
+        for i, (name, color) in enumerate(zip("xyz", colors, strict=True)):
+            ax["attitude"].plot(t, error[:, i], ".", ms=2, color=color, label=f"about body {name}")
+        ax["attitude"].set_ylabel("attitude residual [rad]")
+    for name in panels[1:] if omega is not None else panels:
+        ax[name].axhline(0, color="k", lw=0.8)
+        ax[name].legend(fontsize=7, ncol=3)
     title = (
         f"Iy/Ix = {fit.ratios[0]:.6g} +- {fit.ratio_errors[0]:.2g}, "
         f"Iz/Ix = {fit.ratios[1]:.6g} +- {fit.ratio_errors[1]:.2g}"
@@ -249,12 +294,8 @@ def plot(t, omega, fit, path, h=None, tau=None):
     if fit.tensor is not None:
         moments = fit.principal_moments
         title = "principal moments " + ", ".join(f"{m:.5g}" for m in moments) + f" ({title})"
-    top.set_title(title, fontsize=9)
-    top.legend(fontsize=7, ncol=3)
-    bottom.axhline(0, color="k", lw=0.8)
-    bottom.set_ylabel("residual [rad/s]")
-    bottom.set_xlabel("t [s]")
-    bottom.legend(fontsize=7, ncol=3)
+    axes[0, 0].set_title(title, fontsize=9)
+    axes[-1, 0].set_xlabel("t [s]")
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -266,7 +307,7 @@ def main(argv=None):
         epilog=__doc__.split("\n\n", 1)[1],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("data", type=pathlib.Path, help="CSV with columns t,p,q,r [,q1,q2,q3,q4]")
+    parser.add_argument("data", type=pathlib.Path, help="CSV with columns t and p,q,r and/or q1,q2,q3,q4")
     parser.add_argument("--sigma", type=float, help="gyro noise, rad/s (default: from the residuals)")
     parser.add_argument(
         "--sigma-attitude", type=float, help="attitude noise, rad (default: from the residuals)"
@@ -288,12 +329,11 @@ def main(argv=None):
     try:
         tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors
         t, omega, q, h, tau = read_history(args.data, uniform=not tensor_options)
-        if tensor_options or h is not None or tau is not None:
-            if q is not None or args.guess is not None or args.sigma_attitude is not None:
-                raise DataError(
-                    "the tensor fit takes rates only (no attitude columns, --guess or --sigma-attitude)"
-                )
-            fit = aj.fit_inertia(t, omega, sigma=args.sigma, tensor=True, gyro_bias=not args.no_bias,
+        if tensor_options or h is not None or tau is not None or omega is None:
+            if args.guess is not None:
+                raise DataError("the tensor fit takes no --guess (it needs none)")
+            fit = aj.fit_inertia(t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude,
+                                 tensor=True, gyro_bias=not args.no_bias and omega is not None,
                                  rotor_momentum=None if h is None else (t, h),
                                  torque=None if tau is None else (t, tau),
                                  disturbance_torque=args.disturbance,
@@ -310,7 +350,7 @@ def main(argv=None):
     )
     print(report(fit))
     figure = args.plot or args.data.with_name(args.data.stem + "_fit.png")
-    plot(t, omega, fit, figure, h, tau)
+    plot(t, omega, fit, figure, h, tau, q)
     print(f"figure: {figure}")
     if fit.tensor is not None:
         axes_figure = figure.with_name(figure.stem + "_axes.png")

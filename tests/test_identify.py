@@ -124,6 +124,9 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
     assert fit.degenerate and fit.message.startswith("too short a history: 5 samples over 4 s")
 
 
+UNIT_Q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
+
+
 @pytest.mark.parametrize(
     "t, omega, kwargs, message",
     [
@@ -143,11 +146,32 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
             {"gyro_bias": True},
             r"gyro_bias needs the tensor fit \(tensor=True\)",
         ),
+        (np.arange(5.0), np.ones((5, 3)), {"tensor": True, "q_obs": np.ones((5, 4))}, "q_obs must be a unit"),
         (
             np.arange(5.0),
-            np.ones((5, 3)),
-            {"tensor": True, "q_obs": np.ones((5, 4))},
-            "does not take q_obs yet",
+            None,
+            {"q_obs": UNIT_Q},
+            "omega_obs is missing: fits from attitudes alone take tensor",
+        ),
+        (np.arange(5.0), None, {"tensor": True, "q_obs": UNIT_Q[:4]}, r"q_obs must have shape \(5, 4\) or"),
+        (np.arange(5.0), None, {"tensor": True}, "omega_obs is missing"),
+        (
+            np.arange(5.0),
+            None,
+            {"tensor": True, "q_obs": UNIT_Q, "gyro_bias": True},
+            "gyro_bias needs measured",
+        ),
+        (
+            np.arange(5.0),
+            None,
+            {"tensor": True, "q_obs": UNIT_Q, "sigma": 1e-5},
+            "sigma needs measured rates",
+        ),
+        (
+            np.arange(5.0),
+            None,
+            {"tensor": True, "q_obs": UNIT_Q, "gyro_scale_factors": True},
+            "gyro_scale_factors needs measured rates",
         ),
         (np.arange(5.0), np.ones((5, 3)), {"tensor": True, "method": "adam"}, "does not take method='adam'"),
         (np.arange(5.0), np.ones((5, 3)), {"tensor": True, "rotor_momentum": np.ones(3)}, "must be samples"),

@@ -186,6 +186,41 @@ def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_time
     assert (tmp_path / "cubesat_fit_axes.png").stat().st_size > 10_000
 
 
+def test_fit_inertia_script_fits_a_tensor_to_star_tracker_attitudes_alone(tmp_path, capsys):
+    """Columns t,q1..q4 only (no gyro), uneven times, noise 1e-4 rad: the tensor's shape, the
+    attitude at t0, the attitude residuals and both figures."""
+    import jax.numpy as jnp
+
+    import attjax as aj
+    from attjax._rotations import attitude_error, quaternion_multiply, small_rotation
+
+    rng = np.random.default_rng(12)
+    t = np.cumsum(np.r_[0.0, rng.choice([1.0, 1.3, 1.7, 3.0], 300)])
+    J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])
+    q0 = np.array([0.5, 0.5, -0.5, 0.5])
+    truth = aj.exact(
+        aj.QuaternionState(jnp.array([0.02, -0.03, 0.04]), jnp.asarray(q0)), aj.InertiaTensor(J), t
+    )
+    q = np.asarray(
+        quaternion_multiply(small_rotation(jnp.asarray(1e-4 * rng.normal(size=(len(t), 3)))), truth.q)
+    )
+    data = write_csv(tmp_path / "tracker.csv", ["t", "q1", "q2", "q3", "q4"], np.column_stack([t, q]))
+    fit = fit_script.main([str(data)])
+    out = capsys.readouterr().out
+    assert "inertia tensor in the gyro frame (unit trace" in out and "converged" in out and "NOT" not in out
+    assert "attitude quaternion at t0 = " in out and "attitude residual rms" in out and "gyro bias" not in out
+    errors = np.sqrt(np.diagonal(fit.tensor_covariance))
+    shape = J / np.trace(J)
+    estimate = fit.tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
+    truth_components = shape[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
+    assert np.all(np.abs(estimate - truth_components) < 4 * errors), (estimate - truth_components) / errors
+    at = fit.parameters.index("delta_x")
+    turned = np.asarray(attitude_error(jnp.asarray(fit.q0), jnp.asarray(q0)))
+    assert np.all(np.abs(turned) < 4 * fit.standard_errors[at : at + 3])
+    assert (tmp_path / "tracker_fit.png").stat().st_size > 10_000
+    assert (tmp_path / "tracker_fit_axes.png").stat().st_size > 10_000
+
+
 @pytest.mark.parametrize(
     "header, edit, message",
     [
@@ -193,6 +228,7 @@ def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_time
         (["t", "p", "q", "r", "h1"], None, "rotor momentum columns are incomplete: missing h2, h3"),
         (["t", "p", "q", "r", "tau1", "tau3"], None, "torque columns are incomplete: missing tau2"),
         (["t", "p", "q", "r", "q1", "q2"], None, "quaternion columns are incomplete: missing q3, q4"),
+        (["t", "q1", "q2", "q3", "q4", "p"], None, "rate columns are incomplete: missing q, r"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((4, 2), np.nan), "line 6, column q: not finite"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 5.0), "line 9: t = 5 does not increase"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 7.5), "line 9: t is not uniform"),

@@ -121,6 +121,26 @@ def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no
     )
 
 
+Q0 = np.array([0.3, -0.2, 0.1, 0.9]) / np.linalg.norm([0.3, -0.2, 0.1, 0.9])
+
+
+def test_noise_free_tensor_shape_from_attitudes_alone_needs_no_guess():
+    """Star-tracker quaternions only (no gyro), at uneven times with a gap and with either sign
+    (``q`` and ``-q`` are one attitude): the shape, ``omega0`` and ``q0`` to 1e-8."""
+    t = uneven_times(5, 400)
+    clean = aj.exact(as_state(OMEGA0, Q0), aj.InertiaTensor(J_TRUE), t)
+    q = np.array(clean.q)
+    q[1::3] *= -1
+    fit = aj.fit_inertia(t, None, q, tensor=True)
+    assert fit.converged and not fit.degenerate and not fit.scale_observable, fit.message
+    shape = J_TRUE / np.trace(J_TRUE)
+    assert np.abs(fit.tensor - shape).max() < 1e-8 * np.abs(shape).max()  # measured 1.5e-13
+    np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=1e-8)
+    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 1e-8
+    assert fit.gyro_bias is None and fit.sigma is None and fit.residual_rms is None
+    assert fit.parameters[11:] == ("delta_x", "delta_y", "delta_z")
+
+
 def test_noise_free_tensor_with_a_wheel_profile_is_absolute_with_gyro_scale_factors():
     """A known wheel-momentum history (sampled every 2 s, interpolated by the spline) makes the
     scale observable: all six components, beside the gyro's bias and scale factors
@@ -292,6 +312,58 @@ def test_batched_tensor_fit_equals_single_fits(noisy_trials):
     )
     np.testing.assert_allclose(one.standard_errors, fit.standard_errors[3], rtol=1e-2)
     assert one.converged == fit.converged[3] and one.message == fit.message[3]
+
+
+@pytest.fixture(scope="module")
+def attitude_trials():
+    """40 seeded trials with star-tracker noise 1e-4 rad per axis and gyro noise 1e-5 rad/s (with
+    a bias), at uneven times with a gap: fits of the attitudes alone and of both together."""
+    n, sigma, sigma_attitude = 40, 1e-5, 1e-4
+    t = uneven_times(7, 300)
+    clean = aj.exact(as_state(np.tile(OMEGA0, (n, 1)), Q0), aj.InertiaTensor(J_TRUE), t)
+    rng = np.random.default_rng(9)
+    turn = aj._rotations.small_rotation(jnp.asarray(sigma_attitude * rng.normal(size=(n, len(t), 3))))
+    q = np.asarray(aj._rotations.quaternion_multiply(turn, clean.q))
+    omega = np.asarray(clean.omega) + BIAS + sigma * rng.normal(size=clean.omega.shape)
+    return aj.fit_inertia(t, None, q, tensor=True), aj.fit_inertia(t, omega, q, tensor=True)
+
+
+def _attitude_z_scores(fit):
+    """z-scores of the principal-moment ratios, the principal axes' angles and ``q0``'s."""
+    moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
+    truth = np.asarray(moments.moments[1:] / moments.moments[0])
+    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    turned = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))
+    at = fit.parameters.index("delta_x")
+    errors = (fit.ratio_errors, fit.principal_axis_errors, fit.standard_errors[:, at : at + 3])
+    return np.concatenate(
+        [x / e for x, e in zip((fit.ratios - truth, angles, turned), errors, strict=True)], 1
+    )
+
+
+@pytest.mark.xdist_group("attitude_trials")
+def test_attitude_only_fits_recover_the_shape_within_their_errors(attitude_trials):
+    fit, _ = attitude_trials
+    z = _attitude_z_scores(fit)
+    assert np.mean(np.abs(z) < 3) >= 0.95  # measured 100%
+    assert np.all((0.7 < np.std(z, axis=0)) & (np.std(z, axis=0) < 1.3)), np.std(z, axis=0)  # 0.78-1.14
+    assert fit.converged.all() and not fit.degenerate.any()
+    # the residuals' own noise: each from ~870 residuals (2.4% standard deviation), 4 of those
+    np.testing.assert_allclose(fit.sigma_attitude, 1e-4, rtol=0.1)
+    assert abs(fit.sigma_attitude.mean() / 1e-4 - 1) < 0.015  # and their mean (0.4%): measured 4e-4
+
+
+@pytest.mark.xdist_group("attitude_trials")
+def test_rates_and_attitudes_fitted_together_are_calibrated_and_beat_attitudes_alone(attitude_trials):
+    alone, both = attitude_trials
+    z = _attitude_z_scores(both)
+    assert np.mean(np.abs(z) < 3) >= 0.95
+    assert np.all((0.7 < np.std(z, axis=0)) & (np.std(z, axis=0) < 1.3)), np.std(z, axis=0)
+    assert both.converged.all() and not both.degenerate.any()
+    np.testing.assert_allclose(both.sigma, 1e-5, rtol=0.1)  # each group's noise, from its residuals
+    np.testing.assert_allclose(both.sigma_attitude, 1e-4, rtol=0.1)
+    assert (both.ratio_errors < alone.ratio_errors).all()  # the gyro adds information
+    assert (np.abs(both.gyro_bias - BIAS) < 4 * both.gyro_bias_errors).all()
 
 
 def test_degenerate_tensor_fits_say_why():
