@@ -105,10 +105,19 @@ def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
     return x * scale, settled
 
 
-def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None):
+WHOLE_FIRST_ITERATIONS = 30  # of the trial on the whole history, before the growing horizon
+
+
+def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None,
+          whole_first=False):  # fmt: skip
     """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn (``method`` "lm" or
     "adam"). A body whose current fit already explains the whole history (the residuals' rms
-    within 1.5x of ``noise``, the data's own in the residuals' units) skips to the last horizon."""
+    within 1.5x of ``noise``, the data's own in the residuals' units) skips to the last horizon.
+
+    With ``whole_first`` (and ``noise``) a good start is first fitted to the whole history, in
+    at most ``WHOLE_FIRST_ITERATIONS``: the bodies that converge there and explain it are done,
+    the others alone take the growing horizon from their start (``data.take(rows)`` gives
+    their data)."""
     data = jax.tree_util.tree_map(jnp.asarray, data)
     theta = jnp.asarray(theta)
     scale = jnp.asarray(scale)
@@ -116,6 +125,21 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     iterations = np.zeros(B, int)
     converged = np.zeros(B, bool)
     windows = np.array(windows)
+    if whole_first and noise is not None and method == "lm" and len(windows) > 1:
+        limit = min(max_iterations, WHOLE_FIRST_ITERATIONS)
+        trial, iterations, converged = solve(method, model, theta, scale, data, windows[-1:], limit, 0, 0)
+        trial, noise = np.array(trial), np.asarray(noise)
+        full = np.asarray(total_cost(model, jnp.asarray(trial), data, np.full(B, n_t)))
+        m = np.asarray(model.mask(jnp.full(B, n_t))).sum(axis=1)
+        done = converged & (np.sqrt(2 * full / m) <= 1.5 * noise)
+        if not done.all():
+            rows = np.flatnonzero(~done)
+            trial[rows], more, converged[rows] = solve(
+                method, model, theta[rows], scale[rows], data.take(rows), windows[:, rows], max_iterations,
+                0, 0, noise[rows],
+            )  # fmt: skip
+            iterations[rows] += more
+        return trial, iterations, converged
     lam = jnp.full(B, 1e-3, theta.dtype)  # strongly typed, as the other calls of the step
     for stage in range(len(windows)):
         last = stage == len(windows) - 1

@@ -68,7 +68,8 @@ def local_polynomial(t, y, window, order=3):
     offset = t[near] - t[:, None]
     width = np.abs(offset).max(axis=1, keepdims=True)
     V = (offset / width)[..., None] ** np.arange(order + 1)
-    pinv = np.linalg.pinv(V)  # (n, order + 1, window)
+    Vt = np.swapaxes(V, 1, 2)
+    pinv = np.linalg.solve(Vt @ V, Vt)  # (n, order + 1, window): well conditioned on [-1, 1]
     value = np.einsum("nw,nwm->nm", pinv[:, 0], y[near])
     slope = np.einsum("nw,nwm->nm", pinv[:, 1], y[near]) / width
     leverage = pinv[np.arange(n), 0, np.arange(n) - first]
@@ -99,15 +100,15 @@ def smoothing_window(t, period):
 def _times_components(v):
     """``M(v)`` ``(..., 3, 6)`` with ``J v = M(v) j`` for ``j = (xx, yy, zz, xy, xz, yz)``."""
     x, y, z = (v[..., i] for i in range(3))
-    zero = jnp.zeros_like(x)
+    zero = np.zeros_like(x)
     rows = ((x, zero, zero, y, z, zero), (zero, y, zero, x, zero, z), (zero, zero, z, zero, x, y))
-    return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
+    return np.stack([np.stack(r, -1) for r in rows], -2)
 
 
 def _cross_matrix(v):
     x, y, z = (v[..., i] for i in range(3))
-    zero = jnp.zeros_like(x)
-    return jnp.stack([jnp.stack(r, -1) for r in ((zero, -z, y), (z, zero, -x), (-y, x, zero))], -2)
+    zero = np.zeros_like(x)
+    return np.stack([np.stack(r, -1) for r in ((zero, -z, y), (z, zero, -x), (-y, x, zero))], -2)
 
 
 def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, disturbance=False):
@@ -118,7 +119,6 @@ def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, distu
     equations are homogeneous: ``(j, d)`` is their least singular vector, at unit trace."""
     omega, omega_dot = np.asarray(omega), np.asarray(omega_dot)
     A = _times_components(omega_dot) + _cross_matrix(omega) @ _times_components(omega)
-    A = np.asarray(A)
     if disturbance:
         A = np.concatenate([A, np.broadcast_to(-np.eye(3), (len(A), 3, 3))], -1)
     A = A.reshape(-1, A.shape[-1])
@@ -199,6 +199,21 @@ class TensorData(typing.NamedTuple):
     q_ref: object = None
     q_obs: object = None
     q_weights: object = None
+
+    def take(self, rows):
+        """The data of the bodies ``rows`` (an index array): the fields per body sliced, the
+        blocks and the splines shared by all bodies kept."""
+
+        def spline(s):  # (t_k, values, M): values (n_k, 3) shared, or (B, n_k, 3) per body
+            return None if s is None or s[1].ndim == 2 else (s[0], s[1][rows], s[2][rows])
+
+        per_body = ("omega", "weights", "q_ref", "q_obs", "q_weights")
+        taken = {
+            name: None if getattr(self, name) is None else getattr(self, name)[rows] for name in per_body
+        }
+        return self._replace(
+            **taken, rotor=spline(self.rotor) or self.rotor, torque=spline(self.torque) or self.torque
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -334,6 +349,34 @@ def _local_fit(t, y, window, robust):
     return smooth, slope, noise, far
 
 
+def linear_start(layout, t, omega, known, robust=False):
+    """One body's start ``(theta, noise, far, period)`` from its rates ``omega`` ``(n_t, 3)``
+    (measured, or of the attitudes) with no guess: local cubic fits over a fraction of the
+    fastest ``period``, the linear least squares of Euler's equations on them (with the
+    ``known`` rotor momentum ``h``, ``h_dot`` and torque ``tau`` at the samples), the nearest
+    physical tensor, ``omega0`` the first smoothed rate and zero for the other 3-vectors but
+    the disturbance's linear estimate; ``noise`` the local fits' (``far``: their outliers).
+
+    >>> import jax.numpy as jnp, numpy as np, attjax as aj
+    >>> t = np.arange(400.0)
+    >>> truth = aj.InertiaTensor(jnp.array([[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 4.0]]))
+    >>> state = aj.QuaternionState(jnp.array([0.05, 0.02, 0.03]), jnp.array([0.0, 0, 0, 1]))
+    >>> omega = np.asarray(aj.exact(state, truth, t).omega)
+    >>> theta, *_ = linear_start(TensorModel(400, 5, False, 1, ()), t, omega, {})
+    >>> J = np.asarray(theta_to_tensor(jnp.asarray(theta[None, :5])))[0]  # the shape: unit trace
+    >>> bool(np.abs(9 * J - truth.matrix).max() < 1e-4)  # the local fits' own error: 3e-5
+    True
+    """
+    period = fastest_period(t, omega)
+    smooth, slope, noise, far = _local_fit(t, omega, smoothing_window(t, period), robust)
+    j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=layout.disturbance)
+    J0 = nearest_physical(j)
+    d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
+    vectors = dict(delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d)
+    parts = [tensor_to_theta(J0, layout.n_tensor == 6), smooth[0]] + [vectors[name] for name in layout.extras]
+    return np.concatenate(parts), noise, far, period
+
+
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
                torque=None, disturbance=False, huber=False, scale_factors=False, q_obs=None,
                sigma_attitude=None):  # fmt: skip
@@ -373,19 +416,13 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
             noise[-1, b] = ATTITUDE_NOISE * q_noise
             robust[-1, b][far.any(-1)] = 0.0
         seen[b] = omega[b] if rates else rates_of_attitudes(q_smooth, q_dot)
-        period[b] = fastest_period(t, seen[b])
-        smooth, slope, rate_noise[b], far = _local_fit(t, seen[b], smoothing_window(t, period[b]), huber)
+        known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
+        known |= dict(tau=tau[b]) if torque is not None else {}
+        start, rate_noise[b], far, period[b] = linear_start(layout, t, seen[b], known, huber)
+        starts.append(start)
         if rates:
             noise[0, b] = rate_noise[b]
             robust[0, b][far] = 0.0
-        known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
-        known |= dict(tau=tau[b]) if torque is not None else {}
-        j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=disturbance)
-        J0 = nearest_physical(j)
-        d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
-        vectors = dict(delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d)
-        starts.append(np.concatenate([tensor_to_theta(J0, scale_observable), smooth[0]]
-                                     + [vectors[name] for name in layout.extras]))  # fmt: skip
     theta = np.stack(starts)
     data_rms = np.sqrt(np.mean(seen**2, axis=(1, 2)))
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)
@@ -424,7 +461,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
 
     def refit(model, theta, data, windows):
         theta, more, converged = solve(
-            "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B)
+            "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True
         )
         r = np.stack([np.asarray(x) for x in _misfits(model, jnp.asarray(theta), data)])
         return theta, more, converged, r

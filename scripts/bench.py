@@ -9,7 +9,9 @@ its on-the-fly summaries, against the bare propagation of the same bodies and ag
 storing every 10th state for numpy statistics; and 1,000,000 bodies x 1,000 steps in
 memory-derived chunks. B4: the exact solution (see ``run_b4``). B5: ``fit_inertia`` on 1,000
 noisy 2,000-sample histories at once, against scipy ``least_squares`` (finite-difference
-Jacobian) on a ``solve_ivp`` model for a few of them, from the same start. B6: torqued
+Jacobian) on a ``solve_ivp`` model for a few of them, from the same start. B5b: the tensor
+fit on 1,000 full tensors with gyro bias at 2,000 uneven times with gaps (``run_b5b``), against
+scipy ``least_squares`` per body on attjax's own jitted model and on a ``solve_ivp`` one. B6: torqued
 gyrostats with full tensors and gravity gradient (see ``run_b6``), against diffrax with the
 same vector field, numpy and Basilisk. B7: the splitting solvers' cost per step against RK4's
 (see ``run_b7``). B8: the work-precision diagram (see ``run_b8``). B9: derivatives over a
@@ -477,6 +479,140 @@ def run_b5(n, n_samples, n_scipy):
             residual_evaluations=float(np.mean([r.nfev + 5 * r.njev for r in results])),
         )  # fmt: skip
     ours = rows["attjax fit_inertia (batched, no guess)"]
+    for row in rows.values():
+        row["attjax_speedup"] = row["seconds_per_fit"] / ours["seconds_per_fit"]
+        row["attjax_speedup_with_compilation"] = (
+            row["seconds_per_fit"] / ours["seconds_per_fit_with_compilation"]
+        )
+    return rows
+
+
+# --- B5b: tensor identification from telemetry --------------------------------------
+B5B_SIGMA = 1e-5  # rad/s, the gyro noise
+
+
+def b5b_problem(n, n_samples, seed=55):
+    """B6's bodies (full tensors) measured by a biased gyro (~1e-4 rad/s per axis, noise
+    ``B5B_SIGMA``) at ``n_samples`` uneven times (spacings of 1, 1.3, 1.7 and 3 s) with two
+    gaps of ~100 s: ``(t, J, omega_obs, bias)``."""
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(np.r_[0.0, rng.choice([1.0, 1.3, 1.7, 3.0], n_samples + 200)])
+    t = t[((t < 1000) | (t > 1100)) & ((t < 2500) | (t > 2600))][:n_samples]
+    J, omega, q = b6_problem(n, seed)
+    clean = aj.exact(
+        aj.QuaternionState(jnp.asarray(omega), jnp.asarray(q)), aj.InertiaTensor(jnp.asarray(J)), t
+    )
+    bias = rng.normal(scale=1e-4, size=(n, 3))
+    noisy = np.asarray(clean.omega) + bias[:, None, :] + rng.normal(scale=B5B_SIGMA, size=clean.omega.shape)
+    return t, J, noisy, bias
+
+
+def b5b_peer_model(t, omega):
+    """attjax's tensor model of the batch (its RK4 blocks, shape only, gyro bias), for a peer
+    that fits one body at a time: ``(model, grid)``."""
+    from attjax._integrate import time_blocks
+    from attjax._least_squares import model_step
+    from attjax._telemetry import TensorModel
+
+    n, n_t = omega.shape[:2]
+    step = min(model_step(omega, t[-1] - t[0], np.full(n, B5B_SIGMA)), t[-1] - t[0])
+    every, starts, ends, index = time_blocks(t, float(step))
+    return TensorModel(n_t, 5, True, every, tuple(int(i) for i in index)), (starts, ends)
+
+
+def scipy_tensor_fit(t, omega, theta0, model, grid, residual, jac):
+    """scipy ``least_squares`` (Levenberg-Marquardt) on attjax's own jitted residuals and
+    forward-mode Jacobian of one body, from attjax's start."""
+    from scipy.optimize import least_squares
+
+    from attjax._telemetry import TensorData
+
+    data = TensorData(jnp.asarray(omega[None]), jnp.full((1, *omega.shape), 1 / B5B_SIGMA), grid)
+    return least_squares(lambda x: np.asarray(residual(model, jnp.asarray(x), data)), theta0,
+                         jac=lambda x: np.asarray(jac(model, jnp.asarray(x), data)), method="lm", x_scale="jac")  # fmt: skip
+
+
+def scipy_ivp_tensor_fit(t, omega, theta0):
+    """What a user would otherwise write: ``least_squares`` with a finite-difference Jacobian on
+    a ``solve_ivp`` (DOP853, rtol 1e-10) model of the same parameters (the tensor's shape,
+    ``omega0``, the bias), from the same start."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import least_squares
+
+    from attjax._telemetry import theta_to_tensor
+
+    def residual(x):
+        J = np.asarray(theta_to_tensor(jnp.asarray(x[None, :5])))[0]
+        J_inv = np.linalg.inv(J)
+
+        def rhs(_, w):
+            return -J_inv @ np.cross(w, J @ w)
+
+        sol = solve_ivp(rhs, (t[0], t[-1]), x[5:8], method="DOP853", t_eval=t, rtol=1e-10, atol=1e-13)
+        return ((sol.y.T + x[8:11] - omega) / B5B_SIGMA).ravel()
+
+    return least_squares(residual, theta0, jac="2-point", x_scale="jac", method="lm")
+
+
+def b5b_shape_error(tensor, J):
+    """The largest error of unit-trace tensors, relative to their largest component."""
+    shape = J / np.trace(J, axis1=-2, axis2=-1)[..., None, None]
+    return np.abs(tensor - shape).max(axis=(-2, -1)) / np.abs(shape).max(axis=(-2, -1))
+
+
+def run_b5b(n, n_samples, n_scipy, n_ivp):
+    from attjax._telemetry import TensorModel, linear_start, theta_to_tensor
+
+    t, J, omega, bias = b5b_problem(n, n_samples)
+    t0 = time.perf_counter()
+    fit = aj.fit_inertia(t, omega, tensor=True, sigma=B5B_SIGMA)
+    cold = time.perf_counter() - t0  # compilation included
+    t0 = time.perf_counter()
+    fit = aj.fit_inertia(t, omega, tensor=True, sigma=B5B_SIGMA)
+    seconds = time.perf_counter() - t0
+    moments, frame = aj.principal_axes(aj.InertiaTensor(jnp.asarray(J)))  # the fit's labelling
+    truth = np.asarray(moments.moments[:, 1:] / moments.moments[:, :1])
+    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
+    z = z[~fit.degenerate]  # the confident fits' z-scores
+    rows = {
+        "attjax fit_inertia (batched, tensor, no guess)": dict(
+            seconds_per_fit=seconds / n, seconds_per_fit_with_compilation=cold / n, fits=n, samples=len(t),
+            converged=float(fit.converged.mean()), degenerate=float(fit.degenerate.mean()),
+            median_shape_error=float(np.median(b5b_shape_error(fit.tensor, J))),
+            within_3_sigma=float(np.mean(np.abs(z) < 3)), z_std=float(np.std(z)),
+            median_bias_error=float(np.median(np.abs(fit.gyro_bias - bias))),
+        )
+    }  # fmt: skip
+    model, grid = b5b_peer_model(t, omega)
+    layout = TensorModel(len(t), 5, True, 1, ())
+
+    @functools.partial(jax.jit, static_argnums=0)
+    def residual(model, x, data):
+        return model.residuals(x[None], data)[0]
+
+    jac = jax.jit(jax.jacfwd(residual, argnums=1), static_argnums=0)
+    pick = np.linspace(0, n - 1, n_scipy).astype(int)
+    starts = {i: linear_start(layout, t, omega[i], {})[0] for i in pick}
+    scipy_tensor_fit(t, omega[0], starts[pick[0]], model, grid, residual, jac)  # compiled: not timed
+    peers = {
+        "scipy least_squares on attjax's jitted model": (
+            pick, lambda i: scipy_tensor_fit(t, omega[i], starts[i], model, grid, residual, jac)),
+        "scipy least_squares + solve_ivp (2-point Jacobian)": (
+            pick[:n_ivp], lambda i: scipy_ivp_tensor_fit(t, omega[i], starts[i])),
+    }  # fmt: skip
+    for name, (subset, fit_one) in peers.items():
+        t0 = time.perf_counter()
+        results = [fit_one(i) for i in subset]
+        elapsed = time.perf_counter() - t0
+        found = np.asarray(theta_to_tensor(jnp.asarray(np.stack([r.x[:5] for r in results]))))
+        rows[name] = dict(
+            seconds_per_fit=elapsed / len(subset), fits=len(subset), samples=len(t),
+            median_shape_error=float(np.median(b5b_shape_error(found, J[subset]))),
+            max_diff_vs_attjax=float(np.abs(found - fit.tensor[subset]).max()),
+            residual_evaluations=float(np.mean([r.nfev for r in results])),
+        )  # fmt: skip
+    ours = rows["attjax fit_inertia (batched, tensor, no guess)"]
     for row in rows.values():
         row["attjax_speedup"] = row["seconds_per_fit"] / ours["seconds_per_fit"]
         row["attjax_speedup_with_compilation"] = (
@@ -1165,7 +1301,8 @@ def main(argv=None):
         "--cases", default=",".join(CASES), help=f"comma-separated subset of {','.join(CASES)}"
     )
     args = parser.parse_args(argv)
-    cases = comma_list(args.cases, lambda c: c.strip().upper())
+    canonical = {case.upper(): case for case in CASES}
+    cases = comma_list(args.cases, lambda c: canonical.get(c.strip().upper(), c.strip()))
     unknown = sorted(set(cases) - set(CASES))
     if unknown:
         parser.error(f"unknown cases {unknown}; choose from {CASES}")
@@ -1335,6 +1472,27 @@ def report_b5(n, steps, repeats, quick):
     return rows
 
 
+def report_b5b(n, steps, repeats, quick):
+    b5b_n, b5b_scipy, b5b_ivp = (100, 2, 1) if quick else (1_000, 5, 2)
+    print(
+        f"\nB5b: fit_inertia(tensor=True), {b5b_n} satellites with full tensors x 2,000 uneven samples with"
+        f" gaps (1-3 s), gyro bias ~1e-4 and noise {B5B_SIGMA:g} rad/s, no initial guess"
+    )
+    rows = run_b5b(b5b_n, 2_000, b5b_scipy, b5b_ivp)
+    for name, row in rows.items():
+        extra = "".join(
+            f"  {k} {row[k]:.3g}"
+            for k in ("median_shape_error", "max_diff_vs_attjax", "within_3_sigma", "z_std")
+            if k in row
+        )
+        print(
+            f"  {name:50s} {row['seconds_per_fit'] * 1e3:9.2f} ms/fit  attjax is {row['attjax_speedup']:7.1f}x"
+            f" ({row['attjax_speedup_with_compilation']:.1f}x counting its compilation){extra}"
+        )
+    print("  target: 30x scipy least_squares with the same model and the same start")
+    return rows
+
+
 def report_b6(n, steps, repeats, quick):
     b6_n, b6_steps = (1_000, 1_000) if quick else (n, 6_000)
     subsets = dict(diffrax=100 if quick else 1_000, numpy=b6_n, numpy_steps=50 if quick else 300,
@@ -1413,11 +1571,12 @@ def report_b9(n, steps, repeats, quick):
     return rows
 
 
-CASES = ("B1", "B2", "B3", "B4", "B5", "B6", "B7", "B8", "B9", "B10", "B11")
+CASES = ("B1", "B2", "B3", "B4", "B5", "B5b", "B6", "B7", "B8", "B9", "B10", "B11")
 RUNNERS = {
     "B3": report_b3,
     "B4": report_b4,
     "B5": report_b5,
+    "B5b": report_b5b,
     "B6": report_b6,
     "B7": report_b7,
     "B9": report_b9,

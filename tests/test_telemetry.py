@@ -377,3 +377,20 @@ def test_degenerate_tensor_fits_say_why():
     assert "pure spin" in fit.message[0]
     assert fit.message[1].startswith("an axisymmetric body: principal moments 0.39"), fit.message[1]
     assert "the principal frame is not determined about the axis of the third, 0.20" in fit.message[1]
+
+
+def test_tensor_data_of_some_bodies_slices_what_is_per_body_and_keeps_what_is_shared():
+    """The growing horizon refits the bodies the whole history did not explain on their own
+    batch: their data are the per-body fields' rows, with the blocks and shared splines kept."""
+    B, n_t = 3, 5
+    omega = np.arange(B * n_t * 3.0).reshape(B, n_t, 3)
+    t_k, shared, own = np.arange(4.0), np.ones((4, 3)), np.arange(B * 12.0).reshape(B, 4, 3)
+    data = telemetry.TensorData(
+        omega, 2 * omega, ("starts", "ends"), (t_k, shared, shared), (t_k, own, 2 * own)
+    )
+    some = data.take(np.array([2, 0]))
+    np.testing.assert_array_equal(some.omega, omega[[2, 0]])
+    np.testing.assert_array_equal(some.weights, 2 * omega[[2, 0]])
+    assert some.grid == data.grid and some.rotor is data.rotor and some.q_obs is None
+    np.testing.assert_array_equal(some.torque[1], own[[2, 0]])
+    np.testing.assert_array_equal(some.torque[2], 2 * own[[2, 0]])
