@@ -443,6 +443,16 @@ def scipy_fit(t, omega, x0):
     return least_squares(residual, x0, jac="2-point", x_scale="jac")
 
 
+def with_fit_speedups(rows, ours):
+    """``rows`` with each one's time per fit over attjax's (``ours``), warm and counting its compilation."""
+    for row in rows.values():
+        row["attjax_speedup"] = row["seconds_per_fit"] / ours["seconds_per_fit"]
+        row["attjax_speedup_with_compilation"] = (
+            row["seconds_per_fit"] / ours["seconds_per_fit_with_compilation"]
+        )
+    return rows
+
+
 def run_b5(n, n_samples, n_scipy):
     t, ratios, omega = b5_problem(n, n_samples)
     t0 = time.perf_counter()
@@ -478,13 +488,7 @@ def run_b5(n, n_samples, n_scipy):
             max_diff_vs_attjax=float(np.abs(found - fit.ratios[pick]).max()),
             residual_evaluations=float(np.mean([r.nfev + 5 * r.njev for r in results])),
         )  # fmt: skip
-    ours = rows["attjax fit_inertia (batched, no guess)"]
-    for row in rows.values():
-        row["attjax_speedup"] = row["seconds_per_fit"] / ours["seconds_per_fit"]
-        row["attjax_speedup_with_compilation"] = (
-            row["seconds_per_fit"] / ours["seconds_per_fit_with_compilation"]
-        )
-    return rows
+    return with_fit_speedups(rows, rows["attjax fit_inertia (batched, no guess)"])
 
 
 # --- B5b: tensor identification from telemetry --------------------------------------
@@ -612,13 +616,7 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
             max_diff_vs_attjax=float(np.abs(found - fit.tensor[subset]).max()),
             residual_evaluations=float(np.mean([r.nfev for r in results])),
         )  # fmt: skip
-    ours = rows["attjax fit_inertia (batched, tensor, no guess)"]
-    for row in rows.values():
-        row["attjax_speedup"] = row["seconds_per_fit"] / ours["seconds_per_fit"]
-        row["attjax_speedup_with_compilation"] = (
-            row["seconds_per_fit"] / ours["seconds_per_fit_with_compilation"]
-        )
-    return rows
+    return with_fit_speedups(rows, rows["attjax fit_inertia (batched, tensor, no guess)"])
 
 
 # --- B6: torqued gyrostats with full tensors -----------------------------------------
