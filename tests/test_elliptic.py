@@ -93,7 +93,10 @@ def test_derivatives_in_u_and_m():
             if mm > 0
             else (am_mp(mp.mpf("0.9"), x + h) - am_mp(mp.mpf("0.9"), x)) / h
         )
-        np.testing.assert_allclose(grad_m(mm), float(ref), rtol=1e-10)  # 30-digit differences
+        # 30-digit differences against the derivative through the AGM, whose float64 rounding
+        # grows as 1 / m1 near m = 1: over 401 adjacent ulps of u it spreads by 3.8e-16 / m1
+        # (measured at m1 = 1e-3 to 1e-7), 3.8e-10 at m1 = 1e-6, beyond a flat 1e-10
+        np.testing.assert_allclose(grad_m(mm), float(ref), rtol=max(1e-10, 4e-16 / (1 - mm)))
     dK = jax.grad(lambda m: E.ellipk(m))
     for mm in (0.0, 0.5, 0.99):
         ref = float(mp.diff(mp.ellipk, mm)) if mm > 0 else float(mp.pi / 8)
