@@ -12,7 +12,9 @@ five parameters remain, and the tensor is reported at unit trace.
 The start needs no guess: Euler's equations ``J omega' + omega x (J omega + h) + h' = 0`` are
 linear in ``J``'s six components, with ``omega`` and ``omega'`` from a local cubic fit to the
 rates (any spacing: ``local_polynomial``). Levenberg-Marquardt then fits the RK4 model
-(``propagate`` at the sample times) with the rates' initial value and the gyro bias.
+(``propagate`` at the sample times) with the rates' initial value and the gyro bias: over
+the whole history first, and for the bodies whose fit does not converge there and explain
+the data, again from their start over a growing horizon (``solve``'s ``whole_first``).
 """
 
 import dataclasses
