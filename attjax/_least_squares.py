@@ -105,6 +105,14 @@ def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
     return x * scale, settled
 
 
+def explains_history(model, theta, data, noise):
+    """Per body: the residuals' rms over the whole history within 1.5x of ``noise``."""
+    B, n_t = theta.shape[0], model.n_t
+    full = np.asarray(total_cost(model, theta, data, np.full(B, n_t)))
+    m = np.asarray(model.mask(jnp.full(B, n_t))).sum(axis=1)
+    return np.sqrt(2 * full / m) <= 1.5 * noise
+
+
 WHOLE_FIRST_ITERATIONS = 30  # of the trial on the whole history, before the growing horizon
 
 
@@ -129,9 +137,7 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         limit = min(max_iterations, WHOLE_FIRST_ITERATIONS)
         trial, iterations, converged = solve(method, model, theta, scale, data, windows[-1:], limit, 0, 0)
         trial, noise = np.array(trial), np.asarray(noise)
-        full = np.asarray(total_cost(model, jnp.asarray(trial), data, np.full(B, n_t)))
-        m = np.asarray(model.mask(jnp.full(B, n_t))).sum(axis=1)
-        done = converged & (np.sqrt(2 * full / m) <= 1.5 * noise)
+        done = converged & explains_history(model, jnp.asarray(trial), data, noise)
         if not done.all():
             rows = np.flatnonzero(~done)
             trial[rows], more, converged[rows] = solve(
@@ -144,10 +150,7 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     for stage in range(len(windows)):
         last = stage == len(windows) - 1
         if noise is not None and not last:
-            full = np.asarray(total_cost(model, theta, data, np.full(B, n_t)))
-            m = np.asarray(model.mask(jnp.full(B, n_t))).sum(axis=1)
-            explained = np.sqrt(2 * full / m) <= 1.5 * noise
-            windows[stage:, explained] = n_t
+            windows[stage:, explains_history(model, theta, data, noise)] = n_t
         if not last and (windows[stage] == n_t).all():
             continue  # every body is on the whole history: only the last pass is needed
         n_window = jnp.asarray(windows[stage])

@@ -524,7 +524,7 @@ def b5b_peer_model(t, omega):
     return TensorModel(n_t, 5, True, every, tuple(int(i) for i in index)), (starts, ends)
 
 
-def scipy_tensor_fit(t, omega, theta0, model, grid, residual, jac):
+def scipy_tensor_fit(omega, theta0, model, grid, residual, jac):
     """scipy ``least_squares`` (Levenberg-Marquardt) on attjax's own jitted residuals and
     forward-mode Jacobian of one body, from attjax's start."""
     from scipy.optimize import least_squares
@@ -598,10 +598,10 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
     jac = jax.jit(jax.jacfwd(residual, argnums=1), static_argnums=0)
     pick = np.linspace(0, n - 1, n_scipy).astype(int)
     starts = {i: linear_start(layout, t, omega[i], {})[0] for i in pick}
-    scipy_tensor_fit(t, omega[0], starts[pick[0]], model, grid, residual, jac)  # compiled: not timed
+    scipy_tensor_fit(omega[0], starts[pick[0]], model, grid, residual, jac)  # compiled: not timed
     peers = {
         "scipy least_squares on attjax's jitted model": (
-            pick, lambda i: scipy_tensor_fit(t, omega[i], starts[i], model, grid, residual, jac)),
+            pick, lambda i: scipy_tensor_fit(omega[i], starts[i], model, grid, residual, jac)),
         "scipy least_squares + solve_ivp (2-point Jacobian)": (
             pick[:n_ivp], lambda i: scipy_ivp_tensor_fit(t, omega[i], starts[i])),
     }  # fmt: skip
