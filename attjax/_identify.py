@@ -43,6 +43,7 @@ from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
 from ._telemetry import fit_tensor, local_polynomial
+from ._torques import as_torque
 
 MIN_SAMPLES = 3
 
@@ -324,6 +325,7 @@ def fit_inertia(
     disturbance_torque=False,
     loss="squared",
     gyro_scale_factors=False,
+    torque_model=None,
 ):
     """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
 
@@ -365,8 +367,11 @@ def fit_inertia(
     Attitudes ``q_obs`` may join the rates, or stand alone (``omega_obs=None``: star-tracker
     quaternions with no gyro, so no bias); each group is weighted by its noise, given
     (``sigma``, ``sigma_attitude``) or from its residuals, and the result adds ``q0`` (with
-    the errors of its rotation ``delta``). The tensor fit uses the RK4 model and
-    Levenberg-Marquardt.
+    the errors of its rotation ``delta``). ``torque_model`` (with attitudes) adds a torque of
+    the attitude, one for all bodies of the call, e.g. ``GravityGradient(CircularOrbit(...))``
+    on the absolute times ``t``: gravity gradient scales with the tensor, so by itself it
+    leaves the scale unobservable (a torque that is not zero at ``J = 0`` makes it
+    observable). The tensor fit uses the RK4 model and Levenberg-Marquardt.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
@@ -380,13 +385,15 @@ def fit_inertia(
         raise ValueError(f"loss must be 'squared' or 'huber', got {loss!r}")
     if tensor:
         inputs = dict(rotor_momentum=rotor_momentum, torque=torque, disturbance=bool(disturbance_torque),
-                      huber=loss == "huber", scale_factors=bool(gyro_scale_factors))  # fmt: skip
+                      huber=loss == "huber", scale_factors=bool(gyro_scale_factors),
+                      torque_model=torque_model)  # fmt: skip
         return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method,
                            model, substeps, ratios_guess, max_iterations, max_relative_error)  # fmt: skip
     for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias), ("torque", torque),
                         ("disturbance_torque", disturbance_torque or None),
                         ("loss='huber'", None if loss == "squared" else loss),
-                        ("gyro_scale_factors", gyro_scale_factors or None)):  # fmt: skip
+                        ("gyro_scale_factors", gyro_scale_factors or None),
+                        ("torque_model", torque_model)):  # fmt: skip
         if value is not None:
             raise ValueError(f"{name} needs the tensor fit (tensor=True)")
     t, dt = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
@@ -660,6 +667,7 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
         for name, value in asked.items():
             if value is not None:
                 raise ValueError(f"{name} needs measured rates (omega_obs); this fit has attitudes only")
+    torque_model = _torque_model(inputs["torque_model"], q_obs is not None)
     omega, q = (None if x is None else np.asarray(x, float) for x in (omega_obs, q_obs))
     single = (omega if rates else q).ndim == 2
     omega, q = (x[None] if single and x is not None else x for x in (omega, q))
@@ -673,12 +681,32 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
         gyro_bias=rates if gyro_bias is None else bool(gyro_bias),
         max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
         disturbance=inputs["disturbance"], huber=inputs["huber"], scale_factors=inputs["scale_factors"],
-        q_obs=q, sigma_attitude=sigma_attitude,
+        q_obs=q, sigma_attitude=sigma_attitude, torque_model=torque_model,
     )  # fmt: skip
     pick = (lambda x: x[0]) if single else (lambda x: x)
     shared = ("parameters", "scale_observable")
     fields = {k: v if k in shared or v is None else pick(v) for k, v in fields.items()}
     return InertiaFit(**(dict(q0=None, sigma_attitude=None, attitude_rms=None) | fields))
+
+
+def _torque_model(torque_model, attitude):
+    """The tensor fit's ``torque_model`` as one ``TorqueSum`` (or ``None``), validated: it needs
+    the attitudes, and is one model for all bodies of the call."""
+    if torque_model is None:
+        return None
+    if not attitude:
+        raise ValueError(
+            "torque_model needs the attitude: give q_obs (star-tracker quaternions), whose local "
+            "fits start the fit and whose first sample starts its attitude"
+        )
+    total = as_torque(torque_model)
+    batch = total.batch_shape if total is not None else ()
+    if batch != ():
+        raise ValueError(
+            f"torque_model must be one model for all bodies of the fit, got batch shape {batch}: "
+            "fit bodies on different orbits in separate calls"
+        )
+    return total
 
 
 _SAMPLES = {"rotor_momentum": ("t_h", "h", "momenta"), "torque": ("t_tau", "tau", "torques")}

@@ -1,5 +1,6 @@
 """Inertia identification from telemetry: the whole inertia tensor in the gyro (body) frame,
-from rates sampled at any increasing times, with a gyro bias and a known wheel-momentum history.
+from rates and/or attitudes sampled at any increasing times, with a gyro bias, known wheel
+momentum and torque histories, and torque models of the attitude (gravity gradient).
 
 Parametrisation. A body is physical exactly when its mass second-moment matrix ``S`` is
 positive semi-definite, with ``J = tr(S) I - S`` (this is the triangle inequality of the
@@ -11,7 +12,8 @@ five parameters remain, and the tensor is reported at unit trace.
 
 The start needs no guess: Euler's equations ``J omega' + omega x (J omega + h) + h' = 0`` are
 linear in ``J``'s six components, with ``omega`` and ``omega'`` from a local cubic fit to the
-rates (any spacing: ``local_polynomial``). Levenberg-Marquardt then fits the RK4 model
+rates (any spacing: ``local_polynomial``); so is gravity gradient's torque ``3 n^2 c x J c``,
+evaluated on the attitudes' local fits (``torque_model_terms``). Levenberg-Marquardt then fits the RK4 model
 (``propagate`` at the sample times) with the rates' initial value and the gyro bias: over
 the whole history first, and for the bodies whose fit does not converge there and explain
 the data, again from their start over a growing horizon (``solve``'s ``whole_first``).
@@ -113,14 +115,19 @@ def _cross_matrix(v):
     return np.stack([np.stack(r, -1) for r in ((zero, -z, y), (z, zero, -x), (-y, x, zero))], -2)
 
 
-def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, disturbance=False):
-    """``(j, d)``: Euler's equations ``J w' + w x (J w + h) + h' = tau + d`` solved by least
-    squares for ``j = (xx, yy, zz, xy, xz, yz)`` (and, with ``disturbance``, a constant torque
-    ``d``, else ``None``) from samples ``(n, 3)`` of the rates and their derivative, the rotor
-    momentum and its derivative and the known torque. With neither rotor nor torque the
-    equations are homogeneous: ``(j, d)`` is their least singular vector, at unit trace."""
+def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, disturbance=False,
+                           tau_matrix=None):  # fmt: skip
+    """``(j, d)``: Euler's equations ``J w' + w x (J w + h) + h' = tau + T j + d`` solved by
+    least squares for ``j = (xx, yy, zz, xy, xz, yz)`` (and, with ``disturbance``, a constant
+    torque ``d``, else ``None``) from samples ``(n, 3)`` of the rates and their derivative, the
+    rotor momentum and its derivative and the known torque, and ``tau_matrix`` ``T`` ``(n, 3,
+    6)``, a torque model's part that is linear in the tensor (gravity gradient's). With neither
+    rotor nor torque the equations are homogeneous: ``(j, d)`` is their least singular vector,
+    at unit trace."""
     omega, omega_dot = np.asarray(omega), np.asarray(omega_dot)
     A = _times_components(omega_dot) + _cross_matrix(omega) @ _times_components(omega)
+    if tau_matrix is not None:
+        A = A - tau_matrix
     if disturbance:
         A = np.concatenate([A, np.broadcast_to(-np.eye(3), (len(A), 3, 3))], -1)
     A = A.reshape(-1, A.shape[-1])
@@ -191,7 +198,8 @@ class TensorData(typing.NamedTuple):
     ``(starts, ends)``; ``rotor`` and ``torque`` the splines ``(t_k, values, M)`` of the rotor
     momentum and the known torque, or ``None``; with attitudes, ``q_ref`` ``(B, 4)`` (the first
     measured one, which ``delta`` turns into ``q0``), ``q_obs`` ``(B, n_t, 4)`` and
-    ``q_weights`` ``(B, n_t, 3)``."""
+    ``q_weights`` ``(B, n_t, 3)``; ``torque_model`` a ``TorqueSum`` shared by all bodies (gravity
+    gradient on its orbit), or ``None``."""
 
     omega: object
     weights: object
@@ -201,6 +209,7 @@ class TensorData(typing.NamedTuple):
     q_ref: object = None
     q_obs: object = None
     q_weights: object = None
+    torque_model: object = None
 
     def take(self, rows):
         """The data of the bodies ``rows`` (an index array): the fields per body sliced, the
@@ -272,6 +281,7 @@ class TensorModel:
         if data.torque is not None:
             terms.append(unchecked(TorqueHistory, **dict(zip(_SPLINE, data.torque, strict=True))))
         terms += [unchecked(ConstantTorque, body=v["torque"], inertial=None)] if self.disturbance else []
+        terms += [] if data.torque_model is None else list(data.torque_model.terms)
         torque = sum_of(terms) if terms else None
         dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
         ys, _ = on_grid(state0, dynamics, data.grid, self.every, self.index, (len(theta),))
@@ -298,6 +308,25 @@ def _at_samples(spline, t, shape):
     """``(value, slope)`` of a spline ``(t_k, y, M)`` at the times ``t``, each ``shape``."""
     pairs = jax.vmap(lambda s: jax.jvp(CubicSpline(*spline), (s,), (jnp.ones_like(s),)))(jnp.asarray(t))
     return tuple(np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), shape) for x in pairs)
+
+
+@jax.jit
+def torque_model_terms(torque, t, omega, q):
+    """``(a, T)``: a torque model at the samples ``t`` ``(n,)`` of the rates ``omega`` and unit
+    attitudes ``q`` written ``tau(J) = a + T j`` (``(n, 3)`` and ``(n, 3, 6)``, ``j = (xx, yy,
+    zz, xy, xz, yz)``): its value at ``J = 0`` and its slope at the unit tensor, exact for a
+    torque affine in ``J`` (gravity gradient is linear in it, constant and measured torques are
+    independent of it)."""
+
+    def at(j):
+        J = jnp.stack([jnp.stack([j[0], j[3], j[4]]), jnp.stack([j[3], j[1], j[5]]),
+                       jnp.stack([j[4], j[5], j[2]])])  # fmt: skip
+        args = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), None, None)
+        state = unchecked(QuaternionState, omega=omega, q=q)
+        return jax.vmap(lambda tk, s: torque(tk, s, args))(t, state)
+
+    unit = jnp.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0], t.dtype)
+    return at(jnp.zeros_like(unit)), jax.jacfwd(at)(unit)
 
 
 HUBER = 1.345  # Huber's threshold, in noise standard deviations: 95% efficiency on Gaussian noise
@@ -355,7 +384,8 @@ def linear_start(layout, t, omega, known, robust=False):
     """One body's start ``(theta, noise, far, period)`` from its rates ``omega`` ``(n_t, 3)``
     (measured, or of the attitudes) with no guess: local cubic fits over a fraction of the
     fastest ``period``, the linear least squares of Euler's equations on them (with the
-    ``known`` rotor momentum ``h``, ``h_dot`` and torque ``tau`` at the samples), the nearest
+    ``known`` rotor momentum ``h``, ``h_dot``, torque ``tau`` and torque model's ``tau_matrix``
+    at the samples, see ``linear_tensor_estimate``), the nearest
     physical tensor, ``omega0`` the first smoothed rate and zero for the other 3-vectors but
     the disturbance's linear estimate; ``noise`` the local fits' (``far``: their outliers).
 
@@ -381,12 +411,14 @@ def linear_start(layout, t, omega, known, robust=False):
 
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
                torque=None, disturbance=False, huber=False, scale_factors=False, q_obs=None,
-               sigma_attitude=None):  # fmt: skip
+               sigma_attitude=None, torque_model=None):  # fmt: skip
     """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
     on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and/or attitudes ``q_obs`` ``(B, n_t,
     4)`` (one may be ``None``), and rotor and torque samples ``(t_k, y_k)`` or ``None``;
     ``disturbance`` fits a constant body torque too, ``scale_factors`` the gyro's, and
-    ``huber`` uses Huber's loss (iteratively reweighted), reporting the outliers.
+    ``huber`` uses Huber's loss (iteratively reweighted), reporting the outliers;
+    ``torque_model`` (a ``TorqueSum`` shared by the bodies, with attitudes) is a torque of the
+    attitude (gravity gradient on its orbit): the start evaluates it on the attitudes' local fits.
 
     Each group of measurements (rates, attitudes) is weighted by its noise: the given one, or
     first the local fits' and then the residuals' own. Attitudes alone give the rates of the
@@ -394,7 +426,6 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     rates, attitude = omega is not None, q_obs is not None
     groups = ("rates",) * rates + ("attitude",) * attitude
     B, n_t = (omega if rates else q_obs).shape[:2]
-    scale_observable = rotor_momentum is not None or torque is not None
     spline = torque_spline = None
     h = h_dot = tau = np.zeros((B, n_t, 3))
     if rotor_momentum is not None:
@@ -403,23 +434,42 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     if torque is not None:
         torque_spline = (*torque, spline_second_derivatives(*torque))
         tau = _at_samples(torque_spline, t, (B, n_t, 3))[0]
-    if attitude:
-        q_obs = continuous_signs(q_obs)
-    n_tensor = 6 if scale_observable else 5
-    layout = TensorModel(n_t, n_tensor, bool(gyro_bias), 1, (), disturbance, scale_factors, rates, attitude)
     seen = np.empty((B, n_t, 3))  # the rates: measured, or of the attitudes' local fits
     noise, rate_noise, period = np.empty((len(groups), B)), np.empty(B), np.empty(B)
     robust = np.ones((len(groups), B, n_t, 3))  # Huber's weights, per group
-    starts = []
+    q_smooth = np.empty((B, n_t, 4))
+    if attitude:
+        q_obs = continuous_signs(q_obs)
     for b in range(B):
         if attitude:
             q_window = smoothing_window(t, fastest_period(t, q_obs[b]))
-            q_smooth, q_dot, q_noise, far = _local_fit(t, q_obs[b], q_window, huber)
+            q_smooth[b], q_dot, q_noise, far = _local_fit(t, q_obs[b], q_window, huber)
             noise[-1, b] = ATTITUDE_NOISE * q_noise
             robust[-1, b][far.any(-1)] = 0.0
-        seen[b] = omega[b] if rates else rates_of_attitudes(q_smooth, q_dot)
+        seen[b] = omega[b] if rates else rates_of_attitudes(q_smooth[b], q_dot)
+    model_tau = model_slope = None
+    if torque_model is not None:  # the torque at the attitudes' local fits, in the tensor
+        q_unit = q_smooth / np.linalg.norm(q_smooth, axis=-1, keepdims=True)
+        flat = (
+            jnp.asarray(np.tile(t, B)),
+            jnp.asarray(seen.reshape(-1, 3)),
+            jnp.asarray(q_unit.reshape(-1, 4)),
+        )
+        model_tau, model_slope = (np.asarray(x) for x in torque_model_terms(torque_model, *flat))
+        model_tau, model_slope = model_tau.reshape(B, n_t, 3), model_slope.reshape(B, n_t, 3, 6)
+    # a torque that scales with the tensor (gravity gradient's, zero at J = 0) leaves the scale unseen
+    scaled_torque = model_tau is not None and bool(np.any(model_tau != 0))
+    scale_observable = rotor_momentum is not None or torque is not None or scaled_torque
+    n_tensor = 6 if scale_observable else 5
+    layout = TensorModel(n_t, n_tensor, bool(gyro_bias), 1, (), disturbance, scale_factors, rates, attitude)
+    starts = []
+    for b in range(B):
         known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
         known |= dict(tau=tau[b]) if torque is not None else {}
+        if model_slope is not None:
+            known["tau_matrix"] = model_slope[b]
+        if scaled_torque:
+            known["tau"] = known.get("tau", 0) + model_tau[b]
         start, rate_noise[b], far, period[b] = linear_start(layout, t, seen[b], known, huber)
         starts.append(start)
         if rates:
@@ -482,7 +532,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         every, block_starts, block_ends, index = time_blocks(t, float(step))
         model = dataclasses.replace(layout, every=every, index=tuple(int(i) for i in index))
         data = TensorData(omega, None, (block_starts, block_ends), spline, torque_spline,
-                          q_obs[:, 0] if attitude else None, q_obs)  # fmt: skip
+                          q_obs[:, 0] if attitude else None, q_obs, torque_model=torque_model)  # fmt: skip
         data = weighted(data, robust / sigmas[..., None, None])
         theta, more, converged, r = refit(model, theta, data, windows)
         iterations = iterations + more
@@ -527,7 +577,8 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     units = {"rates": "rad/s", "attitude": "rad"}
     unexplained = [
         next((f"the fit does not explain the data: {'' if g == 'rates' else 'attitude '}residual rms "
-              f"{rms[k, b]:.3g} {units[g]} against a noise of {noise[k, b]:.3g} {units[g]} (a local minimum)"
+              f"{rms[k, b]:.3g} {units[g]} against a noise of {noise[k, b]:.3g} {units[g]} (a local minimum, "
+              "or a torque or an input that the model lacks)"
               for k, g in enumerate(groups) if rms[k, b] > 2 * noise[k, b]), "")
         for b in range(B)
     ]  # fmt: skip

@@ -3,6 +3,7 @@ tensor in the gyro frame (--tensor).
 
     python scripts/fit_inertia.py DATA.csv [--sigma 1e-5] [--plot fit.png]
     python scripts/fit_inertia.py DATA.csv --tensor [--no-bias] [--scale-factors] [--disturbance] [--huber]
+    python scripts/fit_inertia.py DATA.csv --orbit RADIUS INCLINATION RAAN ARG_LAT0  # gravity gradient
 
 DATA.csv has a header and the columns t,p,q,r (s, rad/s) and/or q1,q2,q3,q4 (scalar-last
 attitude quaternions, inertial to body), optionally h1,h2,h3 (the wheels' momentum in body
@@ -10,7 +11,9 @@ axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); attitudes without ra
 and torques imply --tensor. A ratio fit needs a uniform t; the tensor fit takes any
 increasing t, gaps included, and estimates a gyro bias when there are rates (and, with
 --scale-factors, the gyro's scale factors; with --disturbance, an unknown constant body
-torque; with --huber, it uses Huber's loss and lists the outliers). Prints the estimates
+torque; with --huber, it uses Huber's loss and lists the outliers; with --orbit, the
+gravity gradient of a circular orbit, radius in m and angles in degrees, the argument of
+latitude at t = 0, which needs attitudes). Prints the estimates
 with their standard errors and writes a figure of the fit against the data with residuals
 (and, for a tensor, one of the principal axes in the body frame). With
 neither wheels nor known torques only the ratios (the tensor's shape) are identifiable:
@@ -215,8 +218,9 @@ def tensor_report(fit):
     return "\n".join(lines)
 
 
-def model_measurements(t, fit, h, tau=None):
-    """The fitted model's measured rates ``(n, 3)`` and attitudes ``(n, 4)`` at ``t``."""
+def model_measurements(t, fit, h, tau=None, torque_model=None):
+    """The fitted model's measured rates ``(n, 3)`` and attitudes ``(n, 4)`` at ``t`` (with the
+    ``torque_model`` it was fitted with)."""
     state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
     if fit.tensor is None:
         traj = aj.exact(state0, fit.inertia, t - t[0])
@@ -226,6 +230,7 @@ def model_measurements(t, fit, h, tau=None):
     rotor = None if h is None else CubicSpline(t, h)
     torque = [] if tau is None else [aj.TorqueHistory(t, tau)]
     torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
+    torque += [] if torque_model is None else [torque_model]
     step = np.diff(t).min() / 4
     _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor,
                            torque=torque or None)  # fmt: skip
@@ -253,14 +258,14 @@ def plot_axes(fit, path):
     plt.close(fig)
 
 
-def plot(t, omega, fit, path, h=None, tau=None, q=None):
+def plot(t, omega, fit, path, h=None, tau=None, q=None, torque_model=None):
     """The fit against the measured rates, with their residuals, and the attitude residuals."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model, q_model = model_measurements(t, fit, h, tau)
+    model, q_model = model_measurements(t, fit, h, tau, torque_model)
     panels = (["rates", "rate residuals"] if omega is not None else []) + (
         ["attitude"] if q is not None else []
     )
@@ -325,9 +330,17 @@ def main(argv=None):
     )
     parser.add_argument("--huber", action="store_true", help="tensor fit: Huber's loss, outliers listed")
     parser.add_argument("--scale-factors", action="store_true", help="tensor fit: the gyro's scale factors")
+    parser.add_argument(
+        "--orbit", type=float, nargs=4, metavar=("RADIUS", "INCLINATION", "RAAN", "ARG_LAT0"),
+        help="tensor fit with attitudes: gravity gradient on this circular orbit (m, deg, deg, deg at t = 0)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    gravity = None
     try:
-        tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors
+        if args.orbit is not None:
+            radius, *angles = args.orbit
+            gravity = aj.GravityGradient(aj.CircularOrbit(radius, *np.radians(angles)))
+        tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors or gravity
         t, omega, q, h, tau = read_history(args.data, uniform=not tensor_options)
         if tensor_options or h is not None or tau is not None or omega is None:
             if args.guess is not None:
@@ -338,7 +351,7 @@ def main(argv=None):
                                  torque=None if tau is None else (t, tau),
                                  disturbance_torque=args.disturbance,
                                  loss="huber" if args.huber else "squared",
-                                 gyro_scale_factors=args.scale_factors)  # fmt: skip
+                                 gyro_scale_factors=args.scale_factors, torque_model=gravity)  # fmt: skip
         else:
             fit = aj.fit_inertia(
                 t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess
@@ -348,9 +361,12 @@ def main(argv=None):
     print(
         f"{args.data}: {len(t)} samples over {t[-1] - t[0]:g} s{' with attitudes' if q is not None else ''}"
     )
+    if gravity is not None:
+        period = float(gravity.orbit.period)
+        print(f"  gravity gradient on a circular orbit of radius {radius:g} m (period {period:.1f} s)")
     print(report(fit))
     figure = args.plot or args.data.with_name(args.data.stem + "_fit.png")
-    plot(t, omega, fit, figure, h, tau, q)
+    plot(t, omega, fit, figure, h, tau, q, gravity)
     print(f"figure: {figure}")
     if fit.tensor is not None:
         axes_figure = figure.with_name(figure.stem + "_axes.png")

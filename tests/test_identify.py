@@ -219,6 +219,28 @@ UNIT_Q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
             {"tensor": True, "torque": (np.arange(4.0), np.ones((3, 3)))},
             r"torque's torques must have shape \(4, 3\) or \(1, 4, 3\), got \(3, 3\)",
         ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"torque_model": aj.GravityGradient(aj.CircularOrbit(7e6))},
+            "torque_model needs the tensor",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {"tensor": True, "torque_model": aj.GravityGradient(aj.CircularOrbit(7e6))},
+            "torque_model needs the attitude: give q_obs",
+        ),
+        (
+            np.arange(5.0),
+            np.ones((5, 3)),
+            {
+                "tensor": True,
+                "q_obs": UNIT_Q,
+                "torque_model": aj.GravityGradient(aj.CircularOrbit([7e6, 8e6])),
+            },
+            r"torque_model must be one model for all bodies of the fit, got batch shape \(2,\)",
+        ),
     ],
 )
 def test_bad_input_is_refused(t, omega, kwargs, message):

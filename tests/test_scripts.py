@@ -221,6 +221,42 @@ def test_fit_inertia_script_fits_a_tensor_to_star_tracker_attitudes_alone(tmp_pa
     assert (tmp_path / "tracker_fit_axes.png").stat().st_size > 10_000
 
 
+def test_fit_inertia_script_fits_a_tensor_under_gravity_gradient(tmp_path, capsys):
+    """--orbit RADIUS INCLINATION RAAN ARG_LAT0 (m, degrees): gravity gradient in the tensor fit
+    of a slow tumbler's rates (noise 1e-5 rad/s, a bias) and attitudes (1e-4 rad) at uneven
+    times; without attitudes it is refused, naming what is missing."""
+    import jax.numpy as jnp
+
+    import attjax as aj
+    from attjax._rotations import quaternion_multiply, small_rotation
+
+    rng = np.random.default_rng(13)
+    t = np.cumsum(np.r_[0.0, rng.choice([5.0, 7.0, 11.0], 200)])
+    J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])
+    orbit = aj.CircularOrbit(7.0e6, *np.radians([51.6, 20.0, 10.0]))
+    s0 = aj.QuaternionState(jnp.array([0.002, -0.003, 0.0025]), jnp.array([0.5, 0.5, -0.5, 0.5]))
+    _, truth = aj.propagate(s0, aj.InertiaTensor(J), dt=0.5, times=t, torque=aj.GravityGradient(orbit))
+    omega = np.asarray(truth.omega) + [1e-4, 0, -1e-4] + 1e-5 * rng.normal(size=(len(t), 3))
+    q = np.asarray(
+        quaternion_multiply(small_rotation(jnp.asarray(1e-4 * rng.normal(size=(len(t), 3)))), truth.q)
+    )
+    header = ["t", "p", "q", "r", "q1", "q2", "q3", "q4"]
+    data = write_csv(tmp_path / "gravity.csv", header, np.column_stack([t, omega, q]))
+    fit = fit_script.main([str(data), "--orbit", "7e6", "51.6", "20", "10"])
+    out = capsys.readouterr().out
+    assert "gravity gradient on a circular orbit of radius 7e+06 m (period 5828.5 s)" in out
+    assert "inertia tensor in the gyro frame (unit trace" in out and "converged" in out and "NOT" not in out
+    errors = np.sqrt(np.diagonal(fit.tensor_covariance))
+    shape = (J / np.trace(J))[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
+    estimate = fit.tensor[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]
+    assert np.all(np.abs(estimate - shape) < 4 * errors), (estimate - shape) / errors
+    assert (tmp_path / "gravity_fit.png").stat().st_size > 10_000
+    rates = write_csv(tmp_path / "rates.csv", header[:4], np.column_stack([t, omega]))
+    with pytest.raises(SystemExit) as exit_info:
+        fit_script.main([str(rates), "--orbit", "7e6", "51.6", "20", "10"])
+    assert exit_info.value.code == 2 and "torque_model needs the attitude" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "header, edit, message",
     [

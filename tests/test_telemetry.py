@@ -9,7 +9,7 @@ import pytest
 import attjax as aj
 from attjax import _telemetry as telemetry
 from attjax._spline import CubicSpline
-from conftest import as_state
+from conftest import as_state, dop853_reference, random_unit_quaternions
 
 
 def turned(moments, axis, angle):
@@ -79,24 +79,40 @@ def test_every_parameter_vector_is_a_physical_body(n_parameters):
     np.testing.assert_allclose(back, theta, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("inputs", ["none", "wheel", "torque and disturbance", "disturbance"])
+GRAVITY = aj.GravityGradient(aj.CircularOrbit(7.0e6, inclination=np.radians(51.6), raan=0.3, arg_lat0=0.2))
+
+
+@pytest.mark.parametrize(
+    "inputs",
+    ["none", "wheel", "torque and disturbance", "disturbance", "gravity gradient", "gravity and torque"],
+)
 def test_linear_estimate_is_exact_on_exact_derivatives(inputs):
     """Euler's equations are linear in the tensor's components (and in a constant disturbance
-    torque): with the exact rates and rate derivatives the least squares recover them, shape
-    only (unit trace) with neither a wheel nor a known torque."""
+    torque, and gravity gradient's torque is linear in the tensor): with the exact rates and
+    rate derivatives the least squares recover them, shape only (unit trace) with neither a
+    wheel nor a torque independent of the tensor."""
     rng = np.random.default_rng(4)
     omega = rng.normal(scale=0.03, size=(40, 3))
+    q = random_unit_quaternions(rng, 40)
     h = np.asarray(wheel(jnp.arange(40.0))) if inputs == "wheel" else None
-    tau = rng.normal(scale=1e-5, size=(40, 3)) if inputs == "torque and disturbance" else None
+    tau = rng.normal(scale=1e-5, size=(40, 3)) if "torque" in inputs else None
     d = np.array([2e-6, -1e-6, 3e-6]) if "disturbance" in inputs else None
-    total = None if d is None else aj.ConstantTorque(body=d + (0 if tau is None else tau))
-    args = aj.Dynamics(aj.InertiaTensor(J_TRUE), torque=total, rotor_momentum=h)
-    rates = aj.vector_field(aj.QuaternionState)(0.0, as_state(omega, np.tile([0, 0, 0, 1.0], (40, 1))), args)
+    gravity = "gravity" in inputs
+    known = [x for x in (d, tau) if x is not None]
+    total = [GRAVITY] * gravity + ([aj.ConstantTorque(body=sum(known))] if known else [])
+    args = aj.Dynamics(aj.InertiaTensor(J_TRUE), torque=total or None, rotor_momentum=h)
+    rates = aj.vector_field(aj.QuaternionState)(0.0, as_state(omega, q), args)
+    slope = None
+    if gravity:  # zero at J = 0, so the tensor's scale stays unseen with gravity alone
+        value, slope = telemetry.torque_model_terms(aj._torques.as_torque(GRAVITY), jnp.zeros(40),
+                                                    jnp.asarray(omega), jnp.asarray(q))  # fmt: skip
+        assert np.all(np.asarray(value) == 0)
     j, d_fit = telemetry.linear_tensor_estimate(
-        omega, np.asarray(rates.omega), h, tau=tau, disturbance=d is not None
-    )
+        omega, np.asarray(rates.omega), h, tau=tau, disturbance=d is not None,
+        tau_matrix=None if slope is None else np.asarray(slope),
+    )  # fmt: skip
     truth = np.asarray(telemetry.tensor_components(J_TRUE))
-    scale = 1 if inputs in ("wheel", "torque and disturbance") else np.trace(J_TRUE)
+    scale = 1 if inputs in ("wheel", "torque and disturbance", "gravity and torque") else np.trace(J_TRUE)
     np.testing.assert_allclose(j, truth / scale, rtol=1e-10, atol=1e-14)
     assert (d_fit is None) == (d is None)
     if d is not None:
@@ -222,6 +238,76 @@ def test_an_unknown_disturbance_torque_is_estimated_calibrated_and_ignoring_it_b
         t_stat[name] = np.abs(error.mean(0)) / (error.std(0) / np.sqrt(n))
     assert t_stat["fitted"].max() < 3 and t_stat["ignored"].min() > 5, t_stat
     assert np.abs(ignored.ratios - truth).mean() > 1.5 * np.abs(fitted.ratios - truth).mean()
+
+
+SLOW = np.array([0.002, -0.003, 0.0025])  # rad/s: a slow tumble, gravity gradient 20% of the torques
+WHEEL = np.array([2e-5, -1e-5, 3e-5])  # N m s: a constant wheel momentum, a third of the body's
+
+
+def gravity_times():
+    """3,500 s (0.6 orbits) at spacings of 5 to 13 s, with a gap of 300 s."""
+    t = np.cumsum(np.r_[0.0, np.random.default_rng(0).choice([5.0, 7.0, 11.0, 13.0], 700)])
+    return t[((t < 2000) | (t > 2300)) & (t < 3500)]
+
+
+def under_gravity(rotor=None):
+    """``(t, omega, q)`` of the slow tumbler under gravity gradient on ``GRAVITY``'s orbit, from
+    scipy's DOP853 at rtol 2.5e-14 (an independent reference)."""
+    t = gravity_times()
+    omega, A = dop853_reference(as_state(SLOW, Q0), J_TRUE, GRAVITY.orbit, t, rotor=rotor)
+    return t, omega, np.asarray(aj._rotations.matrix_to_quaternion(jnp.asarray(A)))
+
+
+def test_noise_free_tensor_shape_under_gravity_gradient_from_rates_and_attitudes():
+    """Gravity gradient (``torque_model``, on its orbit) scales with the tensor, so only the
+    shape is seen: from rates with a bias and attitudes at uneven times with a gap, no guess."""
+    t, omega, q = under_gravity()
+    fit = aj.fit_inertia(t, omega + BIAS, q, tensor=True, torque_model=GRAVITY)
+    assert fit.converged and not fit.degenerate and not fit.scale_observable, fit.message
+    shape = J_TRUE / np.trace(J_TRUE)
+    assert np.abs(fit.tensor - shape).max() < 1e-8 * np.abs(shape).max()  # measured 2.0e-13
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(omega).max())
+    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 1e-8
+
+
+def test_noise_free_tensor_under_gravity_gradient_with_a_wheel_from_attitudes_alone_is_absolute():
+    """A constant wheel momentum beside gravity gradient makes the scale observable: all six
+    components from star-tracker attitudes alone."""
+    t, _, q = under_gravity(rotor=WHEEL)
+    wheel_samples = (t[[0, -1]], np.stack([WHEEL, WHEEL]))
+    fit = aj.fit_inertia(t, None, q, tensor=True, torque_model=GRAVITY, rotor_momentum=wheel_samples)
+    assert fit.converged and not fit.degenerate and fit.scale_observable, fit.message
+    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 6.7e-12
+    np.testing.assert_allclose(fit.omega0, SLOW, rtol=1e-8)
+
+
+def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
+    """40 noisy trials of the slow tumbler (rates 1e-5 rad/s with a bias, attitudes 1e-4 rad):
+    with gravity gradient in the model the ratios, principal-axis angles and biases lie within
+    3 standard errors (z spreads measured 0.72-1.12), unbiased, and the noise comes back;
+    without it, no fit explains the data, and each says so (its ratios are 5-7% off, 13-24 of
+    their standard errors, inflated as they are by the misfit)."""
+    n = 40
+    t, omega, q = under_gravity()
+    rng = np.random.default_rng(9)
+    rates = omega + BIAS + 1e-5 * rng.normal(size=(n, *omega.shape))
+    turn = aj._rotations.small_rotation(jnp.asarray(1e-4 * rng.normal(size=(n, len(t), 3))))
+    attitudes = np.asarray(aj._rotations.quaternion_multiply(turn, jnp.asarray(q)))
+    fit = aj.fit_inertia(t, rates, attitudes, tensor=True, torque_model=GRAVITY)
+    moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
+    truth = np.asarray(moments.moments[1:] / moments.moments[0])
+    axes = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, axes / fit.principal_axis_errors,
+                        (fit.gyro_bias - BIAS) / fit.gyro_bias_errors], 1)  # fmt: skip
+    assert fit.converged.all()
+    assert np.mean(np.abs(z) < 3) >= 0.95 and np.all((0.7 < z.std(0)) & (z.std(0) < 1.3)), z.std(0)
+    error = fit.ratios - truth
+    assert np.all(np.abs(error.mean(0)) < 3 * error.std(0) / np.sqrt(n))  # measured t: 0.7, 0.9
+    assert abs(np.mean(fit.sigma) / 1e-5 - 1) < 0.05 and abs(np.mean(fit.sigma_attitude) / 1e-4 - 1) < 0.05
+    ignored = aj.fit_inertia(t, rates[:8], attitudes[:8], tensor=True)
+    assert not ignored.converged.any()
+    assert all(m.startswith("the fit does not explain the data") for m in ignored.message)
+    assert np.all(np.abs(ignored.ratios - truth) > 10 * ignored.ratio_errors)  # measured 13-24
 
 
 @pytest.fixture(scope="module")
