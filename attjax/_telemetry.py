@@ -5,10 +5,12 @@ momentum and torque histories, and torque models of the attitude (gravity gradie
 Parametrisation. A body is physical exactly when its mass second-moment matrix ``S`` is
 positive semi-definite, with ``J = tr(S) I - S`` (this is the triangle inequality of the
 principal moments, and ``J``'s positive definiteness). The solver works on a Cholesky factor
-``S = L L^T``, lower triangular with a log diagonal, so every iterate is a physical body:
-``(log L00, log L11, log L22, L10, L20, L21)``. Torque-free and rotor-free only the tensor's
-shape is observable (scaling ``J`` leaves ``omega(t)`` unchanged): then ``L00 = 1`` is fixed,
-five parameters remain, and the tensor is reported at unit trace.
+``S = L L^T``, lower triangular with a log diagonal and ``L00 = 1``, so every iterate is a
+physical body: the shape ``(log L11, log L22, L10, L20, L21)``, at unit trace. Torque-free and
+rotor-free only the shape is observable (scaling ``J`` leaves ``omega(t)`` unchanged); a wheel
+or a known torque makes the scale observable, and its log ``log tr(J)`` comes first, a
+coordinate of its own (in Cholesky factors with a free ``L00``, a weakly seen scale mixes
+with the shape, and Levenberg-Marquardt crawled along that valley without converging).
 
 The start needs no guess: Euler's equations ``J omega' + omega x (J omega + h) + h' = 0`` are
 linear in ``J``'s six components, with ``omega`` and ``omega'`` from a local cubic fit to the
@@ -160,29 +162,34 @@ def _matrix(j):
 
 # --- parametrisation --------------------------------------------------------------
 def tensor_to_theta(J, scale_observable):
-    """The Cholesky parameters of a physical ``J`` ``(3, 3)`` (shape only: five, ``L00 = 1``)."""
+    """The parameters of a physical ``J`` ``(3, 3)``: the shape's five Cholesky parameters (``L``
+    with ``L00 = 1``), after the log of the trace when the scale is observable."""
     S = np.trace(J) / 2 * np.eye(3) - J
     L = np.linalg.cholesky(S)
-    if not scale_observable:
-        L = L / L[0, 0]
-    theta = np.array([np.log(L[0, 0]), np.log(L[1, 1]), np.log(L[2, 2]), L[1, 0], L[2, 0], L[2, 1]])
-    return theta if scale_observable else theta[1:]
+    L = L / L[0, 0]
+    shape = np.array([np.log(L[1, 1]), np.log(L[2, 2]), L[1, 0], L[2, 0], L[2, 1]])
+    return np.concatenate([[np.log(np.trace(J))], shape]) if scale_observable else shape
+
+
+LOG_TRACE_BOUND = 40.0
 
 
 def theta_to_tensor(theta):
-    """``J (..., 3, 3)`` of Cholesky parameters ``(..., 6)``, or ``(..., 5)`` at unit trace."""
-    if theta.shape[-1] == 5:
-        theta = jnp.concatenate([jnp.zeros_like(theta[..., :1]), theta], -1)
-        shape_only = True
-    else:
-        shape_only = False
+    """``J (..., 3, 3)`` of the shape's five Cholesky parameters ``(..., 5)``, at unit trace, or
+    of ``(..., 6)``: the log of the trace, then the shape's. The scale is a coordinate of its
+    own: when the data hardly see it (a weak wheel), it is the one direction they do not fix."""
+    shape = theta[..., -5:]
+    theta6 = jnp.concatenate([jnp.zeros_like(shape[..., :1]), shape], -1)
     L = jnp.zeros((*theta.shape[:-1], 3, 3), theta.dtype)
     for k, (a, b) in enumerate(_TRIANGLE):
-        L = L.at[..., a, b].set(jnp.exp(theta[..., k]) if a == b else theta[..., k])
+        L = L.at[..., a, b].set(jnp.exp(theta6[..., k]) if a == b else theta6[..., k])
     S = L @ jnp.swapaxes(L, -1, -2)
     trace = jnp.trace(S, axis1=-2, axis2=-1)[..., None, None]
-    J = trace * jnp.eye(3, dtype=theta.dtype) - S
-    return J / (2 * trace) if shape_only else J
+    J = (trace * jnp.eye(3, dtype=theta.dtype) - S) / (2 * trace)
+    if theta.shape[-1] == 5:
+        return J
+    # a scale the data do not see drifts: held within e^+-40 (no physical body lies beyond)
+    return jnp.exp(jnp.clip(theta[..., :1, None], -LOG_TRACE_BOUND, LOG_TRACE_BOUND)) * J
 
 
 def tensor_components(J):
@@ -481,7 +488,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     # the parameters' scales: 1 for L's log diagonal, L's own size for its other entries, the
     # rates' for omega0 and the bias, 1 for the attitude's rotation and the scale factors, the
     # gyroscopic torque tr(J) |omega|^2 for the disturbance
-    logs = np.concatenate([np.zeros((B, 1)), theta[:, :2]], 1) if n_tensor == 5 else theta[:, :3]
+    logs = np.concatenate([np.zeros((B, 1)), theta[:, n_tensor - 5 : n_tensor - 3]], 1)
     scale = np.ones(theta.shape)
     scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
     scale[:, n_tensor : n_tensor + 3] = rate_scale[:, None]
@@ -617,7 +624,7 @@ def _derived(model, theta):
     The moments are the eigenvalues, in ``principal_axes``' labelling: their derivative stays
     finite where two are equal (an axisymmetric body), while the frame's does not."""
     J, omega0, vectors = model.parts(theta[None])
-    principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0]))
+    principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0] / jnp.trace(J[0])))  # the shape's
     rank = jnp.argsort(jnp.argsort(principal.moments))
     moments = jnp.linalg.eigvalsh(J[0])[rank]
     parts = [moments[1:] / moments[0], tensor_components(J[0]), omega0[0]]
@@ -633,8 +640,7 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
     F = gauss_newton_information(model, theta, data)
     natural, q_axes, G = (np.asarray(x) for x in _linearised(model, jnp.asarray(theta)))
     C = covariance_from_information(F, scale)  # in the parameters' scales: rank by their units
-    with np.errstate(invalid="ignore"):
-        full = np.einsum("bip,bpq,bjq->bij", G, C, G)
+    full = propagated_covariance(G, C, scale)
     errors = np.sqrt(np.abs(np.diagonal(full, axis1=1, axis2=2)))
     n_natural = natural.shape[1] - 3  # the moments close the derived vector, then the axes' angles
     ratios, ratio_errors = natural[:, :2], errors[:, :2]
@@ -642,7 +648,10 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
     axis_errors = errors[:, n_natural + 3 :]
     identifiable = np.isfinite(ratio_errors) & (ratio_errors < max_relative_error * np.abs(ratios))
     axes_known = np.isfinite(axis_errors) & (axis_errors < max_relative_error)
-    degenerate = ~identifiable.all(axis=1) | ~axes_known.all(axis=1)
+    # the scale, log tr(J), when observable: its standard error is the trace's relative one
+    scale_error = np.sqrt(C[:, 0, 0]) if model.n_tensor == 6 else np.zeros(len(theta))
+    scale_known = np.isfinite(scale_error) & (scale_error < max_relative_error)
+    degenerate = ~identifiable.all(axis=1) | ~axes_known.all(axis=1) | ~scale_known
     explains = np.array([not text for text in unexplained])
     moment_errors = errors[:, n_natural : n_natural + 3]
     messages = tuple(
@@ -659,6 +668,7 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
             unexplained[b],
             period[b],
             t,
+            scale_error[b] if not scale_known[b] else None,
         )  # fmt: skip
         for b in range(len(theta))
     )
@@ -699,9 +709,29 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
 AXISYMMETRY = 1e-6  # two principal moments closer than this (relative), or than 3 of their errors
 
 
+def propagated_covariance(G, C, scale):
+    """``G C G^T`` ``(B, D, D)``: the covariance ``C`` ``(B, P, P)`` of parameters of scales
+    ``scale`` carried to derived quantities by their Jacobian ``G`` ``(B, D, P)``. A parameter
+    the data do not fix (infinite variance) makes every quantity that depends on it
+    (``|G| scale`` above 1e-9 of the quantity's largest) unknown: infinite variance, NaN
+    covariances; the others keep theirs (the ratios do not depend on a lost scale)."""
+    lost = ~np.isfinite(np.diagonal(C, axis1=1, axis2=2))
+    weight = np.abs(G) * scale[:, None, :]
+    depends = (weight > 1e-9 * weight.max(axis=2, keepdims=True)) & lost[:, None, :]
+    unknown = depends.any(axis=2)
+    full = np.einsum("bip,bpq,bjq->bij", G, np.where(np.isfinite(C), C, 0.0), G)
+    full[unknown[:, :, None] | unknown[:, None, :]] = np.nan
+    diagonal = np.diagonal(full, axis1=1, axis2=2).copy()
+    diagonal[unknown] = np.inf
+    index = np.arange(full.shape[1])
+    full[:, index, index] = diagonal
+    return full
+
+
 def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_errors, axis_errors,
-             axes_known, unexplained, period, t):  # fmt: skip
-    """Why one tensor fit is degenerate or does not explain the data (``""`` when it does)."""
+             axes_known, unexplained, period, t, scale_error=None):  # fmt: skip
+    """Why one tensor fit is degenerate or does not explain the data (``""`` when it does);
+    ``scale_error`` is the relative error of the trace when the data do not fix it."""
     constant = np.abs(omega - omega.mean(axis=0)).max() <= 5 * noise
     relative = ratio_errors / np.abs(ratios)
     if not identifiable.all() and constant:
@@ -724,4 +754,9 @@ def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_e
         lost = " and ".join("xyz"[i] for i in np.flatnonzero(~axes_known))
         worst = np.nanmax(np.where(axes_known, 0, axis_errors))
         return f"the principal frame is not determined about its {lost} axis (standard error {worst:.2g} rad)"
+    if scale_error is not None:
+        return (
+            f"the wheel momentum and the known torques are too weak to fix the tensor's scale (relative "
+            f"standard error {scale_error:.2g} of its trace)"
+        )
     return unexplained

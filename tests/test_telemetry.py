@@ -200,8 +200,8 @@ def test_noise_free_tensor_with_a_known_torque_and_an_unknown_disturbance_is_abs
         disturbance_torque=True,
     )  # fmt: skip
     assert fit.converged and not fit.degenerate and fit.scale_observable
-    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 5e-14
-    np.testing.assert_allclose(fit.disturbance_torque, DISTURBANCE, rtol=1e-8)  # measured 1e-12
+    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 6.4e-14
+    np.testing.assert_allclose(fit.disturbance_torque, DISTURBANCE, rtol=1e-8)  # measured 2.4e-12
     np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
     assert fit.parameters[-3:] == ("torque_x", "torque_y", "torque_z")
 
@@ -308,6 +308,35 @@ def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
     assert not ignored.converged.any()
     assert all(m.startswith("the fit does not explain the data") for m in ignored.message)
     assert np.all(np.abs(ignored.ratios - truth) > 10 * ignored.ratio_errors)  # measured 13-24
+
+
+def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
+    """A wheel profile at 1e-3 of the tests' (1e-7 N m s, about 1e-4 of the body's momentum) over
+    20 noisy trials (1e-5 rad/s, a bias): its effect on the rates is at the noise. Each fit
+    either gives the trace within 3 of its standard errors (13 of 20 measured, errors about 5%)
+    and the ratios within 3 of theirs, or it is degenerate and says that the wheel is too weak
+    to fix the scale (the others: the fit drifts along the scale to where the wheel has no
+    effect). None is a confident wrong answer."""
+    n, weak = 20, lambda s: 1e-3 * wheel(s)
+    t = uneven_times(7, 300)
+    _, clean = aj.propagate(as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE),
+                            dt=0.05, times=t, rotor_momentum=weak)  # fmt: skip
+    noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(8).normal(size=clean.omega.shape)
+    t_wheel = np.arange(0.0, t[-1] + 2.0, 2.0)
+    fit = aj.fit_inertia(
+        t, noisy, tensor=True, rotor_momentum=(t_wheel, np.asarray(weak(jnp.asarray(t_wheel))))
+    )
+    moments, _ = aj.principal_axes(aj.InertiaTensor(J_TRUE))
+    truth = np.asarray(moments.moments[1:] / moments.moments[0])
+    trace = np.trace(fit.tensor, axis1=1, axis2=2)
+    with np.errstate(invalid="ignore"):
+        trace_z = (trace - np.trace(J_TRUE)) / np.sqrt(fit.tensor_covariance[:, :3, :3].sum(axis=(1, 2)))
+    ratio_z = np.abs(fit.ratios - truth) / fit.ratio_errors
+    weak_message = "the wheel momentum and the known torques are too weak to fix the tensor's scale"
+    flagged = np.array([m.startswith(weak_message) for m in fit.message])
+    assert np.all(flagged == fit.degenerate)
+    assert np.all(flagged | ((np.abs(trace_z) < 3) & (ratio_z.max(axis=1) < 3))), (trace_z, ratio_z)
+    assert 0 < flagged.sum() < n  # measured 7 of 20
 
 
 @pytest.fixture(scope="module")
