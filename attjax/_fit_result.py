@@ -120,7 +120,7 @@ def explain_degeneracy(omega, sigma, identifiable, relative_errors, period, t):
                 "identified"
             )
     span = t[-1] - t[0]
-    worst = np.max(np.where(identifiable, 0, np.nan_to_num(relative_errors, nan=np.inf)))
+    worst = np.max(np.where(identifiable, 0, np.where(np.isnan(relative_errors), np.inf, relative_errors)))
     verb = "are" if " and " in lost else "is"
     if constant or not np.isfinite(period) or span < 2 * period:
         cover = f"{span / period:.2g} of the fitted period" if np.isfinite(period) else "no oscillation"

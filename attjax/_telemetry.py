@@ -665,10 +665,10 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
             moment_errors[b],
             axis_errors[b],
             axes_known[b],
-            unexplained[b],
             period[b],
             t,
-            scale_error[b] if not scale_known[b] else None,
+            unexplained=unexplained[b],
+            scale_error=scale_error[b] if not scale_known[b] else None,
         )  # fmt: skip
         for b in range(len(theta))
     )
@@ -728,10 +728,17 @@ def propagated_covariance(G, C, scale):
     return full
 
 
-def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_errors, axis_errors,
-             axes_known, unexplained, period, t, scale_error=None):  # fmt: skip
-    """Why one tensor fit is degenerate or does not explain the data (``""`` when it does);
-    ``scale_error`` is the relative error of the trace when the data do not fix it."""
+def _verdict(*args, unexplained, scale_error):
+    """Why one tensor fit is degenerate (``_degeneracy``) and/or does not explain the data
+    (``unexplained``), ``""`` when neither."""
+    reason = _degeneracy(*args, scale_error)
+    return "; ".join(text for text in (unexplained, reason) if text)
+
+
+def _degeneracy(omega, noise, ratios, ratio_errors, identifiable, moments, moment_errors, axis_errors,
+                axes_known, period, t, scale_error=None):  # fmt: skip
+    """Why one tensor fit is degenerate (``""`` when it is not); ``scale_error`` is the relative
+    error of the trace when the data do not fix it."""
     constant = np.abs(omega - omega.mean(axis=0)).max() <= 5 * noise
     relative = ratio_errors / np.abs(ratios)
     if not identifiable.all() and constant:
@@ -759,4 +766,4 @@ def _verdict(omega, noise, ratios, ratio_errors, identifiable, moments, moment_e
             f"the wheel momentum and the known torques are too weak to fix the tensor's scale (relative "
             f"standard error {scale_error:.2g} of its trace)"
         )
-    return unexplained
+    return ""

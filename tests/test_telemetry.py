@@ -315,8 +315,9 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
     20 noisy trials (1e-5 rad/s, a bias): its effect on the rates is at the noise. Each fit
     either gives the trace within 3 of its standard errors (13 of 20 measured, errors about 5%)
     and the ratios within 3 of theirs, or it is degenerate and says that the wheel is too weak
-    to fix the scale (the others: the fit drifts along the scale to where the wheel has no
-    effect). None is a confident wrong answer."""
+    to fix the scale (the other 7: the fit drifts along the scale to where the wheel has no
+    effect, and 4 of them also say they do not explain the data, residuals 86x the noise: a
+    local minimum there). None is a confident wrong answer."""
     n, weak = 20, lambda s: 1e-3 * wheel(s)
     t = uneven_times(7, 300)
     _, clean = aj.propagate(as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE),
@@ -333,7 +334,7 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
         trace_z = (trace - np.trace(J_TRUE)) / np.sqrt(fit.tensor_covariance[:, :3, :3].sum(axis=(1, 2)))
     ratio_z = np.abs(fit.ratios - truth) / fit.ratio_errors
     weak_message = "the wheel momentum and the known torques are too weak to fix the tensor's scale"
-    flagged = np.array([m.startswith(weak_message) for m in fit.message])
+    flagged = np.array([weak_message in m for m in fit.message])
     assert np.all(flagged == fit.degenerate)
     assert np.all(flagged | ((np.abs(trace_z) < 3) & (ratio_z.max(axis=1) < 3))), (trace_z, ratio_z)
     assert 0 < flagged.sum() < n  # measured 7 of 20
@@ -492,6 +493,23 @@ def test_degenerate_tensor_fits_say_why():
     assert "pure spin" in fit.message[0]
     assert fit.message[1].startswith("an axisymmetric body: principal moments 0.39"), fit.message[1]
     assert "the principal frame is not determined about the axis of the third, 0.20" in fit.message[1]
+
+
+def test_a_tensor_fit_in_a_local_minimum_says_so():
+    """The flat body I = (1, 2, 3) a hair to either side of its separatrix (the principal fit's
+    multiple-shooting case: 3,000 s at 1 s, noise 1e-5 rad/s), fitted as a tensor: each fit is
+    either within 3 standard errors or not converged, saying it does not explain the data
+    (measured: both stop at residuals 6x the noise, at the flat body's edge of the physical
+    region, where the errors are infinite; the tensor fit has no multiple shooting yet)."""
+    t = np.arange(3000.0)
+    rates = np.array([(0.03, 0.001, 0.01732), (0.03, 0.001, 0.017321)])
+    clean = aj.exact(as_state(rates, [0, 0, 0, 1.0]), aj.Inertia(1.0, 2.0, 3.0), jnp.asarray(t))
+    noisy = np.asarray(clean.omega) + 1e-5 * np.random.default_rng(3).normal(size=clean.omega.shape)
+    fit = aj.fit_inertia(t, noisy, tensor=True, gyro_bias=False)
+    with np.errstate(invalid="ignore"):
+        within = np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors, axis=1)
+    said = np.array([m.startswith("the fit does not explain the data") for m in fit.message])
+    assert np.all((fit.converged & within) | (~fit.converged & said)), fit.message
 
 
 def test_tensor_data_of_some_bodies_slices_what_is_per_body_and_keeps_what_is_shared():
