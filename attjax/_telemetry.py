@@ -155,9 +155,11 @@ def nearest_physical(j, floor=0.02):
     return np.trace(S) * np.eye(3) - S
 
 
-def _matrix(j):
-    xx, yy, zz, xy, xz, yz = j
-    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+def _matrix(j, xp=np):
+    """The symmetric ``J`` ``(3, 3)`` of ``j = (xx, yy, zz, xy, xz, yz)`` (``xp``: numpy, or
+    jax.numpy under a trace)."""
+    xx, yy, zz, xy, xz, yz = (j[k] for k in range(6))
+    return xp.stack([xp.stack([xx, xy, xz]), xp.stack([xy, yy, yz]), xp.stack([xz, yz, zz])])
 
 
 # --- parametrisation --------------------------------------------------------------
@@ -326,9 +328,7 @@ def torque_model_terms(torque, t, omega, q):
     independent of it)."""
 
     def at(j):
-        J = jnp.stack([jnp.stack([j[0], j[3], j[4]]), jnp.stack([j[3], j[1], j[5]]),
-                       jnp.stack([j[4], j[5], j[2]])])  # fmt: skip
-        args = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), None, None)
+        args = unchecked_dynamics(unchecked(InertiaTensor, matrix=_matrix(j, jnp)), None, None)
         state = unchecked(QuaternionState, omega=omega, q=q)
         return jax.vmap(lambda tk, s: torque(tk, s, args))(t, state)
 
@@ -444,7 +444,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     seen = np.empty((B, n_t, 3))  # the rates: measured, or of the attitudes' local fits
     noise, rate_noise, period = np.empty((len(groups), B)), np.empty(B), np.empty(B)
     robust = np.ones((len(groups), B, n_t, 3))  # Huber's weights, per group
-    q_smooth = np.empty((B, n_t, 4))
+    q_smooth = np.empty((B, n_t, 4)) if attitude else None
     if attitude:
         q_obs = continuous_signs(q_obs)
     for b in range(B):
