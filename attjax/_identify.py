@@ -14,6 +14,10 @@ The rates ``omega0`` are free; the initial attitude (when quaternions are observ
 Recovery. A fit that stops in a local minimum (residuals significantly above the data's
 noise: near the separatrix, where the time spent by the unstable axis moves every later
 oscillation) is refitted by multiple shooting (``_Segments``) and then once more over the whole history.
+
+The times may have any increasing spacing: the start's local fits take any (``local_polynomial``),
+the RK4 model takes each interval in equal steps (``propagate``'s ``times``), and so do the
+segments of multiple shooting.
 """
 
 import dataclasses
@@ -28,7 +32,7 @@ from ._checks import check_finite, check_increasing, first_bad, where_text
 from ._exact import exact
 from ._fit_result import InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
-from ._integrate import positive_int, propagate
+from ._integrate import on_grid, positive_int, propagate, time_blocks
 from ._least_squares import (
     covariance_from_information,
     default_window,
@@ -42,8 +46,10 @@ from ._least_squares import (
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
+from ._state import from_rows
 from ._telemetry import fit_tensor, local_polynomial
 from ._torques import as_torque
+from ._vector_field import unchecked_dynamics
 
 MIN_SAMPLES = 3
 
@@ -64,26 +70,30 @@ def u_to_ratios(u):
 # --- the model -----------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class _Model:
-    """Static description of the forward model: how many samples, the step, the method."""
+    """Static description of the forward model: the sample ``times`` (from the first, s; any
+    increasing spacing), RK4 ``substeps`` per median spacing, the method, what is measured."""
 
-    n_t: int
-    dt: float
+    times: tuple
     substeps: int
     kind: str  # "rk4" or "exact"
     attitude: bool
+
+    @property
+    def n_t(self):
+        return len(self.times)
+
+    @property
+    def step(self):
+        """The largest RK4 step: each interval is taken in equal steps of at most this."""
+        return float(np.median(np.diff(self.times))) / self.substeps
 
     def states(self, ratios, omega0, q0):
         n = ratios.shape[0]
         inertia = unchecked(Inertia, Ix=jnp.ones(n, ratios.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
         state0 = unchecked(QuaternionState, omega=omega0, q=q0)
         if self.kind == "exact":
-            t = jnp.arange(self.n_t, dtype=ratios.dtype) * self.dt
-            return exact(state0, inertia, t)
-        h = self.dt / self.substeps
-        _, traj = propagate(
-            state0, inertia, dt=h, n_steps=(self.n_t - 1) * self.substeps, save_every=self.substeps
-        )
-        return traj
+            return exact(state0, inertia, jnp.asarray(self.times, ratios.dtype))
+        return propagate(state0, inertia, dt=self.step, times=self.times)[1]
 
     def residuals(self, theta, data):
         """Weighted residuals ``(B, m)`` of the parameters ``theta`` (see ``_natural``) on
@@ -134,34 +144,66 @@ class _Segments:
     multi-modal in the ratios; short segments' is not, and a growing ``continuity`` weight
     closes the jumps, leading to the long shot's answer.
 
-    ``data = (omega_obs, present, weights, continuity)``: the rates laid out ``(B, K, L, 3)``
-    (zero-padded past the history's end), ``present`` ``(K, L)`` (0 on the padding), the
-    weights ``1 / sigma`` ``(B,)`` and the continuity weight."""
+    Each segment takes the history's own RK4 blocks of ``every`` steps (``time_blocks``), its
+    ``n_blocks`` padded with empty ones, so the segments differ only in their data and are
+    propagated side by side (``vmap``) at any spacing. ``data = (omega_obs, present, weights,
+    continuity, grid, positions)``: the rates laid out ``(B, K, L, 3)`` (zero past the
+    history's end), ``present`` ``(K, L)`` (0 there), the weights ``1 / sigma`` ``(B,)``, the
+    continuity weight, each segment's blocks ``(starts, ends)`` ``(K, n_blocks)``, and the
+    block after which each of its ``L + 1`` samples falls, ``(K, L + 1)`` (0: its start)."""
 
     n_t: int
     n_segments: int
     length: int
-    dt: float
-    substeps: int
+    n_blocks: int
+    every: int
 
     def residuals(self, theta, data):
-        omega_obs, present, weights, continuity = data
+        omega_obs, present, weights, continuity, grid, positions = data
         B, K = theta.shape[0], self.n_segments
-        n = B * K
-        ratios = jnp.repeat(u_to_ratios(theta[:, :2]), K, axis=0)
-        inertia = unchecked(Inertia, Ix=jnp.ones(n, theta.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
+        ratios = u_to_ratios(theta[:, :2])
+        inertia = unchecked(Inertia, Ix=jnp.ones(B, theta.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
+        dynamics = unchecked_dynamics(inertia, None, None)
         starts = theta[:, 2:].reshape(B, K, 3)
-        q = jnp.zeros((n, 4), theta.dtype).at[:, 3].set(1)
-        state0 = unchecked(QuaternionState, omega=starts.reshape(n, 3), q=q)
-        n_steps, every = self.length * self.substeps, self.substeps
-        _, traj = propagate(state0, inertia, dt=self.dt / every, n_steps=n_steps, save_every=every)
-        omega = traj.omega.reshape(B, K, self.length + 1, 3)
+        q = jnp.zeros((B, 4), theta.dtype).at[:, 3].set(1)
+        every_block = np.arange(self.n_blocks + 1)
+
+        def shoot(omega0, block_starts, block_ends):  # one segment, all bodies: (B, n_blocks + 1, 3)
+            state0 = unchecked(QuaternionState, omega=omega0, q=q)
+            ys, _ = on_grid(state0, dynamics, (block_starts, block_ends), self.every, every_block, (B,))
+            return from_rows(ys, (B,), time_axis=True).omega
+
+        omega = jax.vmap(shoot, (1, 0, 0), 1)(starts, *grid)
+        omega = jnp.take_along_axis(omega, positions[None, :, :, None], axis=2)  # (B, K, L + 1, 3)
         misfit = (omega[:, :, :-1] - omega_obs) * present[None, :, :, None]
         jumps = (omega[:, :-1, -1] - starts[:, 1:]) * continuity
         return jnp.concatenate([misfit.reshape(B, -1), jumps.reshape(B, -1)], 1) * weights[:, None]
 
     def mask(self, n_window):
         return jnp.ones((len(n_window), 3 * (self.n_segments * self.length + self.n_segments - 1)))
+
+
+def segment_blocks(times, step, length):
+    """``(every, grid, positions)`` of ``_Segments`` of ``length`` samples over the increasing
+    ``times``, in RK4 steps of at most ``step``: ``grid = (starts, ends)`` ``(K, n_blocks)``,
+    each segment's blocks padded with empty ones at its end, and ``positions`` ``(K, length +
+    1)``, the block after which each of its samples falls (clipped to its last beyond the end).
+
+    >>> every, (starts, ends), positions = segment_blocks(np.array([0.0, 1, 2, 4, 5]), 1.0, 2)
+    >>> every, ends.tolist(), positions.tolist()
+    (1, [[1.0, 2.0, 2.0], [3.0, 4.0, 5.0], [5.0, 5.0, 5.0]], [[0, 1, 2], [0, 2, 3], [0, 0, 0]])
+    """
+    every, starts, ends, index = time_blocks(times, step)
+    n_t = len(times)
+    first = np.arange(0, n_t, length)
+    samples = np.minimum(first[:, None] + np.arange(length + 1), n_t - 1)
+    positions = index[samples] - index[first][:, None]
+    count = positions[:, -1]  # each segment's own blocks
+    n_blocks = max(int(count.max()), 1)
+    block = np.minimum(index[first][:, None] + np.arange(n_blocks), len(starts) - 1)
+    own = np.arange(n_blocks) < count[:, None]
+    end = times[samples[:, -1]][:, None]
+    return every, (np.where(own, starts[block], end), np.where(own, ends[block], end)), positions
 
 
 def _recover(model, theta, t, data, noise, first_window, max_iterations):
@@ -176,7 +218,8 @@ def _recover(model, theta, t, data, noise, first_window, max_iterations):
     padded = np.zeros((B, K * length, 3))
     padded[:, :n_t] = omega
     present = (np.arange(K * length) < n_t).astype(float).reshape(K, length)
-    segments = _Segments(n_t, K, length, model.dt, model.substeps)
+    every, grid, positions = segment_blocks(np.asarray(model.times), model.step, length)
+    segments = _Segments(n_t, K, length, grid[0].shape[1], every)
     smooth = [local_polynomial(t, w, min(default_window(n_t), n_t))[0] for w in omega]
     starts = np.stack([s[::length] for s in smooth])  # (B, K, 3)
     x = np.concatenate([theta[:, :2], starts.reshape(B, -1)], 1)
@@ -184,7 +227,7 @@ def _recover(model, theta, t, data, noise, first_window, max_iterations):
     x_scale = np.concatenate([np.ones((B, 2)), np.repeat(rate_scale, 3 * K, 1)], 1)
     iterations = np.zeros(B, int)
     for weight in CONTINUITY_WEIGHTS:
-        shots = (padded.reshape(B, K, length, 3), present, 1 / noise, weight)
+        shots = (padded.reshape(B, K, length, 3), present, 1 / noise, weight, grid, positions)
         x, more, _ = solve("lm", segments, x, x_scale, shots, [np.full(B, n_t)], max_iterations, 0, 0)
         iterations += more
     one_shot = np.concatenate([x[:, :2], x[:, 2:5]], 1)
@@ -195,32 +238,23 @@ def _recover(model, theta, t, data, noise, first_window, max_iterations):
 
 
 # --- the data-driven start -----------------------------------------------------------
-def _savgol(window, order, offset):
-    """Weights giving the value and the derivative (per sample) of the degree-``order``
-    least-squares polynomial through ``window`` samples, at sample ``offset``."""
-    x = np.arange(window) - offset
-    V = np.vander(x, order + 1, increasing=True)
-    pinv = np.linalg.pinv(V)
-    return pinv[0], pinv[1]
-
-
 def initial_guess(t, omega):
-    """Data-driven start for one history: ``(ratios (2,), omega0 (3,), period, noise)``.
+    """Data-driven start for one history at any increasing times: ``(ratios (2,), omega0 (3,),
+    period, noise)``.
 
-    Rates are smoothed and differentiated by a cubic Savitzky-Golay filter, and Euler's
-    equations (``Ix = 1``) are solved for ``(Iy, Iz)`` by linear least squares; the result
-    is moved inside the physical region. ``omega0`` is the filter's value at ``t[0]``; the
-    period is twice the mean spacing of the mean-crossings of the most varying rate; the
-    noise (rad/s) is the filter residual's spread, corrected for the filter's own leverage.
+    Rates are smoothed and differentiated by local cubic fits (``local_polynomial``; on a
+    uniform grid, a Savitzky-Golay filter), and Euler's equations (``Ix = 1``) are solved for
+    ``(Iy, Iz)`` by linear least squares on the samples whose fit is centred on them; the
+    result is moved inside the physical region. ``omega0`` is the first sample's fit; the
+    period is twice the mean spacing of the mean-crossings of the most varying rate; the noise
+    (rad/s) is the centred fits' residual spread, corrected for each fit's own leverage.
     """
-    n, dt = len(t), t[1] - t[0]
+    n = len(t)
     window = default_window(n)
     order = min(3, window - 2)  # at least one degree of freedom left for the noise estimate
-    value, slope = _savgol(window, order, window // 2)
-    smooth = np.stack([np.convolve(omega[:, i], value[::-1], "valid") for i in range(3)], -1)
-    rate = np.stack([np.convolve(omega[:, i], slope[::-1], "valid") for i in range(3)], -1) / dt
-    p, q, r = smooth.T
-    dp, dq, dr = rate.T
+    value, slope, leverage = local_polynomial(t, omega, window, order)
+    centred = slice(window // 2, n - (window - 1 - window // 2))  # away from the clipped ends
+    (p, q, r), (dp, dq, dr) = value[centred].T, slope[centred].T
     blocks = [
         (np.stack([q * r, -q * r], -1), dp),
         (np.stack([dq, -p * r], -1), -p * r),
@@ -239,44 +273,20 @@ def initial_guess(t, omega):
         s = np.array([0.25, 0.2, 0.1])
     s = np.maximum(s, 0.02 * s.max())
     ratios = np.array([(s[0] + s[2]) / (s[1] + s[2]), (s[0] + s[1]) / (s[1] + s[2])])
-    first, _ = _savgol(window, order, 0)
-    omega0 = first @ omega[:window]
-    residual = omega[window // 2 : window // 2 + len(smooth)] - smooth
-    noise = np.sqrt(np.mean(residual**2) / (1 - value[window // 2]))
-    return ratios, omega0, oscillation_period(t, smooth), noise
+    residual = (omega - value)[centred] ** 2 / (1 - leverage[centred, None])
+    return ratios, value[0], oscillation_period(t[centred], value[centred]), np.sqrt(np.mean(residual))
 
 
 # --- the fit -------------------------------------------------------------------------
-def uniform_grid_problem(t):
-    """``(problem, i, step)`` of a time grid: ``problem`` is ``None``, ``"order"`` (``t[i]``
-    does not exceed ``t[i - 1]``) or ``"spacing"`` (``t[i] - t[i - 1]`` is off the mean step
-    by more than 1e-6 of it); ``step`` is the mean step."""
-    dt = np.diff(t)
-    step = (t[-1] - t[0]) / (len(t) - 1)
-    if not (dt > 0).all():
-        return "order", first_bad(~(dt > 0))[0] + 1, step
-    off = np.abs(dt - step) > 1e-6 * step
-    if off.any():
-        return "spacing", first_bad(off)[0] + 1, step
-    return None, None, step
-
-
-def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, uniform=True):
+def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, tensor=False):
     t = np.asarray(t, float)
     if t.ndim != 1:
-        raise ValueError(f"t must be a 1-D time grid, got shape {t.shape}")
+        raise ValueError(f"t must be a 1-D array of times, got shape {t.shape}")
     if len(t) < MIN_SAMPLES:
         raise ValueError(f"t has {len(t)} samples; a fit needs at least {MIN_SAMPLES}")
     check_finite("t", t)
-    problem, i, step = uniform_grid_problem(t)
-    if problem == "order":
-        raise ValueError(f"t must increase, but t[{i}] = {t[i]} follows t[{i - 1}] = {t[i - 1]}")
-    if problem == "spacing" and uniform:
-        raise ValueError(
-            f"t must be uniform (step {step:g}), but t[{i}] - t[{i - 1}] = {t[i] - t[i - 1]:g}; "
-            "the tensor fit (tensor=True) takes any increasing times"
-        )
-    if omega_obs is None and (q_obs is None or uniform):
+    check_increasing("t", "t", t)
+    if omega_obs is None and (q_obs is None or not tensor):
         raise ValueError("omega_obs is missing: fits from attitudes alone take tensor=True and q_obs")
     if omega_obs is not None:
         omega = np.asarray(omega_obs)
@@ -300,7 +310,7 @@ def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, uniform=True):
             check_finite(name, value)
             if (value <= 0).any():
                 raise ValueError(f"{name} must be positive, got {value[first_bad(value <= 0)]}")
-    return t, step
+    return t
 
 
 def fit_inertia(
@@ -329,17 +339,19 @@ def fit_inertia(
 ):
     """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
 
-    ``t``: uniform grid ``(n_t,)``, s. ``omega_obs``: body rates ``(n_t, 3)`` rad/s, or
-    ``(n, n_t, 3)`` for ``n`` spacecraft fitted in one call (same grid). ``q_obs``
+    ``t``: sample times ``(n_t,)``, s, increasing at any spacing (gaps included).
+    ``omega_obs``: body rates ``(n_t, 3)`` rad/s, or ``(n, n_t, 3)`` for ``n`` spacecraft
+    fitted in one call (same times). ``q_obs``
     (optional): scalar-last attitude quaternions of the same samples. ``sigma`` (rad/s) and
     ``sigma_attitude`` (rad) are the measurement noise; when omitted they are estimated
     from the residuals. Only the ratios are identifiable: scaling the inertia changes
     nothing observable.
 
-    The default needs no initial guess: ``initial_guess`` (Euler's equations on filtered,
-    differentiated rates) starts a Levenberg-Marquardt fit whose Jacobian is ``jax.jvp``
-    through the model (``"rk4"``: ``propagate``, ``substeps`` steps per sample, by default
-    enough for ``dt * |omega| <= 0.005`` rad per step; or ``"exact"``). The fitted horizon
+    The default needs no initial guess: ``initial_guess`` (Euler's equations on locally
+    fitted, differentiated rates) starts a Levenberg-Marquardt fit whose Jacobian is
+    ``jax.jvp`` through the model (``"rk4"``: ``propagate`` at the times ``t``, ``substeps``
+    equal steps per median spacing, by default enough for the model error to stay under 1%
+    of the noise; or ``"exact"``). The fitted horizon
     grows from a quarter of the rates' oscillation period, doubling, to the whole history, so that long,
     multi-modal misfits are approached from a basin that contains the answer.
     ``ratios_guess`` replaces the start's ratios; ``method="adam"`` uses optax's Adam instead.
@@ -352,8 +364,7 @@ def fit_inertia(
     ``jax_enable_x64``); float32 data are promoted.
 
     ``tensor=True`` fits the whole inertia tensor in the gyro (body) frame instead (see
-    ``_telemetry``): ``t`` may then be any increasing times, gaps included; a constant gyro
-    bias is estimated unless ``gyro_bias=False``; ``rotor_momentum=(t_h, h)`` gives the known
+    ``_telemetry``): a constant gyro bias is estimated unless ``gyro_bias=False``; ``rotor_momentum=(t_h, h)`` gives the known
     wheel momentum as samples ``(n_h,)``, ``(n_h, 3)`` (or ``(n, n_h, 3)``), interpolated by a
     not-a-knot cubic spline, which makes the tensor's scale observable (without it the tensor
     is at unit trace); ``torque=(t_tau, tau)`` a known body torque history the same way (so
@@ -396,7 +407,7 @@ def fit_inertia(
                         ("torque_model", torque_model)):  # fmt: skip
         if value is not None:
             raise ValueError(f"{name} needs the tensor fit (tensor=True)")
-    t, dt = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
+    t = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
     if method not in ("lm", "adam"):
         raise ValueError(f"method must be 'lm' or 'adam', got {method!r}")
     if model not in ("rk4", "exact"):
@@ -427,7 +438,7 @@ def fit_inertia(
     noise = np.array([g[3] for g in guesses])
     if substeps is None:
         substeps = _model_substeps(
-            omega, dt, t[-1] - t[0], noise if sigma is None else np.asarray(sigma, float)
+            omega, np.median(np.diff(t)), t[-1] - t[0], noise if sigma is None else np.asarray(sigma, float)
         )
     substeps = positive_int("substeps", substeps)
 
@@ -441,10 +452,11 @@ def fit_inertia(
     scale = np.concatenate(
         [np.ones((B, 2)), np.repeat(rate_scale[:, None], 3, 1)] + ([np.ones((B, 3))] if attitude else []), 1
     )
-    windows = windows_of(n_t, dt, period)
+    windows = windows_of(n_t, (t[-1] - t[0]) / (n_t - 1), period)
 
-    rate_model = _Model(n_t, float(dt), substeps, model, False)
-    full_model = _Model(n_t, float(dt), substeps, model, attitude)
+    times = tuple(float(x) for x in t - t[0])
+    rate_model = _Model(times, substeps, model, False)
+    full_model = _Model(times, substeps, model, attitude)
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
     unit = (jnp.ones(B), jnp.ones(B))
     theta5, iterations, converged = solve(
@@ -518,7 +530,7 @@ def fit_inertia(
 
 
 def _model_substeps(omega, dt, span, noise):
-    """RK4 steps per sample of ``dt`` s (see ``model_step``)."""
+    """RK4 steps per ``dt`` s, the median spacing (see ``model_step``)."""
     return max(1, math.ceil(dt / model_step(omega, span, noise)))
 
 
@@ -658,7 +670,7 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
         given.append(f"method={method!r}" if method != "lm" else f"model={model!r}")
     if given:
         raise ValueError(f"the tensor fit does not take {', '.join(given)} yet (an RK4 model, LM)")
-    t, _ = _validate(t, omega_obs, q_obs, sigma, sigma_attitude, uniform=False)
+    t = _validate(t, omega_obs, q_obs, sigma, sigma_attitude, tensor=True)
     max_iterations = positive_int("max_iterations", max_iterations)
     rates = omega_obs is not None
     if not rates:

@@ -8,8 +8,8 @@ tensor in the gyro frame (--tensor).
 DATA.csv has a header and the columns t,p,q,r (s, rad/s) and/or q1,q2,q3,q4 (scalar-last
 attitude quaternions, inertial to body), optionally h1,h2,h3 (the wheels' momentum in body
 axes, N m s) and tau1,tau2,tau3 (a known body torque, N m); attitudes without rates, wheels
-and torques imply --tensor. A ratio fit needs a uniform t; the tensor fit takes any
-increasing t, gaps included, and estimates a gyro bias when there are rates (and, with
+and torques imply --tensor. Both fits take any increasing t, gaps included; the tensor fit
+estimates a gyro bias when there are rates (and, with
 --scale-factors, the gyro's scale factors; with --disturbance, an unknown constant body
 torque; with --huber, it uses Huber's loss and lists the outliers; with --orbit, the
 gravity gradient of a circular orbit, radius in m and angles in degrees, the argument of
@@ -33,7 +33,6 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import attjax as aj  # noqa: E402
-from attjax._identify import uniform_grid_problem  # noqa: E402
 from attjax._rotations import attitude_error  # noqa: E402
 
 RATE_COLUMNS = ("t", "p", "q", "r")
@@ -46,10 +45,9 @@ class DataError(ValueError):
     """Malformed input, with the file, line or column it is about."""
 
 
-def read_history(path, uniform=True):
+def read_history(path):
     """``(t, omega (n, 3), q (n, 4) or None, h (n, 3) or None, tau (n, 3) or None)`` from a CSV
-    file, checked line by line (``uniform``: ``t`` must also be evenly spaced, unless there are
-    rotor or torque columns, which mean a tensor fit)."""
+    file, checked line by line."""
     path = pathlib.Path(path)
     try:
         handle = path.open(newline="")
@@ -100,16 +98,10 @@ def read_history(path, uniform=True):
     lines = np.array([line for line, _ in rows])
     data = np.array([values for _, values in rows])
     t = data[:, 0]
-    problem, i, step = uniform_grid_problem(t)
-    if problem == "order":
+    back = np.flatnonzero(~(np.diff(t) > 0))
+    if back.size:
+        i = back[0] + 1
         raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
-    known_inputs = optional["rotor momentum"] or optional["torque"] or not optional["rate"]
-    if problem == "spacing" and uniform and not known_inputs:
-        gap = t[i] - t[i - 1]
-        raise DataError(
-            f"{path}, line {lines[i]}: t is not uniform: step {gap:g} s, mean step {step:g} s "
-            "(--tensor fits any increasing times)"
-        )
     parts, at = {}, 1
     for name in groups:
         parts[name] = data[:, at : at + len(groups[name])] if optional[name] else None
@@ -341,7 +333,7 @@ def main(argv=None):
             radius, *angles = args.orbit
             gravity = aj.GravityGradient(aj.CircularOrbit(radius, *np.radians(angles)))
         tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors or gravity
-        t, omega, q, h, tau = read_history(args.data, uniform=not tensor_options)
+        t, omega, q, h, tau = read_history(args.data)
         if tensor_options or h is not None or tau is not None or omega is None:
             if args.guess is not None:
                 raise DataError("the tensor fit takes no --guess (it needs none)")

@@ -132,7 +132,7 @@ UNIT_Q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
     [
         (np.arange(2.0), np.zeros((2, 3)), {}, "at least 3"),
         (np.array([0.0, 1.0, 1.0, 2.0]), np.ones((4, 3)), {}, r"t must increase, but t\[2\] = 1.0"),
-        (np.array([0.0, 1.0, 2.5, 3.0]), np.ones((4, 3)), {}, r"t must be uniform .* t\[2\] - t\[1\] = 1.5"),
+        (np.zeros((4, 2)), np.ones((4, 3)), {}, r"t must be a 1-D array of times, got shape \(4, 2\)"),
         (np.arange(5.0), np.ones((5, 2)), {}, r"omega_obs must have shape \(5, 3\)"),
         (np.arange(5.0), np.full((5, 3), np.nan), {}, "omega_obs must be finite"),
         (np.arange(5.0), np.ones((5, 3)), {"sigma": -1.0}, "sigma must be positive"),
@@ -274,6 +274,44 @@ def test_near_separatrix_local_minima_are_left_by_multiple_shooting():
     t = jnp.arange(3000.0)
     rates = np.array([(0.03, 0.001, 0.01732), (0.03, 0.001, 0.017321)])
     clean = history(np.array([(2.0, 3.0)] * 2), rates, t=t)
+    sigma = 1e-5
+    fit = aj.fit_inertia(t, np.asarray(clean.omega) + sigma * rng.normal(size=clean.omega.shape))
+    assert fit.recovered.all() and fit.converged.all() and fit.message == ("", "")
+    assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
+    assert np.allclose(fit.residual_rms, sigma, rtol=0.03)
+
+
+# uneven times, like telemetry: spacings of 0.5-1.5 s and a 40 s gap after sample 500
+UNEVEN = np.cumsum(np.r_[0.0, np.random.default_rng(11).uniform(0.5, 1.5, 999)])
+UNEVEN += 40.0 * (np.arange(1000) > 500)
+
+
+def test_uneven_times_with_a_gap_are_fitted_without_a_guess():
+    """Noise-free rates (and attitudes) at UNEVEN times: the model steps each interval in equal
+    RK4 steps (the gap in more), the start's local fits take any spacing, and the fit recovers
+    the ratios, omega0 and q0 to 1e-8 as on a uniform grid."""
+    q0 = random_unit_quaternions(np.random.default_rng(12), len(RATIOS))
+    clean = history(RATIOS, RATES, q0, t=jnp.asarray(UNEVEN))
+    fit = aj.fit_inertia(UNEVEN, clean.omega)
+    assert np.all(np.abs(fit.ratios / RATIOS - 1) < 1e-8), fit.ratios - RATIOS
+    assert np.all(np.abs(fit.omega0 - RATES) < 1e-8 * np.abs(RATES).max())
+    assert fit.converged.all() and not fit.degenerate.any() and fit.message == ("",) * 4
+    both = aj.fit_inertia(UNEVEN, clean.omega, clean.q)
+    assert np.all(np.abs(both.ratios / RATIOS - 1) < 1e-8) and both.converged.all()
+    a, b = both.q0, q0  # the rotation between them, from the relative quaternion's vector part
+    vector = a[:, 3:] * b[:, :3] - b[:, 3:] * a[:, :3] - np.cross(a[:, :3], b[:, :3])
+    sin_half = np.linalg.norm(vector, axis=1)
+    assert np.all(2 * np.arcsin(sin_half) < 1e-8), 2 * np.arcsin(sin_half)
+
+
+def test_near_separatrix_local_minima_at_uneven_times_are_left_by_multiple_shooting():
+    """The near-separatrix bodies of the test above at uneven times (0.5-1.5 s, a 40 s gap,
+    3,000 s): the segments take the history's own steps, and multiple shooting still finds
+    the answer on both sides of the separatrix."""
+    rng = np.random.default_rng(4)
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.5, 1.5, 2999)]) + 40.0 * (np.arange(3000) > 1500)
+    rates = np.array([(0.03, 0.001, 0.01732), (0.03, 0.001, 0.017321)])
+    clean = history(np.array([(2.0, 3.0)] * 2), rates, t=jnp.asarray(t))
     sigma = 1e-5
     fit = aj.fit_inertia(t, np.asarray(clean.omega) + sigma * rng.normal(size=clean.omega.shape))
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", "")

@@ -135,16 +135,15 @@ def test_fit_inertia_script_reports_and_plots(tmp_path, capsys, spin_history):
     assert abs(float(ratio["Iy/Ix"]) - 0.95) < 4 * fit.ratio_errors[0]
     assert abs(float(ratio["Iz/Ix"]) - 0.26) < 4 * fit.ratio_errors[1]
     assert (tmp_path / "spin_fit.png").stat().st_size > 10_000
-    # with attitudes: q0 is fitted too (columns in any order)
-    data = write_csv(
-        tmp_path / "att.csv", ["q1", "q2", "q3", "q4", "t", "p", "q", "r"], np.column_stack([q, t, omega])
-    )
+    # with attitudes: q0 is fitted too (columns in any order), here at uneven times with a gap
+    keep = np.r_[0:150, 190:400, 401:600:3]
+    rows = np.column_stack([q, t, omega])[keep]
+    data = write_csv(tmp_path / "att.csv", ["q1", "q2", "q3", "q4", "t", "p", "q", "r"], rows)
     fit = fit_script.main([str(data), "--plot", str(tmp_path / "att.png")])
-    assert (
-        fit.q0 is not None
-        and "attitude quaternion at t0 = " in capsys.readouterr().out
-        and (tmp_path / "att.png").exists()
-    )
+    out = capsys.readouterr().out
+    assert fit.q0 is not None and "attitude quaternion at t0 = " in out and (tmp_path / "att.png").exists()
+    assert f"{len(keep)} samples over 599 s" in out and "converged" in out
+    assert np.all(np.abs(fit.ratios - (0.95, 0.26)) < 4 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
 
 
 def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_times(tmp_path, capsys):
@@ -267,7 +266,6 @@ def test_fit_inertia_script_fits_a_tensor_under_gravity_gradient(tmp_path, capsy
         (["t", "q1", "q2", "q3", "q4", "p"], None, "rate columns are incomplete: missing q, r"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((4, 2), np.nan), "line 6, column q: not finite"),
         (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 5.0), "line 9: t = 5 does not increase"),
-        (["t", "p", "q", "r"], lambda rows: rows.__setitem__((7, 0), 7.5), "line 9: t is not uniform"),
         (["t", "p", "q", "r"], "short", "3 samples; a fit needs at least 10"),
     ],
 )
