@@ -22,7 +22,7 @@ class InertiaFit:
     rad/s) and ``attitude_rms`` (rad), ``iterations``, ``converged``, ``identifiable``
     ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
     ``recovered``: whether the first fit stopped in a local minimum (residuals significantly
-    above the data's noise) and multiple shooting found the answer (``None`` for a tensor fit).
+    above the data's noise) and multiple shooting found the answer.
 
     A tensor fit (``fit_inertia(..., tensor=True)``) also gives the ``tensor`` ``(..., 3, 3)`` in
     the gyro frame (at unit trace unless ``scale_observable``) and ``tensor_covariance``

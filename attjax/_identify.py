@@ -32,7 +32,7 @@ from ._checks import check_finite, check_increasing, first_bad, where_text
 from ._exact import exact
 from ._fit_result import InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
-from ._integrate import on_grid, positive_int, propagate, time_blocks
+from ._integrate import positive_int, propagate, time_blocks
 from ._least_squares import (
     covariance_from_information,
     default_window,
@@ -46,7 +46,7 @@ from ._least_squares import (
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
-from ._state import from_rows
+from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot
 from ._telemetry import fit_tensor, local_polynomial
 from ._torques import as_torque
 from ._vector_field import unchecked_dynamics
@@ -131,31 +131,21 @@ def _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights):
 
 
 # --- recovery from a local minimum: multiple shooting ---------------------------------
-MAX_SEGMENTS = 16
-CONTINUITY_WEIGHTS = (1.0, 10.0, 100.0)
-
-
 @dataclasses.dataclass(frozen=True)
 class _Segments:
-    """Multiple shooting on the rates: the history cut into ``n_segments`` segments of
-    ``length`` samples, each propagated from rates of its own, ``theta = (u1, u2, omega_1,
-    ..., omega_K)``. Residuals are the misfit of every sample and the jump from each segment's
-    end to the next one's start, weighted by ``continuity``. One long shot's misfit is
-    multi-modal in the ratios; short segments' is not, and a growing ``continuity`` weight
-    closes the jumps, leading to the long shot's answer.
+    """Multiple shooting on the rates (see ``_shooting``): the history cut into
+    ``n_segments`` segments of ``length`` samples, each propagated from rates of its own,
+    ``theta = (u1, u2, omega_1, ..., omega_K)``. Residuals are the misfit of every sample and
+    the jump from each segment's end to the next one's start, weighted by ``continuity``.
 
-    Each segment takes the history's own RK4 blocks of ``every`` steps (``time_blocks``), its
-    ``n_blocks`` padded with empty ones, so the segments differ only in their data and are
-    propagated side by side (``vmap``) at any spacing. ``data = (omega_obs, present, weights,
-    continuity, grid, positions)``: the rates laid out ``(B, K, L, 3)`` (zero past the
-    history's end), ``present`` ``(K, L)`` (0 there), the weights ``1 / sigma`` ``(B,)``, the
-    continuity weight, each segment's blocks ``(starts, ends)`` ``(K, n_blocks)``, and the
-    block after which each of its ``L + 1`` samples falls, ``(K, L + 1)`` (0: its start)."""
+    ``data = (omega_obs, present, weights, continuity, grid, positions)``: the rates laid out
+    ``(B, K, L, 3)`` (zero past the history's end), ``present`` ``(K, L)`` (0 there), the
+    weights ``1 / sigma`` ``(B,)``, the continuity weight, and the segments' blocks and
+    sample positions (``segment_blocks``), in RK4 blocks of ``every`` steps."""
 
     n_t: int
     n_segments: int
     length: int
-    n_blocks: int
     every: int
 
     def residuals(self, theta, data):
@@ -163,63 +153,30 @@ class _Segments:
         B, K = theta.shape[0], self.n_segments
         ratios = u_to_ratios(theta[:, :2])
         inertia = unchecked(Inertia, Ix=jnp.ones(B, theta.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
-        dynamics = unchecked_dynamics(inertia, None, None)
         starts = theta[:, 2:].reshape(B, K, 3)
-        q = jnp.zeros((B, 4), theta.dtype).at[:, 3].set(1)
-        every_block = np.arange(self.n_blocks + 1)
-
-        def shoot(omega0, block_starts, block_ends):  # one segment, all bodies: (B, n_blocks + 1, 3)
-            state0 = unchecked(QuaternionState, omega=omega0, q=q)
-            ys, _ = on_grid(state0, dynamics, (block_starts, block_ends), self.every, every_block, (B,))
-            return from_rows(ys, (B,), time_axis=True).omega
-
-        omega = jax.vmap(shoot, (1, 0, 0), 1)(starts, *grid)
-        omega = jnp.take_along_axis(omega, positions[None, :, :, None], axis=2)  # (B, K, L + 1, 3)
-        misfit = (omega[:, :, :-1] - omega_obs) * present[None, :, :, None]
-        jumps = (omega[:, :-1, -1] - starts[:, 1:]) * continuity
+        q = jnp.zeros((B, K, 4), theta.dtype).at[..., 3].set(1)
+        state0 = unchecked(QuaternionState, omega=starts, q=q)
+        states = shoot(state0, unchecked_dynamics(inertia, None, None), self.every, grid, positions, (B,))
+        misfit = (states.omega[:, :, :-1] - omega_obs) * present[None, :, :, None]
+        jumps = (states.omega[:, :-1, -1] - starts[:, 1:]) * continuity
         return jnp.concatenate([misfit.reshape(B, -1), jumps.reshape(B, -1)], 1) * weights[:, None]
 
     def mask(self, n_window):
         return jnp.ones((len(n_window), 3 * (self.n_segments * self.length + self.n_segments - 1)))
 
 
-def segment_blocks(times, step, length):
-    """``(every, grid, positions)`` of ``_Segments`` of ``length`` samples over the increasing
-    ``times``, in RK4 steps of at most ``step``: ``grid = (starts, ends)`` ``(K, n_blocks)``,
-    each segment's blocks padded with empty ones at its end, and ``positions`` ``(K, length +
-    1)``, the block after which each of its samples falls (clipped to its last beyond the end).
-
-    >>> every, (starts, ends), positions = segment_blocks(np.array([0.0, 1, 2, 4, 5]), 1.0, 2)
-    >>> every, ends.tolist(), positions.tolist()
-    (1, [[1.0, 2.0, 2.0], [3.0, 4.0, 5.0], [5.0, 5.0, 5.0]], [[0, 1, 2], [0, 2, 3], [0, 0, 0]])
-    """
-    every, starts, ends, index = time_blocks(times, step)
-    n_t = len(times)
-    first = np.arange(0, n_t, length)
-    samples = np.minimum(first[:, None] + np.arange(length + 1), n_t - 1)
-    positions = index[samples] - index[first][:, None]
-    count = positions[:, -1]  # each segment's own blocks
-    n_blocks = max(int(count.max()), 1)
-    block = np.minimum(index[first][:, None] + np.arange(n_blocks), len(starts) - 1)
-    own = np.arange(n_blocks) < count[:, None]
-    end = times[samples[:, -1]][:, None]
-    return every, (np.where(own, starts[block], end), np.where(own, ends[block], end)), positions
-
-
 def _recover(model, theta, t, data, noise, first_window, max_iterations):
-    """Multiple shooting from the fitted ratios ``theta (B, 5)`` (segments of half the first
-    horizon, an eighth of the rates' period: a quarter failed on the separatrix's side; at
-    most ``MAX_SEGMENTS``), then the whole history in one shot from its result, on the rate
-    fit's ``data``: ``(theta, iterations, converged, n_segments)``."""
+    """Multiple shooting from the fitted ratios ``theta (B, 5)`` (``segment_length``), then the
+    whole history in one shot from its result, on the rate fit's ``data``: ``(theta,
+    iterations, converged, n_segments)``."""
     omega = data[1]
     B, n_t = omega.shape[:2]
-    length = max(-(-int(first_window) // 2), -(-n_t // MAX_SEGMENTS), 2)
-    K = -(-n_t // length)
-    padded = np.zeros((B, K * length, 3))
-    padded[:, :n_t] = omega
-    present = (np.arange(K * length) < n_t).astype(float).reshape(K, length)
-    every, grid, positions = segment_blocks(np.asarray(model.times), model.step, length)
-    segments = _Segments(n_t, K, length, grid[0].shape[1], every)
+    length = segment_length(first_window, n_t)
+    observed = segmented(omega, length)
+    present = segmented(np.ones((1, n_t)), length)[0]
+    K = observed.shape[1]
+    every, grid, positions = segment_blocks(time_blocks(np.asarray(model.times), model.step), length)
+    segments = _Segments(n_t, K, length, every)
     smooth = [local_polynomial(t, w, min(default_window(n_t), n_t))[0] for w in omega]
     starts = np.stack([s[::length] for s in smooth])  # (B, K, 3)
     x = np.concatenate([theta[:, :2], starts.reshape(B, -1)], 1)
@@ -227,7 +184,7 @@ def _recover(model, theta, t, data, noise, first_window, max_iterations):
     x_scale = np.concatenate([np.ones((B, 2)), np.repeat(rate_scale, 3 * K, 1)], 1)
     iterations = np.zeros(B, int)
     for weight in CONTINUITY_WEIGHTS:
-        shots = (padded.reshape(B, K, length, 3), present, 1 / noise, weight, grid, positions)
+        shots = (observed, present, 1 / noise, weight, grid, positions)
         x, more, _ = solve("lm", segments, x, x_scale, shots, [np.full(B, n_t)], max_iterations, 0, 0)
         iterations += more
     one_shot = np.concatenate([x[:, :2], x[:, 2:5]], 1)
@@ -364,11 +321,12 @@ def fit_inertia(
     ``jax_enable_x64``); float32 data are promoted.
 
     ``tensor=True`` fits the whole inertia tensor in the gyro (body) frame instead (see
-    ``_telemetry``): a constant gyro bias is estimated unless ``gyro_bias=False``; ``rotor_momentum=(t_h, h)`` gives the known
-    wheel momentum as samples ``(n_h,)``, ``(n_h, 3)`` (or ``(n, n_h, 3)``), interpolated by a
-    not-a-knot cubic spline, which makes the tensor's scale observable (without it the tensor
-    is at unit trace); ``torque=(t_tau, tau)`` a known body torque history the same way (so
-    does it); ``disturbance_torque=True`` also fits an unknown constant body torque. The
+    ``_telemetry``): a constant gyro bias is estimated unless ``gyro_bias=False``;
+    ``rotor_momentum=(t_h, h)`` gives the known wheel momentum as samples ``(n_h,)``,
+    ``(n_h, 3)`` (or ``(n, n_h, 3)``), interpolated by a not-a-knot cubic spline, which makes
+    the tensor's scale observable (without it the tensor is at unit trace); ``torque=(t_tau,
+    tau)`` a known body torque history the same way (so does it); ``disturbance_torque=True``
+    also fits an unknown constant body torque. The
     result adds ``tensor``, ``principal_moments``, ``principal_axes``, ``gyro_bias`` (and
     ``disturbance_torque``) with their errors; ``gyro_scale_factors=True`` fits the gyro's
     scale factors ``s`` too (measured rates ``(1 + s) omega + bias``, per axis);

@@ -188,18 +188,33 @@ def gauss_newton_information(model, theta, data):
     return np.asarray(step[-1])
 
 
+NULL_EIGENVALUE = 1e-12  # of the equilibrated information, whose largest is at most P
+UNSEEN = 1e-8  # a parameter's root information, scaled, below this of the largest: rounding, none
+
+
 def covariance_from_information(F, S):
     """The covariances ``(B, P, P)`` of Fisher informations ``F`` in parameters of scales ``S``
-    ``(B, P)``: the inverse on the information's range (its eigen-decomposition, scaled), with
-    infinite variance (and NaN covariances) for parameters in its null space."""
+    ``(B, P)``: the inverse on the information's range, with infinite variance (and NaN
+    covariances) for parameters in its null space.
+
+    The information is equilibrated by its diagonal first, so that the null space is what the
+    data cannot tell apart, not a parameter's far larger sensitivity than the others': near a
+    separatrix the rates' period is so sensitive to the inertia that the scaled information
+    spans 1e13 and its equilibrated form only 1e11 (measured), every parameter finitely known.
+    A parameter whose scaled root information is below ``UNSEEN`` of the largest is not seen
+    at all (its derivative is rounding)."""
     covariance = np.empty_like(F)
-    P = F.shape[-1]
     for b in range(len(F)):
         scaled = S[b][:, None] * F[b] * S[b][None, :]
-        lam, V = np.linalg.eigh(scaled)
-        null = lam <= 1e-12 * max(lam.max(), 0) if lam.max() > 0 else np.ones(P, bool)
+        d = np.sqrt(np.maximum(np.diagonal(scaled), 0))
+        seen = d > UNSEEN * d.max()
+        d = np.where(seen, d, 1.0)
+        equilibrated = np.where(seen[:, None] & seen[None, :], scaled / d[:, None] / d[None, :], 0.0)
+        lam, V = np.linalg.eigh(equilibrated)
+        null = lam <= NULL_EIGENVALUE * lam.max() if lam.max() > 0 else np.ones(len(lam), bool)
         inverse = (V[:, ~null] / lam[~null]) @ V[:, ~null].T
-        covariance[b] = S[b][:, None] * inverse * S[b][None, :]
+        unit = S[b] / d
+        covariance[b] = unit[:, None] * inverse * unit[None, :]
         lost = (V[:, null] ** 2).sum(axis=1) > 1e-6
         covariance[b][lost, :] = np.nan
         covariance[b][:, lost] = np.nan

@@ -18,7 +18,13 @@ rates (any spacing: ``local_polynomial``); so is gravity gradient's torque ``3 n
 evaluated on the attitudes' local fits (``torque_model_terms``). Levenberg-Marquardt then fits the RK4 model
 (``propagate`` at the sample times) with the rates' initial value and the gyro bias: over
 the whole history first, and for the bodies whose fit does not converge there and explain
-the data, again from their start over a growing horizon (``solve``'s ``whole_first``).
+the data, again from their start over a growing horizon (``solve``'s ``whole_first``). A fit
+whose residuals stay significantly above the noise is refitted by multiple shooting
+(``TensorSegments``, ``recover``), then once more in one shot.
+
+Uncertainty. The covariance is taken in the tensor's own components (``components_to_tensor``:
+the log trace, then the unit-trace shape's), which stay regular on a flat body, the edge of the
+physical region where the Cholesky factor's log diagonal runs off to infinity.
 """
 
 import dataclasses
@@ -44,6 +50,7 @@ from ._least_squares import (
 from ._pytree import unchecked
 from ._quaternion import QuaternionState
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
+from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot
 from ._spline import CubicSpline, spline_second_derivatives
 from ._state import from_rows
 from ._tensor import InertiaTensor, principal_axes
@@ -219,6 +226,29 @@ def theta_to_tensor(theta):
     return jnp.exp(jnp.clip(theta[..., :1, None], -LOG_TRACE_BOUND, LOG_TRACE_BOUND)) * J
 
 
+def components_to_tensor(phi):
+    """``J (..., 3, 3)`` of the uncertainty's coordinates ``(..., 5)``: the unit-trace shape's
+    components ``(xx, yy, xy, xz, yz)`` (``zz = 1 - xx - yy``), or ``(..., 6)``: the log of the
+    trace first, as in ``theta_to_tensor``. Linear in the shape, they stay regular on the edge
+    of the physical region (a flat body), where the Cholesky factor's log diagonal does not."""
+    xx, yy, xy, xz, yz = (phi[..., k] for k in range(-5, 0))
+    rows = [[xx, xy, xz], [xy, yy, yz], [xz, yz, 1 - xx - yy]]
+    J = jnp.stack([jnp.stack(row, -1) for row in rows], -2)
+    if phi.shape[-1] == 5:
+        return J
+    x = phi[..., :1, None]  # the log trace, held within the bound as the fit's, its derivative kept:
+    held = x + jax.lax.stop_gradient(jnp.clip(x, -LOG_TRACE_BOUND, LOG_TRACE_BOUND) - x)
+    return jnp.exp(held) * J  # a trace at the bound is then unknown, not exactly known
+
+
+def theta_to_components(theta):
+    """``theta``'s tensor parameters ``(B, 5 or 6)`` in ``components_to_tensor``'s coordinates."""
+    J = np.asarray(theta_to_tensor(jnp.asarray(theta)))
+    unit = J / np.trace(J, axis1=1, axis2=2)[:, None, None]
+    shape = unit[:, [0, 1, 0, 0, 1], [0, 1, 1, 2, 2]]
+    return np.concatenate([theta[:, :1], shape], 1) if theta.shape[1] == 6 else shape
+
+
 def tensor_components(J):
     """``(..., 6)``: ``(xx, yy, zz, xy, xz, yz)`` of ``J (..., 3, 3)``."""
     return jnp.stack([J[..., a, b] for a, b in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))], -1)
@@ -282,6 +312,7 @@ class TensorModel:
     scale_factors: bool = False
     rates: bool = True
     attitude: bool = False
+    components: bool = False  # the tensor in components_to_tensor's coordinates (the uncertainty's)
 
     @property
     def extras(self):
@@ -293,7 +324,7 @@ class TensorModel:
     def parts(self, theta):
         """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale`` and
         ``torque`` to ``(B, 3)``, zero when not fitted."""
-        J = theta_to_tensor(theta[:, : self.n_tensor])
+        J = (components_to_tensor if self.components else theta_to_tensor)(theta[:, : self.n_tensor])
         omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
         at = {name: self.n_tensor + 3 * (k + 1) for k, name in enumerate(self.extras)}
         vectors = {
@@ -305,27 +336,44 @@ class TensorModel:
     def misfits(self, theta, data):
         """The model's measurements minus the data, unweighted, ``(B, n_t, 3)`` per group: the
         rates ``(1 + scale) omega(t) + bias``, then the attitude errors (rad)."""
+        states, v = self.states(theta, data)
+        groups = []
+        if self.rates:
+            groups.append(self.measured_rates(states.omega, v) - data.omega)
+        if self.attitude:
+            groups.append(attitude_error(states.q, data.q_obs))
+        return groups
+
+    def states(self, theta, data):
+        """``(states, vectors)``: the states at the samples, fields ``(B, n_t, ...)``, and
+        ``parts``' vectors."""
         J, omega0, v = self.parts(theta)
         q0 = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
         if self.attitude:
             q0 = quaternion_multiply(small_rotation(v["delta"]), data.q_ref)
         state0 = unchecked(QuaternionState, omega=omega0, q=q0)
+        ys, _ = on_grid(state0, self.dynamics(J, v, data), data.grid, self.every, self.index, (len(theta),))
+        return from_rows(ys, (len(theta),), time_axis=True), v
+
+    def dynamics(self, J, vectors, data):
+        """The bodies' ``Dynamics``: the tensors ``J`` ``(B, 3, 3)``, the rotor and torque
+        histories of ``data``, its torque model and the fitted disturbance ``vectors["torque"]``."""
         rotor = None if data.rotor is None else CubicSpline(*data.rotor)
         terms = []
         if data.torque is not None:
             terms.append(unchecked(TorqueHistory, **dict(zip(_SPLINE, data.torque, strict=True))))
-        terms += [unchecked(ConstantTorque, body=v["torque"], inertial=None)] if self.disturbance else []
+        terms += (
+            [unchecked(ConstantTorque, body=vectors["torque"], inertial=None)] if self.disturbance else []
+        )
         terms += [] if data.torque_model is None else list(data.torque_model.terms)
         torque = sum_of(terms) if terms else None
-        dynamics = unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
-        ys, _ = on_grid(state0, dynamics, data.grid, self.every, self.index, (len(theta),))
-        states = from_rows(ys, (len(theta),), time_axis=True)
-        groups = []
-        if self.rates:
-            groups.append((1 + v["scale"][:, None, :]) * states.omega + v["bias"][:, None, :] - data.omega)
-        if self.attitude:
-            groups.append(attitude_error(states.q, data.q_obs))
-        return groups
+        return unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
+
+    @staticmethod
+    def measured_rates(omega, vectors):
+        """What the gyro reads of the rates ``omega`` ``(B, ..., 3)``: ``(1 + scale) omega + bias``."""
+        shape = (len(omega),) + (1,) * (omega.ndim - 2) + (3,)
+        return (1 + vectors["scale"].reshape(shape)) * omega + vectors["bias"].reshape(shape)
 
     def residuals(self, theta, data):
         """The misfits over their noise, ``(B, n_t * 3)`` per group, concatenated."""
@@ -335,6 +383,135 @@ class TensorModel:
 
     def mask(self, n_window):
         return window_mask(self.n_t, 3 * (self.rates + self.attitude), n_window)
+
+
+class Shots(typing.NamedTuple):
+    """``TensorSegments``' data: a ``TensorData`` laid out per segment (``segmented``: rates,
+    attitudes and weights ``(B, K, L, ...)``, zero weights past the history's end, ``q_ref``
+    each segment's first measured attitude ``(B, K, 4)``, ``grid`` the segments' blocks ``(K,
+    n_blocks)``), the samples' ``positions`` ``(K, L + 1)`` (``segment_blocks``), the jumps'
+    weights ``(G, B)`` (one over each group's noise) and the ``continuity`` weight."""
+
+    data: TensorData
+    positions: object
+    jump_weights: object
+    continuity: object
+
+
+@dataclasses.dataclass(frozen=True)
+class TensorSegments:
+    """Multiple shooting for the tensor fit (see ``_shooting``): ``shot``'s model cut into
+    ``n_segments`` segments of ``length`` samples, each propagated from rates (and an attitude)
+    of its own over the history's blocks of ``every`` steps. ``theta`` ``(B, P)``: the tensor's
+    parameters, the shared 3-vectors of ``shot.extras`` (all but ``delta``), then each
+    segment's ``omega`` ``(3 K)``, and with attitudes each one's ``delta`` ``(3 K)``; the data
+    are ``Shots``. Residuals: every sample's misfit, then the jumps from each segment's end to
+    the next one's start (rates, then attitudes), over their noise and times ``continuity``."""
+
+    shot: TensorModel
+    n_segments: int
+    length: int
+    every: int
+
+    @property
+    def n_t(self):
+        return self.shot.n_t
+
+    @property
+    def shared(self):
+        return tuple(name for name in self.shot.extras if name != "delta")
+
+    def starts(self, theta):
+        """``(omega, delta)`` of each segment ``(B, K, 3)`` (``delta`` ``None`` without attitudes)."""
+        B, K, at = len(theta), self.n_segments, self.shot.n_tensor + 3 * len(self.shared)
+        omega = theta[:, at : at + 3 * K].reshape(B, K, 3)
+        return omega, theta[:, at + 3 * K :].reshape(B, K, 3) if self.shot.attitude else None
+
+    def residuals(self, theta, shots):
+        m, data, B = self.shot, shots.data, len(theta)
+        J = theta_to_tensor(theta[:, : m.n_tensor])
+        vectors = {name: jnp.zeros((B, 3), theta.dtype) for name in ("bias", "scale", "torque")}
+        vectors |= {
+            name: theta[:, m.n_tensor + 3 * k : m.n_tensor + 3 * k + 3] for k, name in enumerate(self.shared)
+        }
+        omega0, delta = self.starts(theta)
+        q0 = jnp.zeros((B, self.n_segments, 4), theta.dtype).at[..., 3].set(1)
+        if m.attitude:
+            q0 = quaternion_multiply(small_rotation(delta), data.q_ref)
+        state0 = unchecked(QuaternionState, omega=omega0, q=q0)
+        states = shoot(state0, m.dynamics(J, vectors, data), self.every, data.grid, shots.positions, (B,))
+        parts, k = [], 0
+        if m.rates:
+            misfit = (m.measured_rates(states.omega[:, :, :-1], vectors) - data.omega) * data.weights
+            jumps = (states.omega[:, :-1, -1] - omega0[:, 1:]) * shots.jump_weights[k][:, None, None]
+            parts += [misfit, jumps * shots.continuity]
+            k += 1
+        if m.attitude:
+            misfit = attitude_error(states.q[:, :, :-1], data.q_obs) * data.q_weights
+            jumps = attitude_error(states.q[:, :-1, -1], q0[:, 1:]) * shots.jump_weights[k][:, None, None]
+            parts += [misfit, jumps * shots.continuity]
+        return jnp.concatenate([x.reshape(B, -1) for x in parts], -1)
+
+    def mask(self, n_window):
+        K, L = self.n_segments, self.length
+        groups = self.shot.rates + self.shot.attitude
+        return jnp.ones((len(n_window), 3 * groups * (K * L + K - 1)))
+
+
+def recover(model, theta, scale, data, jump_weights, first_window, max_iterations):
+    """Multiple shooting (``TensorSegments``, ``segment_length``) from the fitted ``theta`` ``(B,
+    P)`` of the one-shot ``model`` (parameter scales ``scale``) on its weighted ``data``, then
+    the whole history in one shot from its result: ``(theta, iterations, converged,
+    n_segments)``. Each segment starts from the one-shot fit's own state at its first sample."""
+    B, n_t, n = len(theta), model.n_t, model.n_tensor
+    length = segment_length(first_window, n_t)
+    blocks = (model.every, *(np.asarray(x) for x in data.grid), np.asarray(model.index))
+    every, grid, positions = segment_blocks(blocks, length)
+    segments = TensorSegments(model, positions.shape[0], length, every)
+    first = np.arange(0, n_t, length)
+    states = _states(model, jnp.asarray(theta), data)
+    q_ref = None if data.q_obs is None else np.asarray(data.q_obs)[:, first]  # each segment's first
+    laid_out = data._replace(grid=grid, q_ref=q_ref, **{name: None if getattr(data, name) is None else
+                             segmented(np.asarray(getattr(data, name)), length)
+                             for name in ("omega", "weights", "q_obs", "q_weights")})  # fmt: skip
+    at = {name: n + 3 * (k + 1) for k, name in enumerate(model.extras)}
+    shared = np.concatenate([np.arange(n)] + [np.arange(at[name], at[name] + 3) for name in segments.shared])
+    starts = [states.omega[:, first].reshape(B, -1)]
+    if model.attitude:  # the one shot's attitudes at the segments' starts, as rotations of q_ref
+        starts.append(
+            np.asarray(attitude_error(jnp.asarray(states.q[:, first]), jnp.asarray(q_ref))).reshape(B, -1)
+        )
+    x = np.concatenate([theta[:, shared], *starts], 1)
+    start_scales = [np.tile(scale[:, n : n + 3], len(first))] + [
+        np.ones((B, 3 * len(first)))
+    ] * model.attitude
+    x_scale = np.concatenate([scale[:, shared], *start_scales], 1)
+    iterations = np.zeros(B, int)
+    for weight in CONTINUITY_WEIGHTS:
+        shots = Shots(laid_out, positions, jump_weights, weight)
+        x, more, _ = solve("lm", segments, x, x_scale, shots, [np.full(B, n_t)], max_iterations, 0, 0)
+        iterations += more
+    one_shot = theta.copy()
+    one_shot[:, shared] = x[:, : len(shared)]
+    omega, delta = (None if v is None else np.asarray(v)[:, 0] for v in segments.starts(jnp.asarray(x)))
+    one_shot[:, n : n + 3] = omega  # the first segment's start is the history's
+    if model.attitude:
+        one_shot[:, at["delta"] : at["delta"] + 3] = delta
+    one_shot, more, converged = solve(
+        "lm", model, one_shot, scale, data, [np.full(B, n_t)], max_iterations, 0, 0
+    )
+    return one_shot, iterations + more, converged, segments.n_segments
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _model_states(model, theta, data):
+    return model.states(theta, data)[0]
+
+
+def _states(model, theta, data):
+    """The one-shot model's states at the samples, fields ``(B, n_t, ...)``, as numpy arrays."""
+    states = _model_states(model, theta, jax.tree_util.tree_map(jnp.asarray, data))
+    return unchecked(QuaternionState, omega=np.asarray(states.omega), q=np.asarray(states.q))
 
 
 # --- the fit ----------------------------------------------------------------------
@@ -534,7 +711,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     sigmas = np.stack([noise[k] if s is None else np.broadcast_to(np.asarray(s, float), (B,))
                        for k, s in enumerate(given)])  # fmt: skip
     accuracy = rate_equivalent(sigmas)
-    sigmas = np.maximum(sigmas, 1e-6 * floor)  # the weights of the first fits (never infinite)
+    sigmas = first_sigmas = np.maximum(sigmas, 1e-6 * floor)  # the first fits' weights (never infinite)
     windows = windows_of(n_t, span / (n_t - 1), period)
     iterations, step = 0, np.inf
 
@@ -587,6 +764,28 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
                          else np.broadcast_to(np.asarray(s, float), (B,))
                          for k, s in enumerate(given)])  # fmt: skip
 
+    # Perhaps a local minimum: residuals significantly above the noise the data show by
+    # themselves (4 standard deviations of a rms over 3 n_t residuals). Multiple shooting tries
+    # again, weighted as the first fits, and the better fit is kept.
+    significant = 4 / np.sqrt(3 * n_t)
+    suspect = (rms > (1 + significant) * np.maximum(noise, floor)).any(axis=0)
+    recovered, n_segments = np.zeros(B, bool), 0
+    if suspect.any():
+        at = np.flatnonzero(suspect)
+        some = weighted(data, robust / first_sigmas[..., None, None]).take(at)
+        retry, more, retry_converged, n_segments = recover(
+            model, theta[at], scale[at], some, 1 / first_sigmas[:, at], windows[0][at].max(), max_iterations
+        )
+        iterations = iterations + np.bincount(at, more, B).astype(int)
+        r_retry = np.stack([np.asarray(x) for x in _misfits(model, jnp.asarray(retry), some)])
+        weights = np.stack([w for w in (some.weights, some.q_weights) if w is not None])
+        before, after = (np.sum((x * weights) ** 2, axis=(0, 2, 3)) for x in (r[:, at], r_retry))
+        better = after < before
+        theta, converged = np.array(theta), np.array(converged)
+        theta[at[better]], converged[at[better]] = retry[better], retry_converged[better]
+        r[:, at[better]] = r_retry[:, better]
+        recovered[at] = after < (1 - significant) ** 2 * before
+        rms = residual_rms(r)
     sigmas = noise_of(rms)
     if len(groups) == 2 and None in given:  # again, each group weighted by its own noise
         if huber:
@@ -600,17 +799,18 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     if huber:
         robust = np.stack([huber_weights(x, s) for x, s in zip(r, sigmas, strict=True)])
     data = weighted(data, robust / sigmas[..., None, None])
-    fit = dict(iterations=iterations, scale_observable=scale_observable)
+    fit = dict(iterations=iterations, scale_observable=scale_observable, recovered=recovered)
     fit |= dict(residual_rms=rms[0], sigma=sigmas[0]) if rates else dict(residual_rms=None, sigma=None)
     fit |= dict(attitude_rms=rms[-1], sigma_attitude=sigmas[-1]) if attitude else {}
     if huber:
         fit["outliers"] = (np.abs(r) > OUTLIER * sigmas[..., None, None]).any(axis=(0, -1))
     noise = np.maximum(noise, floor)
     units = {"rates": "rad/s", "attitude": "rad"}
+    tried = f"also after multiple shooting over {n_segments} segments, " if n_segments else ""
     unexplained = [
         next((f"the fit does not explain the data: {'' if g == 'rates' else 'attitude '}residual rms "
               f"{rms[k, b]:.3g} {units[g]} against a noise of {noise[k, b]:.3g} {units[g]} (a local minimum, "
-              "or a torque or an input that the model lacks)"
+              f"{tried}or a torque or an input that the model lacks)"
               for k, g in enumerate(groups) if rms[k, b] > 2 * noise[k, b]), "")
         for b in range(B)
     ]  # fmt: skip
@@ -661,7 +861,14 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
                  max_relative_error):  # fmt: skip
     """The fit's estimates with their covariance (linear propagation), and the verdict on the
     rates ``seen`` (measured, or of the attitudes) with their noise; ``unexplained`` says, per
-    body, how the fit does not explain the data (``""`` when it does)."""
+    body, how the fit does not explain the data (``""`` when it does). The information is taken
+    in the tensor's own components (``components_to_tensor``), regular on a flat body too."""
+    n_tensor = model.n_tensor
+    tensor = np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor])))
+    model = dataclasses.replace(model, components=True)
+    theta = np.concatenate([theta_to_components(theta[:, :n_tensor]), theta[:, n_tensor:]], 1)
+    scale = scale.copy()
+    scale[:, n_tensor - 5 : n_tensor] = 1.0  # the unit-trace shape's components
     F = gauss_newton_information(model, theta, data)
     natural, q_axes, G = (np.asarray(x) for x in _linearised(model, jnp.asarray(theta)))
     C = covariance_from_information(F, scale)  # in the parameters' scales: rank by their units
@@ -715,7 +922,7 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
         identifiable=identifiable,
         degenerate=degenerate,
         message=messages,
-        tensor=np.asarray(theta_to_tensor(jnp.asarray(theta[:, : model.n_tensor]))),
+        tensor=tensor,
         tensor_covariance=full[:, 2:8, 2:8],
         principal_moments=moments,
         principal_moment_errors=moment_errors,

@@ -116,7 +116,8 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
     assert "pure spin about the body x axis" in fit.message[0] and not fit.identifiable[0].any()
     assert np.all(fit.ratio_errors[0] > 0.5 * fit.ratios[0])  # noise-level information only (or none)
     assert "axisymmetric body (Ix = Iy)" in fit.message[1] and "Iz/Ix cannot be identified" in fit.message[1]
-    assert fit.identifiable[1].tolist() == [True, False] and np.isinf(fit.ratio_errors[1, 1])
+    assert fit.identifiable[1].tolist() == [True, False]
+    assert fit.ratio_errors[1, 1] > fit.ratios[1, 1]  # noise-level information only (or none)
     assert abs(fit.ratios[1, 0] - 1) < 3 * fit.ratio_errors[1, 0]  # Iy/Ix = 1 is still seen
     # too short a history: 5 samples (4 s) of the seed's asymmetric body, with 1e-4 rad/s noise
     short = np.asarray(history(RATIOS[:1], RATES[:1], t=T[:5]).omega[0]) + 10 * noise[2, :5]

@@ -331,11 +331,14 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
     trace = np.trace(fit.tensor, axis1=1, axis2=2)
     with np.errstate(invalid="ignore"):
-        trace_z = (trace - np.trace(J_TRUE)) / np.sqrt(fit.tensor_covariance[:, :3, :3].sum(axis=(1, 2)))
+        trace_variance = fit.tensor_covariance[:, :3, :3].sum(axis=(1, 2))
+        trace_z = (trace - np.trace(J_TRUE)) / np.sqrt(trace_variance)
     ratio_z = np.abs(fit.ratios - truth) / fit.ratio_errors
     weak_message = "the wheel momentum and the known torques are too weak to fix the tensor's scale"
     flagged = np.array([weak_message in m for m in fit.message])
     assert np.all(flagged == fit.degenerate)
+    lost = np.array(["(relative standard error inf of its trace)" in m for m in fit.message])
+    assert np.all(~np.isfinite(trace_variance[lost])) and np.all(np.isfinite(trace_variance[~flagged]))
     assert np.all(flagged | ((np.abs(trace_z) < 3) & (ratio_z.max(axis=1) < 3))), (trace_z, ratio_z)
     assert 0 < flagged.sum() < n  # measured 7 of 20
 
@@ -495,21 +498,45 @@ def test_degenerate_tensor_fits_say_why():
     assert "the principal frame is not determined about the axis of the third, 0.20" in fit.message[1]
 
 
-def test_a_tensor_fit_in_a_local_minimum_says_so():
-    """The flat body I = (1, 2, 3) a hair to either side of its separatrix (the principal fit's
-    multiple-shooting case: 3,000 s at 1 s, noise 1e-5 rad/s), fitted as a tensor: each fit is
-    either within 3 standard errors or not converged, saying it does not explain the data
-    (measured: both stop at residuals 6x the noise, at the flat body's edge of the physical
-    region, where the errors are infinite; the tensor fit has no multiple shooting yet)."""
+def near_separatrix(q0=(0.0, 0.0, 0.0, 1.0)):
+    """The flat body I = (1, 2, 3) a hair to either side of its separatrix (r0 = 0.01732 and
+    0.017321 against 0.0173205; the principal fit's multiple-shooting case), 3,000 s at 1 s."""
     t = np.arange(3000.0)
     rates = np.array([(0.03, 0.001, 0.01732), (0.03, 0.001, 0.017321)])
-    clean = aj.exact(as_state(rates, [0, 0, 0, 1.0]), aj.Inertia(1.0, 2.0, 3.0), jnp.asarray(t))
+    return t, aj.exact(as_state(rates, q0), aj.Inertia(1.0, 2.0, 3.0), jnp.asarray(t))
+
+
+def test_tensor_local_minima_near_the_separatrix_are_left_by_multiple_shooting():
+    """Rates with noise 1e-5 rad/s of the bodies near their separatrix, fitted as tensors: one
+    long shot stops at residuals 6x the noise (measured), multiple shooting finds the answer on
+    both sides with no guess, and says it did. The flat body lies on the edge of the physical
+    region, where the Cholesky factor's log diagonal runs off: its errors, taken in the
+    tensor's components, agree with the principal fit's (measured: to 0.4%)."""
+    t, clean = near_separatrix()
     noisy = np.asarray(clean.omega) + 1e-5 * np.random.default_rng(3).normal(size=clean.omega.shape)
     fit = aj.fit_inertia(t, noisy, tensor=True, gyro_bias=False)
-    with np.errstate(invalid="ignore"):
-        within = np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors, axis=1)
-    said = np.array([m.startswith("the fit does not explain the data") for m in fit.message])
-    assert np.all((fit.converged & within) | (~fit.converged & said)), fit.message
+    assert fit.recovered.all() and fit.converged.all() and fit.message == ("", ""), fit.message
+    assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
+    assert np.allclose(fit.residual_rms, 1e-5, rtol=0.03)
+    principal = aj.fit_inertia(t, noisy)
+    np.testing.assert_allclose(fit.ratio_errors, principal.ratio_errors, rtol=0.02)
+
+
+def test_tensor_local_minima_with_a_bias_and_attitudes_are_left_by_multiple_shooting():
+    """The same bodies measured by a biased gyro (1e-5 rad/s) and a star tracker (1e-4 rad),
+    from random attitudes: the segments start from attitudes of their own too, and the rates
+    and attitudes jump between them; the bias is shared. Both sides are recovered within 3
+    standard errors, ratios and bias (measured: |z| <= 1.6), each noise estimated."""
+    rng = np.random.default_rng(5)
+    t, clean = near_separatrix(random_unit_quaternions(rng, 2))
+    bias = np.array([2e-4, -1e-4, 5e-5])
+    omega = np.asarray(clean.omega) + bias + 1e-5 * rng.normal(size=clean.omega.shape)
+    q = np.asarray(clean.q) + 0.5e-4 * rng.normal(size=clean.q.shape)
+    fit = aj.fit_inertia(t, omega, q / np.linalg.norm(q, axis=-1, keepdims=True), tensor=True)
+    assert fit.recovered.all() and fit.converged.all() and fit.message == ("", ""), fit.message
+    assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
+    assert np.all(np.abs(fit.gyro_bias - bias) < 3 * fit.gyro_bias_errors)
+    assert np.allclose(fit.sigma, 1e-5, rtol=0.03) and np.allclose(fit.sigma_attitude, 1e-4, rtol=0.03)
 
 
 def test_tensor_data_of_some_bodies_slices_what_is_per_body_and_keeps_what_is_shared():
