@@ -61,6 +61,10 @@ from ._state import body_rates as body_rates
 from ._state import to_andoyer as to_andoyer
 from ._state import to_euler as to_euler
 from ._state import to_quaternion as to_quaternion
+from ._status import RK4_MAX_STEP_ANGLE as RK4_MAX_STEP_ANGLE
+from ._status import NonFiniteWarning as NonFiniteWarning
+from ._status import Status as Status
+from ._status import StepSizeWarning as StepSizeWarning
 from ._sweep import SweepResult as SweepResult
 from ._sweep import chunk_size_for_memory as chunk_size_for_memory
 from ._sweep import random_initial_conditions as random_initial_conditions
@@ -94,11 +98,15 @@ __all__ = [
     "InertiaFit",
     "InertiaTensor",
     "MAX_STEP_ANGLE",
+    "NonFiniteWarning",
     "QuaternionState",
     "RK4",
+    "RK4_MAX_STEP_ANGLE",
     "SINGULAR_AMPLIFICATION",
     "SUMMARY_FIELDS",
     "Splitting",
+    "Status",
+    "StepSizeWarning",
     "SweepResult",
     "TorqueHistory",
     "TorqueSum",

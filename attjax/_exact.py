@@ -47,7 +47,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
-from ._checks import broadcast_batch
+from ._checks import broadcast_batch, check_finite, concrete
 from ._exact_forms import carlson_forms, forms_tangent, materialise, theta_forms
 from ._inertia import validate_inertia
 from ._numerics import safe_div, safe_sqrt
@@ -105,7 +105,7 @@ def exact(state0, inertia, t):
     ``QuaternionState`` with fields of shape ``(*batch, *t.shape, ...)``. Its quaternion is
     the canonical one (``q4 >= 0``); a propagated quaternion is continuous in time and may be
     its negative, so compare attitudes through ``attitude_matrix``. Differentiable in
-    ``inertia`` and ``state0``.
+    ``inertia`` and ``state0``. Concrete times must be finite.
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState
@@ -117,6 +117,9 @@ def exact(state0, inertia, t):
         raise TypeError(f"exact expects a QuaternionState, got {type(state0).__name__}")
     validate_inertia(inertia)
     validate_quaternion_state(state0)
+    times = concrete(t)
+    if times is not None:
+        check_finite("exact's t", times[0])
     if isinstance(inertia, InertiaTensor):
         principal, frame = principal_axes(inertia)
         omega0, q0 = to_principal(frame, jnp.asarray(state0.omega), jnp.asarray(state0.q))

@@ -22,6 +22,7 @@ from ._compile import LoopCompiler, carry_layout
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
+from ._status import CHECKS, check_step_size, report, trajectory_status
 from ._vector_field import as_dynamics, unchecked_dynamics, unroll_cap
 
 
@@ -167,6 +168,8 @@ def propagate(
     rotor_momentum=None,
     solver=None,
     checkpoint=True,
+    status=False,
+    check="warn",
 ):
     """Propagate the rotation of a rigid body (or gyrostat) with a fixed-step solver (RK4).
 
@@ -191,7 +194,13 @@ def propagate(
     pass; ``False`` stores every step's intermediates (faster while they fit in memory).
 
     Returns ``(t, states)``: ``t`` of shape ``(n_saved,)`` and a state of the same type
-    with fields of shape ``(*batch, n_saved, ...)``. The float dtype is that of the
+    with fields of shape ``(*batch, n_saved, ...)``; with ``status=True``, ``(t, states,
+    status)``, the ``Status`` of each body (which ones became non-finite or singular, and
+    where), under ``jit`` and ``vmap`` too. ``check``: ``"warn"`` (the default) warns when an
+    eager call's states are not finite (``NonFiniteWarning``), ``"raise"`` raises instead,
+    also from inside ``jit`` (a ``JaxRuntimeError`` carrying the message), ``None`` does
+    neither. A concrete ``dt |omega|`` above ``RK4_MAX_STEP_ANGLE`` warns before the run
+    (``StepSizeWarning``). The float dtype is that of the
     inputs (float64 needs ``jax_enable_x64``). Differentiable with ``jax.grad`` and
     ``jax.jacfwd`` in every array input (``times`` excepted); concrete inputs are validated
     eagerly.
@@ -207,6 +216,8 @@ def propagate(
     (4, 3)
     """
     rep = representation_of(state0)
+    if check not in CHECKS:
+        raise ValueError(f"check must be one of {CHECKS}, got {check!r}")
     if times is None:
         if n_steps is None:
             raise ValueError("propagate needs n_steps (with save_every and t0), or times")
@@ -232,6 +243,10 @@ def propagate(
     if rep.check is not None:
         rep.check(state0, dt_value if dt_value is not None else np.nan)
     batch = broadcast_batch({"state0": state0.batch_shape, **dynamics.batch_shapes})
+    if dt_value is not None and (solver is None or isinstance(solver, RK4)):
+        rate = fastest_rate(state0, dynamics.inertia)
+        if rate is not None:
+            check_step_size(rate, dt_value)
     dtype = float_dtype(state0, dynamics)
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
     if times is None:
@@ -253,9 +268,23 @@ def propagate(
     states = from_rows(ys, batch, time_axis=True)
     if flags is not None:
         flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, n_saved)
-        if concrete(flags) is not None:
-            rep.warn(flags, t)
-    return t, states
+    outcome = trajectory_status(states, flags, len(batch))
+    warned = flags is not None and check == "warn" and concrete(flags) is not None
+    if warned:
+        rep.warn(flags, t)
+    report(outcome, t, check, explained=warned)
+    return (t, states, outcome) if status else (t, states)
+
+
+def fastest_rate(state, inertia):
+    """A concrete bound on the body rates ``|omega|`` ``(*batch,)`` of ``state`` (Andoyer
+    variables: ``G`` over the smallest principal moment), or ``None`` when traced."""
+    omega = getattr(state, "omega", None)
+    if omega is not None:
+        values = concrete(omega)
+        return None if values is None else np.linalg.norm(values[0], axis=-1)
+    values = concrete(state.G, inertia.principal_moments)
+    return None if values is None else np.abs(values[0]) / values[1].min(axis=-1)
 
 
 def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver, checkpoint):

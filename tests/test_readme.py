@@ -82,3 +82,10 @@ def test_telemetry_example_runs():
     prints = [line for line in example.splitlines() if line.startswith("print(")]
     expected = [line.split("# ")[-1].split(" (")[0] for line in prints]
     assert printed == expected, (printed, expected)
+
+
+def test_status_example_runs():
+    code = re.search(r"### No silent NaN\n.*?```python\n(.*?)```", README, re.S).group(1)
+    namespace = {}
+    exec(compile(code, "README status example", "exec"), namespace)
+    assert namespace["status"].first_non_finite.tolist() == [4, -1] and "[4, -1]" in code
