@@ -3,11 +3,15 @@ separatrix, batch = loop, chunking and sharding change nothing, checkpoints resu
 
 import json
 import os
+import pathlib
+import socket
 import subprocess
 import sys
 import textwrap
+import time
 
 import jax.numpy as jnp
+import multihost_worker
 import numpy as np
 import pytest
 from scipy.integrate import simpson
@@ -221,6 +225,51 @@ def test_two_devices_give_identical_results(tmp_path):
     )  # fmt: skip
     for name in aj.SUMMARY_FIELDS:
         assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def _two_processes(directory, *exit_after):
+    """Start ``multihost_worker`` as processes 0 and 1 of one ``jax.distributed`` run."""
+    port = str(_free_port())
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} | {"JAX_PLATFORMS": "cpu"}
+    command = [sys.executable, str(pathlib.Path(__file__).with_name("multihost_worker.py"))]
+    return [
+        subprocess.Popen([*command, str(i), port, str(directory), *map(str, exit_after)], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for i in (0, 1)
+    ]  # fmt: skip
+
+
+def test_two_processes_sweep_as_one_and_resume_after_one_is_killed(tmp_path):
+    """Two processes on localhost, one CPU device each, joined by jax.distributed with gloo's CPU
+    collectives, run one sharded sweep into one checkpoint. Process 1 dies after the first of
+    three chunks (its peer's next collective then fails, and the job is killed); a rerun of
+    both loads that chunk, computes the other two, and every summary equals one process's."""
+    first = _two_processes(tmp_path, 4)
+    assert first[1].wait(timeout=240) == 3, first[1].communicate()[0]
+    chunks = tmp_path / "checkpoint" / "chunks"
+    deadline = time.monotonic() + 30
+    while not (chunks / "00000.npz").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)  # process 0 writes the chunk that both computed (atomically), then fails
+    first[0].kill()  # at its next collective, and may hang in the runtime's shutdown
+    first[0].communicate()
+    assert sorted(p.name for p in chunks.iterdir()) == ["00000.npz"]
+    again = _two_processes(tmp_path)
+    for process in again:
+        output = process.communicate(timeout=240)[0]
+        assert process.returncode == 0, output
+    report = json.loads((tmp_path / "progress_0.json").read_text())
+    assert report == {"devices": 2, "reported": [4, 8, 10]}  # resumed: the first chunk's 4 bodies loaded
+    two = np.load(tmp_path / "summaries.npz")
+    one = aj.sweep(multihost_worker.IY_IX, multihost_worker.IZ_IX, multihost_worker.OMEGA0,
+                   **multihost_worker.STEPS)  # fmt: skip
+    for name in aj.SUMMARY_FIELDS:
+        assert np.array_equal(one.summaries[name], two[name], equal_nan=True), name
 
 
 def test_checkpoint_resumes_and_refuses_other_parameters(tmp_path):
