@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) scripts/reproduce_paper.py --out figures
+	$(VENV)/bin/attjax demo --out figures
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -43,6 +43,7 @@ from ._invariants import kinetic_energy as kinetic_energy
 from ._invariants import quaternion_norm as quaternion_norm
 from ._invariants import separatrix_margin as separatrix_margin
 from ._observers import SUMMARY_FIELDS as SUMMARY_FIELDS
+from ._progress import ProgressBar as ProgressBar
 from ._quaternion import QuaternionState as QuaternionState
 from ._quaternion import quaternion_rhs as quaternion_rhs
 from ._rotations import matrix_to_quaternion as matrix_to_quaternion
@@ -99,6 +100,7 @@ __all__ = [
     "InertiaTensor",
     "MAX_STEP_ANGLE",
     "NonFiniteWarning",
+    "ProgressBar",
     "QuaternionState",
     "RK4",
     "RK4_MAX_STEP_ANGLE",

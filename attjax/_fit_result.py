@@ -8,6 +8,7 @@ from ._inertia import Inertia
 
 RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
 AXES = "xyz"
+RATE_NAMES = ("omega0_x", "omega0_y", "omega0_z")  # not p0, q0, r0: q0 is the initial quaternion
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -15,11 +16,12 @@ class InertiaFit:
     """Result of ``fit_inertia``; leading axes are the batch of histories (none for one).
 
     ``ratios`` ``(..., 2)``: ``(Iy/Ix, Iz/Ix)``; ``omega0`` ``(..., 3)``; ``q0`` ``(..., 4)`` or
-    ``None``. ``covariance`` ``(..., P, P)`` over ``parameters`` (the ratios, ``p0, q0, r0``
-    and, with attitudes, the rotation ``delta`` of ``q0``), ``standard_errors`` its diagonal's
-    square root; an unidentifiable parameter has infinite variance. ``sigma`` is the noise
-    level that scales it (the one given, or the residuals' own). ``residual_rms`` (rates,
-    rad/s) and ``attitude_rms`` (rad), ``iterations``, ``converged``, ``identifiable``
+    ``None``. ``covariance`` ``(..., P, P)`` over ``parameters`` (the ratios, the rates
+    ``omega0_x, omega0_y, omega0_z`` and, with attitudes, the rotation ``delta`` of ``q0``),
+    ``standard_errors`` its diagonal's square root; an unidentifiable parameter has infinite
+    variance. ``sigma`` is the noise level that scales it (the one given, or the residuals'
+    own). ``residual_rms`` (rates, rad/s) and ``attitude_rms`` (rad), ``iterations``,
+    ``converged``, ``identifiable``
     ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
     ``recovered``: whether the first fit stopped in a local minimum (residuals significantly
     above the data's noise) and multiple shooting found the answer.
@@ -36,7 +38,7 @@ class InertiaFit:
     ``loss="huber"``, ``outliers`` ``(..., n_t)`` marks the samples whose residual (on any
     axis) exceeds 4.5 standard deviations of the noise.
     Its ``ratios`` are those of the principal moments, ``omega0`` the true rates at ``t[0]``,
-    and ``parameters`` are ``(Iy/Ix, Iz/Ix, xx, ..., yz, p0, q0, r0[, bias_x, ...])``, all
+    and ``parameters`` are ``(Iy/Ix, Iz/Ix, xx, ..., yz, omega0_x, omega0_y, omega0_z[, bias_x, ...])``, all
     derived from the fitted ones by linear propagation (so ``covariance`` is singular).
     """
 

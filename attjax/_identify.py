@@ -30,7 +30,7 @@ import numpy as np
 
 from ._checks import check_finite, check_increasing, first_bad, where_text
 from ._exact import exact
-from ._fit_result import InertiaFit, explain_degeneracy, fitted_period
+from ._fit_result import RATE_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
 from ._integrate import positive_int, propagate, time_blocks
 from ._least_squares import (
@@ -595,9 +595,7 @@ def _result(
         for b in range(B)
     )
     converged = converged & (explains | degenerate)
-    names = ("Iy/Ix", "Iz/Ix", "p0", "q0", "r0") + (
-        ("delta_x", "delta_y", "delta_z") if model.attitude else ()
-    )
+    names = ("Iy/Ix", "Iz/Ix") + RATE_NAMES + (("delta_x", "delta_y", "delta_z") if model.attitude else ())
     pick = (lambda x: None if x is None else x[0]) if single else (lambda x: x)
     return InertiaFit(
         ratios=pick(ratios),

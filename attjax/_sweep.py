@@ -7,6 +7,7 @@ import math
 import operator
 import os
 import pathlib
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -17,6 +18,7 @@ from ._checks import broadcast_batch, check_finite, first_bad, where_text
 from ._inertia import Inertia
 from ._integrate import LOOP, check_step, float_dtype, positive_int, propagate, run
 from ._observers import SUMMARY_FIELDS, SweepSummaries, finish_on_host
+from ._progress import ProgressBar
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._solvers import RK4
@@ -156,7 +158,8 @@ def sweep(
     ``memory_fraction`` of the free memory), and each chunk is sharded over ``devices``
     (default: all of ``jax.devices()``). With ``checkpoint`` (a directory), every finished
     chunk is written atomically and a rerun resumes; a directory made with other
-    parameters is refused. ``progress(done, total)`` is called with body counts.
+    parameters is refused. ``progress(done, total)`` is called with body counts; ``progress=True``
+    draws a bar (tqdm's: a widget in notebooks, text elsewhere; see ``ProgressBar``).
     The float dtype is that of the inputs. All inputs are validated before any work.
 
     >>> import numpy as np
@@ -170,6 +173,10 @@ def sweep(
         iy_ix, iz_ix, omega0, q0, dt, n_steps, summary_every, record, record_every, torque, rotor_momentum
     )
     devices = _devices(devices)
+    if progress is True:
+        progress = ProgressBar()
+    elif progress is not None and progress is not False and not callable(progress):
+        raise TypeError(f"progress must be a function progress(done, total), True or None, got {progress!r}")
     if not 0 < memory_fraction <= 1:
         raise ValueError(f"memory_fraction must be in (0, 1], got {memory_fraction}")
     n_bodies = math.prod(spec.shape)
@@ -526,20 +533,36 @@ def _auto_chunk(n_bodies, spec, devices, memory_fraction):
 
 
 # --- initial conditions --------------------------------------------------------------
-def rate_ratio_grid(rate_ratio, p0=0.0246, q0=0.01):
-    """Initial rates ``(p0, q0, rho sqrt(p0^2 + q0^2))`` for each ratio ``rho``, ``(n, 3)``.
+SEED_TRANSVERSE = (0.0246, 0.01)  # rad/s: the seed's (p0, q0)
 
-    ``rho = r0 / |(p0, q0)|`` is the sweep maps' second axis (``SweepResult.rate_ratio``);
-    the defaults are the seed's transverse rates (rad/s), whose case is ``rho = 0``.
 
-    >>> rate_ratio_grid([0.0, 1.0], p0=3.0, q0=4.0).tolist()
+def rate_ratio_grid(rate_ratio, transverse=SEED_TRANSVERSE, *, p0=None, q0=None):
+    """Initial rates ``(wx, wy, rho sqrt(wx^2 + wy^2))`` for each ratio ``rho``, ``(n, 3)``,
+    with ``transverse = (wx, wy)`` (rad/s; default the seed's, whose case is ``rho = 0``).
+
+    ``rho = r0 / |(p0, q0)|`` is the sweep maps' second axis (``SweepResult.rate_ratio``).
+    The keywords ``p0`` and ``q0`` are deprecated (``q0`` names the initial quaternion
+    elsewhere): give ``transverse``.
+
+    >>> rate_ratio_grid([0.0, 1.0], transverse=(3.0, 4.0)).tolist()
     [[3.0, 4.0, 0.0], [3.0, 4.0, 5.0]]
     """
+    if p0 is not None or q0 is not None:
+        warnings.warn(
+            "rate_ratio_grid's p0 and q0 are deprecated (q0 is the initial quaternion elsewhere): "
+            "give transverse=(wx, wy)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        transverse = (transverse[0] if p0 is None else p0, transverse[1] if q0 is None else q0)
+    if np.shape(transverse) != (2,):
+        raise ValueError(f"transverse must be the two rates (wx, wy), got {transverse!r}")
+    wx, wy = (float(x) for x in transverse)
+    check_finite("transverse", np.array([wx, wy]))
+    if not np.hypot(wx, wy) > 0:
+        raise ValueError(f"the transverse rates must not both be zero, got {transverse!r}")
     rho = _grid("rate_ratio", rate_ratio)
-    transverse = np.hypot(p0, q0)
-    if not transverse > 0:
-        raise ValueError(f"p0 and q0 must not both be zero, got p0={p0}, q0={q0}")
-    return np.stack([np.full_like(rho, p0), np.full_like(rho, q0), rho * transverse], axis=-1)
+    return np.stack([np.full_like(rho, wx), np.full_like(rho, wy), rho * np.hypot(wx, wy)], axis=-1)
 
 
 def random_initial_conditions(n, *, seed, rate=(0.01, 0.03)):

@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._fit_result import explain_degeneracy
+from ._fit_result import RATE_NAMES, explain_degeneracy
 from ._integrate import on_grid, time_blocks
 from ._least_squares import (
     covariance_from_information,
@@ -904,7 +904,7 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
         )  # fmt: skip
         for b in range(len(theta))
     )
-    names = ("Iy/Ix", "Iz/Ix") + TENSOR_NAMES + ("p0", "q0", "r0")
+    names = ("Iy/Ix", "Iz/Ix") + TENSOR_NAMES + RATE_NAMES
     names += tuple(f"{name}_{axis}" for name in model.extras for axis in "xyz")
     P = len(names)
     at = {name: 11 + 3 * k for k, name in enumerate(model.extras)}

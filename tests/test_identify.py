@@ -80,6 +80,7 @@ def test_attitudes_add_q0_and_tighten_the_fit(rng):
     assert np.all(np.abs(fit.ratios / RATIOS[:2] - 1) < 1e-8)
     assert np.all(np.abs(np.abs(np.sum(fit.q0 * q0, axis=1)) - 1) < 1e-12)  # same rotation
     assert fit.parameters[-3:] == ("delta_x", "delta_y", "delta_z") and fit.covariance.shape == (2, 8, 8)
+    assert fit.parameters[:5] == ("Iy/Ix", "Iz/Ix", "omega0_x", "omega0_y", "omega0_z")  # q0: the attitude
     # noisy rates and attitudes (1e-4 rad): both noise levels are estimated, and the
     # attitudes shrink the ratios' errors against a rates-only fit
     noisy_w = np.asarray(clean.omega) + 1e-5 * rng.normal(size=clean.omega.shape)

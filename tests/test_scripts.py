@@ -68,7 +68,10 @@ def test_sweep_script_resumes_after_kill_9(tmp_path):
     finished = sorted(p.name for p in (out / "chunks").glob("*.npz"))
     assert 2 <= len(finished) < 8 and not (out / "sweep.npz").exists()
     resumed = subprocess.run(command, capture_output=True, text=True, check=True)
-    assert "ETA" in resumed.stderr and resumed.stdout.startswith("resumed 64 bodies")
+    assert resumed.stdout.startswith("resumed 64 bodies")
+    # tqdm's bar: it starts at the finished chunks' bodies, and its rate counts this run's alone
+    start = re.search(r"\b(\d+)/64 \[", resumed.stderr)
+    assert start and int(start.group(1)) == 8 * len(finished) and "64/64 [" in resumed.stderr, resumed.stderr
     # The same sweep, uninterrupted, with its figures.
     reference = sweep_script.main(["--out", str(tmp_path / "whole"), "--quiet", *SWEEP_ARGS])
     assert sorted(p.name for p in (tmp_path / "whole").glob("*.png")) == [
@@ -79,6 +82,15 @@ def test_sweep_script_resumes_after_kill_9(tmp_path):
         for name in a.files:
             assert np.array_equal(a[name], b[name], equal_nan=a[name].dtype.kind == "f"), name
     assert np.array_equal(reference.regime, np.sign(reference.separatrix_margin))
+
+
+def test_sweep_script_keeps_p0_and_q0_for_a_release(tmp_path, capsys):
+    short = ["--quiet", "--no-plots", "--horizon", "100", "--rate-ratio", "0,1"]
+    new = sweep_script.main(["--out", str(tmp_path / "new"), "--transverse", "0.03", "0.002", *short])
+    old = sweep_script.main(["--out", str(tmp_path / "old"), "--p0", "0.03", "--q0", "0.002", *short])
+    assert "--p0 is deprecated" in capsys.readouterr().err
+    np.testing.assert_array_equal(old.omega0, new.omega0)
+    assert new.omega0[0].tolist() == [0.03, 0.002, 0.0]
 
 
 @pytest.mark.parametrize(

@@ -4,6 +4,7 @@ separatrix, batch = loop, chunking and sharding change nothing, checkpoints resu
 import json
 import os
 import pathlib
+import re
 import socket
 import subprocess
 import sys
@@ -272,6 +273,32 @@ def test_two_processes_sweep_as_one_and_resume_after_one_is_killed(tmp_path):
         assert np.array_equal(one.summaries[name], two[name], equal_nan=True), name
 
 
+def test_rate_ratio_grid_keeps_its_old_keywords_for_a_release():
+    """p0 and q0 (q0 is also the initial quaternion's name) give way to transverse=(wx, wy)."""
+    new = aj.rate_ratio_grid([0.0, 0.5], (0.004, 0.002))
+    np.testing.assert_allclose(new[1], [0.004, 0.002, 0.5 * np.hypot(0.004, 0.002)], rtol=1e-15)
+    with pytest.warns(DeprecationWarning, match="rate_ratio_grid's p0 and q0 are deprecated"):
+        old = aj.rate_ratio_grid([0.0, 0.5], p0=0.004, q0=0.002)
+    np.testing.assert_array_equal(old, new)
+    with pytest.raises(ValueError, match=r"transverse must be the two rates \(wx, wy\), got 0.004"):
+        aj.rate_ratio_grid([0.0], 0.004)
+    with pytest.raises(ValueError, match=r"the transverse rates must not both be zero"):
+        aj.rate_ratio_grid([0.0], (0.0, 0.0))
+
+
+def test_progress_true_draws_a_bar_from_the_resumed_count(tmp_path, capsys):
+    """progress=True draws tqdm's bar (text here, a widget in notebooks with ipywidgets); a
+    resumed run's bar starts at the bodies already done."""
+    kwargs = dict(dt=1.0, n_steps=400, chunk_size=2, checkpoint=tmp_path)
+    aj.sweep(IY, IZ, OMEGA0, **kwargs)
+    (tmp_path / "chunks" / "00002.npz").unlink()
+    aj.sweep(IY, IZ, OMEGA0, progress=True, **kwargs)
+    bar = capsys.readouterr().err
+    assert re.search(r"\b4/6 \[", bar) and "6/6 [" in bar and "bodies/s" in bar, bar
+    with pytest.raises(TypeError, match=r"progress must be a function progress\(done, total\), True or None"):
+        aj.sweep(IY, IZ, OMEGA0, dt=1.0, n_steps=400, progress="yes")
+
+
 def test_checkpoint_resumes_and_refuses_other_parameters(tmp_path):
     args = (IY, IZ, OMEGA0)
     kwargs = dict(dt=1.0, n_steps=400, chunk_size=2)
@@ -347,7 +374,7 @@ def test_bad_parameters_are_refused_before_any_work(tmp_path, change, message):
 
 # --- torques and rotors ----------------------------------------------------------------
 GG = aj.GravityGradient(aj.CircularOrbit(7.0e6))
-TORQUED = dict(iy_ix=[0.9, 1.1], iz_ix=IZ, omega0=aj.rate_ratio_grid([0.0, 0.5], p0=0.004, q0=0.002))
+TORQUED = dict(iy_ix=[0.9, 1.1], iz_ix=IZ, omega0=aj.rate_ratio_grid([0.0, 0.5], (0.004, 0.002)))
 
 
 def refined_extremes(t, x):
