@@ -7,7 +7,7 @@ warn about non-finite results (``NonFiniteWarning``) or, with ``check="raise"``,
 ``Status`` as data (as diffrax's ``Solution.result``), and ``check="raise"`` raises from inside
 the compiled code through a host callback (``jax.debug.callback``; jax reports it as a
 ``JaxRuntimeError`` that carries the message). Before the run, ``check_step_size`` warns when
-``dt |omega|`` is far beyond what RK4 can follow (``StepSizeWarning``).
+``dt |omega|`` is beyond what RK4 follows accurately (``StepSizeWarning``).
 """
 
 import functools
@@ -31,7 +31,7 @@ class NonFiniteWarning(RuntimeWarning):
 
 
 class StepSizeWarning(RuntimeWarning):
-    """The step is far longer than RK4 can follow at the body's rates."""
+    """The step is longer than RK4 follows accurately at the body's rates."""
 
 
 @pytree_dataclass
@@ -133,13 +133,13 @@ def check_step_size(rate, dt):
     if not too_long.any():
         return
     i = first_bad(too_long)
-    beyond = "unstable" if angle[i] > RK4_STABILITY_ANGLE else "inaccurate"
+    state = "unstable" if angle[i] > RK4_STABILITY_ANGLE else "inaccurate"
     warnings.warn(
         f"dt * |omega| = {angle[i]:.3g} rad per step (first body{where_text(i)}, |omega| = "
-        f"{np.asarray(rate)[i]:.3g} rad/s, dt = {dt}) is far beyond what RK4 can follow, and "
-        f"{beyond} there (phase error about (dt |omega|)^5 / 3840 rad per step, unstable above "
-        f"{RK4_STABILITY_ANGLE:.2f}): take dt below {RK4_MAX_STEP_ANGLE / angle[i] * abs(dt):.3g} s, "
-        "or the Splitting solver, exact in the free motion",
+        f"{np.asarray(rate)[i]:.3g} rad/s, dt = {dt}): RK4 is {state} there (it follows about "
+        f"{RK4_MAX_STEP_ANGLE:g} rad per step, with a phase error of about (dt |omega|)^5 / 3840 rad "
+        f"per step, and is unstable above {RK4_STABILITY_ANGLE:.2f}): take dt below "
+        f"{RK4_MAX_STEP_ANGLE / angle[i] * abs(dt):.3g} s, or the Splitting solver, exact in the free motion",
         StepSizeWarning,
         stacklevel=3,
     )

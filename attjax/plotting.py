@@ -166,12 +166,12 @@ def plot_regime_map(result, *, iz_index=0, mark=SEED_MARK, title=None, ax=None):
         pick = (regime == code) & ((flips > 0.5) == flip if flip is not None else True)
         if pick.any():
             ax.scatter(xx[pick], yy[pick], s=16, marker="s", color=color, label=label)
-    p0, q0 = result.omega0[0, :2]
-    if np.allclose(result.omega0[:, :2], (p0, q0)) and len(iy) > 1 and np.ptp(rho) > 0:
+    transverse = result.omega0[0, :2]
+    if np.allclose(result.omega0[:, :2], transverse) and len(iy) > 1 and np.ptp(rho) > 0:
         fine_iy = np.linspace(iy.min(), iy.max(), 300)
         fine_rho = np.linspace(rho.min(), rho.max(), 300)
         iz = float(result.iz_ix[iz_index])
-        omega = rate_ratio_grid(fine_rho, p0=p0, q0=q0)
+        omega = rate_ratio_grid(fine_rho, transverse)
         margin = np.asarray(separatrix_margin(Inertia(1.0, fine_iy[:, None], iz), omega[None]))
         if margin.min() < 0 < margin.max():
             ax.contour(fine_iy, fine_rho, margin.T, levels=[0], colors="k", linewidths=1.4)
