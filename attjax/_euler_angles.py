@@ -37,8 +37,12 @@ from ._state import (
 )
 from ._vector_field import EulerTerms, as_dynamics, evaluate_rhs
 
-MAX_STEP_ANGLE = 0.05  # rad per step; measured: at 0.05 the error before the flag is RK4's usual one
-SINGULAR_AMPLIFICATION = 2.0  # |phi'| / |omega| beyond which the rates are the singularity's doing
+MAX_STEP_ANGLE = 0.05
+"""A ZXZ step is singular when ``dt * w`` exceeds this (rad; measured: at 0.05 the error before the
+flag is RK4's usual one) and the rates are amplified beyond ``SINGULAR_AMPLIFICATION``."""
+SINGULAR_AMPLIFICATION = 2.0
+"""``|phi'| / |omega|`` beyond which the angles' rates are the singularity's doing (only possible
+where ``|sin(theta)| < 1/2``)."""
 
 
 class EulerSingularityWarning(RuntimeWarning):

@@ -66,7 +66,6 @@ class SaveEvery:
         return ys, flags
 
 
-# Fields of the summary, with units and meaning (also the metadata of saved sweeps).
 SUMMARY_FIELDS = {
     "nutation_min": ("rad", "smallest angle between body z and the angular momentum"),
     "nutation_max": ("rad", "largest angle between body z and the angular momentum"),
@@ -101,6 +100,7 @@ SUMMARY_FIELDS = {
         "(with torques: their impulse, not an error)",
     ),
 }
+"""The sweep summaries' fields: ``name -> (unit, meaning)`` (also the metadata of saved sweeps)."""
 
 
 def _hermite_turn(r_a, f_a, r_b, f_b, h):

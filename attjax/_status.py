@@ -21,7 +21,9 @@ import numpy as np
 from ._checks import concrete, first_bad, where_text
 from ._pytree import pytree_dataclass
 
-RK4_MAX_STEP_ANGLE = 1.0  # rad per step: RK4's phase error (dt |omega|)^5 / 3840 is 2.6e-4 rad there
+RK4_MAX_STEP_ANGLE = 1.0
+"""The largest ``dt |omega|`` (rad per step) ``propagate`` takes without a ``StepSizeWarning``:
+RK4's phase error ``(dt |omega|)^5 / 3840`` is 2.6e-4 rad per step there."""
 RK4_STABILITY_ANGLE = 4 * np.sqrt(2)  # rad per step: the kinematics' eigenvalues i |omega| / 2 leave it
 CHECKS = ("warn", "raise", None)
 

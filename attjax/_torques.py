@@ -49,7 +49,8 @@ from ._rotations import components, rotate_components
 from ._spline import CubicSpline, spline_second_derivatives
 from ._tensor import InertiaTerms
 
-EARTH_MU = 3.986004418e14  # m^3 / s^2
+EARTH_MU = 3.986004418e14
+"""The Earth's gravitational parameter, m^3/s^2 (the default of ``CircularOrbit``)."""
 
 
 class TorqueModel:

@@ -1,4 +1,5 @@
-"""Every notebook runs top to bottom without error (nbclient raises on any failing cell)."""
+"""Every notebook runs top to bottom without error (nbclient raises on any failing cell). The
+executed copy is kept in build/notebooks for the docs site (``make docs``), which shows it."""
 
 import pathlib
 
@@ -6,7 +7,9 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+ROOT = pathlib.Path(__file__).parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+EXECUTED = ROOT / "build" / "notebooks"
 
 
 def test_there_are_notebooks():
@@ -23,3 +26,7 @@ def test_notebook_executes(path):
         o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"
     ]
     assert not errors
+    EXECUTED.mkdir(parents=True, exist_ok=True)
+    partial = EXECUTED / (path.stem + ".partial")
+    nbformat.write(nb, partial)
+    partial.replace(EXECUTED / path.name)  # atomic: the docs never read half a notebook

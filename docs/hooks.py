@@ -1,0 +1,169 @@
+"""MkDocs hooks of the attjax site: the figures drawn at build time, and the notebooks with outputs.
+
+- ``figures/frames.svg``: the inertial, body and orbit frames, drawn by attjax itself
+  (``attitude_matrix``, ``CircularOrbit.frame``), so the figure follows the conventions it shows.
+- ``figures/benchmarks.svg``: the README's B1/B2 table as a chart, parsed from the table itself,
+  so figure and table cannot disagree.
+- ``notebooks/*.ipynb``: the executed copies the test suite writes (``build/notebooks``); a
+  notebook with no copy newer than its source is executed here, once.
+"""
+
+import io
+import pathlib
+import re
+
+import mkdocs.plugins
+from mkdocs.structure.files import File
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+EXECUTED = ROOT / "build" / "notebooks"
+
+
+def _svg(fig):
+    buffer = io.StringIO()
+    fig.savefig(buffer, format="svg", bbox_inches="tight")
+    return buffer.getvalue()
+
+
+def _arrow(ax, v, color, label, width=1.6, origin=(0.0, 0.0, 0.0)):
+    ax.quiver(*origin, *v, color=color, linewidth=width, arrow_length_ratio=0.08)
+    ax.text(*(1.1 * v[i] + origin[i] for i in range(3)), label, color=color, fontsize=11)
+
+
+def frames_figure():
+    """The inertial frame XYZ, a body frame xyz at ZXZ angles (phi, theta, psi), its momentum, and
+    the orbit frame (along-track, -normal, nadir) on an inclined circular orbit."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    import attjax as aj
+
+    fig = plt.figure(figsize=(10, 4.6))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    angles = np.radians([35.0, 50.0, 20.0])
+    A = np.asarray(aj.zxz_to_matrix(angles))  # rows: the body axes in inertial components
+    for i, name in enumerate("XYZ"):
+        _arrow(ax, np.eye(3)[i], "0.45", name, width=1.0)
+    for i, name in enumerate("xyz"):
+        _arrow(ax, A[i], ("tab:red", "tab:green", "tab:blue")[i], name)
+    inertia = aj.Inertia(1.0, 1.4, 1.9)
+    omega = np.array([0.2, -0.1, 0.9])
+    G_body = np.array([inertia.Ix, inertia.Iy, inertia.Iz]) * omega
+    G = A.T @ G_body
+    _arrow(ax, 0.9 * G / np.linalg.norm(G), "tab:purple", "G", width=2.2)
+    ax.set_title(
+        "inertial XYZ, body xyz = rows of A (v_B = A v_I)\n"
+        "A = R3(psi) R1(theta) R3(phi), (phi, theta, psi) = (35, 50, 20) deg",
+        fontsize=9,
+    )
+
+    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
+    orbit = aj.CircularOrbit(radius=7.0e6, inclination=np.radians(50.0), raan=np.radians(30.0), arg_lat0=0.0)
+    t = np.linspace(0.0, float(orbit.period), 200)
+    path = np.asarray(orbit.radial(t))
+    ax2.plot(*path.T, color="0.6", linewidth=1.0)
+    for i, name in enumerate("XYZ"):
+        _arrow(ax2, 0.7 * np.eye(3)[i], "0.45", name, width=1.0)
+    t1 = 0.2 * float(orbit.period)
+    where = np.asarray(orbit.radial(t1))
+    O = np.asarray(orbit.frame(t1))  # rows: along-track, -normal, nadir
+    for i, name in enumerate(("o1 along-track", "o2 = -normal", "o3 nadir")):
+        _arrow(ax2, 0.45 * O[i], ("tab:red", "tab:green", "tab:blue")[i], name, origin=tuple(where))
+    ax2.set_title("circular orbit (i = 50 deg, RAAN = 30 deg): the orbit frame O", fontsize=9)
+    for a, azim in ((ax, -10), (ax2, 0)):
+        a.set_box_aspect((1, 1, 1))
+        lim = 1.1
+        a.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim))
+        a.set_axis_off()
+        a.view_init(elev=25, azim=azim)
+    svg = _svg(fig)
+    plt.close(fig)
+    return svg
+
+
+def _rates(cell):
+    """'7.3e7-7.7e7' or '**1.2e6**' -> (low, high); None for cells without a rate."""
+    numbers = [float(x) for x in re.findall(r"\d+(?:\.\d+)?e\d+", cell)]
+    return (min(numbers), max(numbers)) if numbers else None
+
+
+def benchmark_rows(readme):
+    """The rows of the README's B1/B2 table: (implementation, B1 range, B2 range)."""
+    lines = readme.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| implementation | B1"))
+    rows = []
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        name = re.sub(r"[*`]", "", cells[0]).split(",")[0].split("(")[0].strip()
+        rows.append((name, _rates(cells[1]), _rates(cells[3])))
+    if not rows:
+        raise ValueError("README: the B1/B2 table has no rows")
+    return rows
+
+
+def benchmarks_figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rows = benchmark_rows((ROOT / "README.md").read_text())
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    y = np.arange(len(rows))
+    for k, (case, offset, color) in enumerate((("B1", -0.18, "tab:blue"), ("B2", 0.18, "tab:orange"))):
+        low = np.array([r[1 + k][0] for r in rows])
+        high = np.array([r[1 + k][1] for r in rows])
+        ax.barh(y + offset, high, height=0.34, color=color, alpha=0.35)
+        ax.barh(y + offset, low, height=0.34, color=color, label=f"{case} (bar: the range measured)")
+    ax.set_xscale("log")
+    ax.set_yticks(y, [r[0] for r in rows])
+    ax.invert_yaxis()
+    ax.set_xlabel("body-steps per second (float64, 2 cores)")
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8, frameon=False)
+    ax.grid(axis="x", which="both", alpha=0.3)
+    svg = _svg(fig)
+    plt.close(fig)
+    return svg
+
+
+def executed_notebook(source):
+    """The executed copy of a notebook: the test suite's when it is newer than the source, else
+    executed now (and kept for the next build)."""
+    copy = EXECUTED / source.name
+    if copy.exists() and copy.stat().st_mtime >= source.stat().st_mtime:
+        return copy
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(source, as_version=4)
+    NotebookClient(
+        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(source.parent)}}
+    ).execute()
+    EXECUTED.mkdir(parents=True, exist_ok=True)
+    partial = copy.with_suffix(".partial")
+    nbformat.write(nb, partial)
+    partial.replace(copy)
+    return copy
+
+
+@mkdocs.plugins.event_priority(100)  # before mkdocs-jupyter turns .ipynb files into pages
+def on_files(files, config):
+    files.append(File.generated(config, "figures/frames.svg", content=frames_figure()))
+    files.append(File.generated(config, "figures/benchmarks.svg", content=benchmarks_figure()))
+    for source in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        copy = executed_notebook(source)  # a real file (mkdocs-jupyter reads src_dir), in build/
+        files.append(
+            File(
+                f"notebooks/{copy.name}", str(copy.parent.parent), config.site_dir, config.use_directory_urls
+            )
+        )
+    return files

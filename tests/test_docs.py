@@ -1,0 +1,68 @@
+"""The docs site's sources: every page's README section exists, the benchmark figure reads the
+README's table, and the API reference shows each doctest as code. ``make docs`` builds the site
+itself, in strict mode."""
+
+import importlib.util
+import pathlib
+import re
+
+import yaml
+
+ROOT = pathlib.Path(__file__).parent.parent
+README = (ROOT / "README.md").read_text()
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_included_readme_section_is_marked_once():
+    included = {
+        m
+        for page in (ROOT / "docs").glob("*.md")
+        for m in re.findall(r'--8<-- "README.md:(\w+)"', page.read_text())
+    }
+    assert included
+    for name in included:
+        assert README.count(f"--8<-- [start:{name}]") == 1, name
+        assert README.count(f"--8<-- [end:{name}]") == 1, name
+        assert README.index(f"[start:{name}]") < README.index(f"[end:{name}]"), name
+
+
+def test_every_page_and_notebook_is_in_the_navigation():
+    config = yaml.load((ROOT / "mkdocs.yml").read_text(), Loader=yaml.BaseLoader)
+
+    def leaves(node):
+        if isinstance(node, str):
+            yield node
+        elif isinstance(node, dict):
+            for value in node.values():
+                yield from leaves(value)
+        else:
+            for item in node:
+                yield from leaves(item)
+
+    nav = set(leaves(config["nav"]))
+    pages = {p.name for p in (ROOT / "docs").glob("*.md")}
+    notebooks = {f"notebooks/{p.name}" for p in (ROOT / "notebooks").glob("*.ipynb")}
+    assert nav == pages | notebooks
+
+
+def test_the_benchmark_figure_reads_the_readme_table():
+    rows = _load("hooks").benchmark_rows(README)
+    names = [name for name, _, _ in rows]
+    assert names[0] == "attjax" and len(rows) >= 4
+    for name, b1, b2 in rows:
+        assert b1 is not None and b2 is not None and 0 < b1[0] <= b1[1] and 0 < b2[0] <= b2[1], name
+
+
+def test_doctests_are_fenced_and_prose_is_left_alone():
+    fence = _load("doctest_blocks").fence_doctests
+    text = "Prose with ``code``.\n\n>>> 1 + 1\n2\n>>> x = 3\n\nMore prose.\n    >>> indented\n"
+    assert fence(text) == (
+        "Prose with ``code``.\n\n```pycon\n>>> 1 + 1\n2\n>>> x = 3\n```\n\n"
+        "More prose.\n```pycon\n    >>> indented\n```"
+    )
