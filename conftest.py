@@ -1,12 +1,32 @@
-"""Root pytest configuration: float64 for tests and doctests (attjax itself never sets it), and
-compiled programs released after each module."""
+"""Root pytest configuration: float64 for tests and doctests (attjax itself never sets it), the
+annotated shapes of attjax's signatures checked at every call, and compiled programs released
+after each module."""
 
 import gc
+import os
+import pathlib
 
-import jax
-import pytest
+import jaxtyping
+
+# Compiled programs are kept on disk (build/jax-cache, keyed by the program itself), so a program
+# compiled by one worker, by an earlier module (whose in-memory caches are released, see below) or
+# by an earlier run is loaded instead of compiled again: the suite is compile-bound. Set in the
+# environment, so the notebooks' kernels and the scripts the tests start share it too.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(__file__).parent / "build" / "jax-cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+
+# Before anything imports attjax: every annotated function and state of attjax is checked at run
+# time (jaxtyping's shapes, with beartype), so a shape mistake in a test fails loudly.
+jaxtyping.install_import_hook("attjax", "beartype.beartype")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+# diffrax's strict dtype flag: no implicit promotion between dtypes (Python scalars excepted), in
+# attjax and in the tests alike. Its rank flag ("raise") is not adopted: attjax's batches broadcast
+# by numpy's rules by design (a state of batch () with an Inertia of batch (1000,)).
+jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -19,3 +39,24 @@ def _release_compiled_programs():
     yield
     jax.clear_caches()
     gc.collect()
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "bad_input: checks attjax's own error for an input of the wrong shape or type, so it runs "
+        "without the annotations' run-time check (which would refuse the input first)",
+    )
+
+
+@pytest.fixture(autouse=True)
+def _annotation_checks(request):
+    """The run-time shape check, off for ``bad_input`` tests (attjax's own message is tested)."""
+    if request.node.get_closest_marker("bad_input") is None:
+        yield
+        return
+    jaxtyping.config.update("jaxtyping_disable", True)
+    try:
+        yield
+    finally:
+        jaxtyping.config.update("jaxtyping_disable", False)

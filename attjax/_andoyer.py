@@ -53,6 +53,7 @@ from ._state import (
     validate_fields,
 )
 from ._tensor import InertiaTerms, principal_axes, to_body, to_principal
+from ._typing import BatchScalar
 from ._vector_field import TorqueTerms, as_dynamics, evaluate_rhs
 
 FIELDS = ("G", "L", "H", "g", "l", "h")
@@ -75,12 +76,12 @@ class AndoyerState(State):
     ValueError: AndoyerState needs |L| <= G, got L=0.02, G=0.01
     """
 
-    G: object
-    L: object
-    H: object
-    g: object
-    l: object
-    h: object
+    G: BatchScalar
+    L: BatchScalar
+    H: BatchScalar
+    g: BatchScalar
+    l: BatchScalar
+    h: BatchScalar
     component_sizes: ClassVar = dict.fromkeys(FIELDS)
 
     def validate(self):

@@ -16,6 +16,7 @@ from ._inertia import validate_inertia
 from ._quaternion import QuaternionState
 from ._rotations import axis_angle_quaternion, quaternion_multiply, quaternion_to_matrix
 from ._state import broadcast_fields, insert_time_axes, unchecked
+from ._typing import Times, Vector3, Vector3Out
 
 AXISYMMETRY_TOLERANCE = 1e-12  # relative |Ix - Iy| / Ix accepted as axisymmetric
 
@@ -44,7 +45,7 @@ def _prepare(omega0, inertia, t):
     return t, Ix, Iz, p0, q0, r0, k
 
 
-def axisymmetric_omega(omega0, inertia, t):
+def axisymmetric_omega(omega0: Vector3, inertia, t: Times) -> Vector3Out:
     """Body rates of an axisymmetric body (seed eqs. 4-5, with ``w0 = atan2(-q0, p0)``).
 
     ``p = wp cos(k t + w0)``, ``q = -wp sin(k t + w0)``, ``r = r0`` with
@@ -65,7 +66,7 @@ def axisymmetric_omega(omega0, inertia, t):
     )
 
 
-def axisymmetric_euler(state0, inertia, t):
+def axisymmetric_euler(state0, inertia, t: Times):
     """ZXZ angles and rates of an axisymmetric body (seed eqs. 9-10).
 
     The seed's solution holds in the frame whose inertial Z-axis lies along the angular
@@ -113,7 +114,7 @@ def _check_momentum_frame(state, inertia):
         )
 
 
-def axisymmetric_quaternion(state0, inertia, t):
+def axisymmetric_quaternion(state0, inertia, t: Times):
     """Quaternion and rates of an axisymmetric body, exact in any inertial frame.
 
     Instead of the seed's semi-analytic route (rotation angle and axis from the rates),
@@ -143,7 +144,7 @@ def axisymmetric_quaternion(state0, inertia, t):
     return unchecked(QuaternionState, omega=omega, q=q)
 
 
-def axisymmetric_andoyer(state0, inertia, t):
+def axisymmetric_andoyer(state0, inertia, t: Times):
     """Andoyer variables of an axisymmetric body (seed eqs. 16-17).
 
     ``G, L, H, h`` are constant; ``g = n_g t + g0`` and ``l = n_l t + l0`` with

@@ -35,6 +35,7 @@ from ._state import (
     unchecked,
     validate_fields,
 )
+from ._typing import Vector3
 from ._vector_field import EulerTerms, as_dynamics, evaluate_rhs
 
 MAX_STEP_ANGLE = 0.05
@@ -65,8 +66,8 @@ class EulerState(State):
     ()
     """
 
-    omega: object
-    angles: object
+    omega: Vector3
+    angles: Vector3
     component_sizes: ClassVar = {"omega": 3, "angles": 3}
 
 

@@ -61,6 +61,7 @@ from ._rotations import (
 )
 from ._state import broadcast_fields, insert_time_axes, unchecked
 from ._tensor import InertiaTensor, principal_axes, to_body, to_principal
+from ._typing import Times
 from .elliptic import M1_MIN, ellipf, ellipk, ellippi_minus
 
 SPHERICAL_TOLERANCE = 1e-12  # relative spread of the moments treated as a sphere
@@ -96,7 +97,7 @@ def _unit_interval(x):
     return jnp.where(x < 0, 0.0, jnp.where(x > 1, 1.0, x))
 
 
-def exact(state0, inertia, t):
+def exact(state0, inertia, t: Times):
     """Exact torque-free motion of any rigid body at times ``t`` (no stepping, O(1) per time).
 
     ``state0`` is a ``QuaternionState`` (batch shape broadcasting with ``inertia``, an

@@ -3,8 +3,10 @@
 import dataclasses
 
 import numpy as np
+from jaxtyping import Bool
 
 from ._inertia import Inertia
+from ._typing import FitFlags, FitMatrices, FitVectors, PerFit
 
 RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
 AXES = "xyz"
@@ -42,36 +44,36 @@ class InertiaFit:
     derived from the fitted ones by linear propagation (so ``covariance`` is singular).
     """
 
-    ratios: np.ndarray
-    omega0: np.ndarray
-    q0: np.ndarray | None
-    covariance: np.ndarray
-    standard_errors: np.ndarray
+    ratios: FitVectors
+    omega0: FitVectors
+    q0: FitVectors | None
+    covariance: FitMatrices
+    standard_errors: FitVectors
     parameters: tuple
-    sigma: np.ndarray
-    sigma_attitude: np.ndarray | None
-    residual_rms: np.ndarray
-    attitude_rms: np.ndarray | None
-    iterations: np.ndarray
-    converged: np.ndarray
-    identifiable: np.ndarray
-    degenerate: np.ndarray
+    sigma: PerFit | None
+    sigma_attitude: PerFit | None
+    residual_rms: PerFit | None
+    attitude_rms: PerFit | None
+    iterations: PerFit
+    converged: PerFit
+    identifiable: FitFlags
+    degenerate: PerFit
     message: object
-    tensor: np.ndarray | None = None
-    tensor_covariance: np.ndarray | None = None
-    principal_moments: np.ndarray | None = None
-    principal_moment_errors: np.ndarray | None = None
-    principal_axes: np.ndarray | None = None
-    principal_axis_errors: np.ndarray | None = None
-    scale_observable: bool | None = None
-    gyro_bias: np.ndarray | None = None
-    gyro_bias_errors: np.ndarray | None = None
-    disturbance_torque: np.ndarray | None = None
-    disturbance_torque_errors: np.ndarray | None = None
-    outliers: np.ndarray | None = None
-    gyro_scale_factors: np.ndarray | None = None
-    gyro_scale_factor_errors: np.ndarray | None = None
-    recovered: np.ndarray | None = None
+    tensor: FitMatrices | None = None
+    tensor_covariance: FitMatrices | None = None
+    principal_moments: FitVectors | None = None
+    principal_moment_errors: FitVectors | None = None
+    principal_axes: FitVectors | None = None
+    principal_axis_errors: FitVectors | None = None
+    scale_observable: PerFit | bool | None = None
+    gyro_bias: FitVectors | None = None
+    gyro_bias_errors: FitVectors | None = None
+    disturbance_torque: FitVectors | None = None
+    disturbance_torque_errors: FitVectors | None = None
+    outliers: Bool[np.ndarray, "*fits n_t"] | None = None
+    gyro_scale_factors: FitVectors | None = None
+    gyro_scale_factor_errors: FitVectors | None = None
+    recovered: PerFit | None = None
 
     @property
     def ratio_errors(self):

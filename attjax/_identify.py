@@ -49,6 +49,7 @@ from ._rotations import attitude_error, quaternion_multiply, small_rotation
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot
 from ._telemetry import fit_tensor, local_polynomial
 from ._torques import as_torque
+from ._typing import Samples3, Samples4, SampleTimes
 from ._vector_field import unchecked_dynamics
 
 MIN_SAMPLES = 3
@@ -271,9 +272,9 @@ def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, tensor=False):
 
 
 def fit_inertia(
-    t,
-    omega_obs,
-    q_obs=None,
+    t: SampleTimes,
+    omega_obs: Samples3 | None,
+    q_obs: Samples4 | None = None,
     *,
     sigma=None,
     sigma_attitude=None,

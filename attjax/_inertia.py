@@ -7,6 +7,7 @@ import numpy as np
 
 from ._checks import check_finite, concrete, first_bad, where_text
 from ._pytree import pytree_dataclass
+from ._typing import BatchScalar
 
 
 class BodyInertia:
@@ -40,9 +41,9 @@ class Inertia(BodyInertia):
     ValueError: Inertia violates the triangle inequality Ix + Iy >= Iz: Ix=1.0, Iy=1.0, Iz=3.0
     """
 
-    Ix: object
-    Iy: object
-    Iz: object
+    Ix: BatchScalar
+    Iy: BatchScalar
+    Iz: BatchScalar
     event_ndim: ClassVar = {"Ix": 0, "Iy": 0, "Iz": 0}
 
     def validate(self):

@@ -23,6 +23,7 @@ from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
 from ._status import CHECKS, check_step_size, report, trajectory_status
+from ._typing import Scalar, Times
 from ._vector_field import as_dynamics, unchecked_dynamics, unroll_cap
 
 
@@ -159,11 +160,11 @@ def propagate(
     state0,
     inertia,
     *,
-    dt,
+    dt: Scalar,
     n_steps=None,
     save_every=None,
-    t0=None,
-    times=None,
+    t0: Scalar | None = None,
+    times: Times | None = None,
     torque=None,
     rotor_momentum=None,
     solver=None,
@@ -244,9 +245,7 @@ def propagate(
         rep.check(state0, dt_value if dt_value is not None else np.nan)
     batch = broadcast_batch({"state0": state0.batch_shape, **dynamics.batch_shapes})
     if dt_value is not None and (solver is None or isinstance(solver, RK4)):
-        rate = fastest_rate(state0, dynamics.inertia)
-        if rate is not None:
-            check_step_size(rate, dt_value)
+        check_step_size(state0, dynamics.inertia, dt_value)
     dtype = float_dtype(state0, dynamics)
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
     if times is None:
@@ -274,17 +273,6 @@ def propagate(
         rep.warn(flags, t)
     report(outcome, t, check, explained=warned)
     return (t, states, outcome) if status else (t, states)
-
-
-def fastest_rate(state, inertia):
-    """A concrete bound on the body rates ``|omega|`` ``(*batch,)`` of ``state`` (Andoyer
-    variables: ``G`` over the smallest principal moment), or ``None`` when traced."""
-    omega = getattr(state, "omega", None)
-    if omega is not None:
-        values = concrete(omega)
-        return None if values is None else np.linalg.norm(values[0], axis=-1)
-    values = concrete(state.G, inertia.principal_moments)
-    return None if values is None else np.abs(values[0]) / values[1].min(axis=-1)
 
 
 def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver, checkpoint):

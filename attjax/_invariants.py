@@ -9,33 +9,34 @@ gyrostat), the conserved momentum is the total one, ``J omega + h``.
 import jax.numpy as jnp
 
 from ._state import attitude_matrix, body_rates
+from ._typing import BatchScalarOut, Vector3, Vector3Out
 
 
-def kinetic_energy(state, inertia):
+def kinetic_energy(state, inertia) -> BatchScalarOut:
     """``T = omega . J omega / 2``, shape ``(*batch,)``."""
     omega = body_rates(state, inertia)
     return 0.5 * jnp.sum(omega * inertia.angular_momentum(omega), axis=-1)
 
 
-def angular_momentum_body(state, inertia, rotor_momentum=None):
+def angular_momentum_body(state, inertia, rotor_momentum: Vector3 | None = None) -> Vector3Out:
     """Body components ``J omega (+ h)``, shape ``(*batch, 3)``; ``rotor_momentum`` ``h`` is a
     constant ``(..., 3)``."""
     G = inertia.angular_momentum(body_rates(state, inertia))
     return G if rotor_momentum is None else G + jnp.asarray(rotor_momentum)
 
 
-def angular_momentum_inertial(state, inertia, rotor_momentum=None):
+def angular_momentum_inertial(state, inertia, rotor_momentum: Vector3 | None = None) -> Vector3Out:
     """Inertial components ``A^T (J omega + h)`` (constant when torque-free), ``(*batch, 3)``."""
     G_body = angular_momentum_body(state, inertia, rotor_momentum)
     return jnp.einsum("...ji,...j->...i", attitude_matrix(state, inertia), G_body)
 
 
-def quaternion_norm(state):
+def quaternion_norm(state) -> BatchScalarOut:
     """``|q|`` of a ``QuaternionState`` (1 for an exact attitude), shape ``(*batch,)``."""
     return jnp.linalg.norm(state.q, axis=-1)
 
 
-def separatrix_margin(inertia, omega):
+def separatrix_margin(inertia, omega: Vector3) -> BatchScalarOut:
     """``|G|^2 / (2 T I_mid) - 1``, shape ``(*batch,)``: the analytic regime of the polhode.
 
     Positive: rotation about the major axis; negative: about the minor axis; zero: on the

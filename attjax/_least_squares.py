@@ -86,7 +86,8 @@ def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
     @jax.jit
     def update(x, opt_state):
         value, grad = jax.value_and_grad(loss)(x)
-        updates, opt_state = optimizer.update(grad, opt_state, x)
+        with jax.numpy_dtype_promotion("standard"):  # optax's schedules mix int32 counts and floats
+            updates, opt_state = optimizer.update(grad, opt_state, x)
         return optax.apply_updates(x, updates), opt_state, value
 
     x = theta / scale

@@ -200,7 +200,7 @@ class SweepSummaries:
         turns, s, value = _hermite_turn(acc["r"], acc["f"], rn, f, h)
         is_max = turns & (acc["f"] > 0)
         t_max = t - h + s * h
-        count = acc["r_maxima"] + is_max
+        count = acc["r_maxima"] + is_max.astype(acc["r_maxima"].dtype)
         terms = field.terms
         out = {"M0": acc["M0"]}
         if terms.free:

@@ -9,6 +9,7 @@ from ._checks import first_bad, where_text
 from ._pytree import pytree_dataclass
 from ._rotations import quaternion_to_matrix
 from ._state import Representation, State, attitude_matrix, register, unchecked, validate_fields
+from ._typing import Quaternion, Vector3
 from ._vector_field import EulerTerms, as_dynamics, evaluate_rhs
 
 QUATERNION_NORM_TOLERANCE = 1e-6
@@ -30,8 +31,8 @@ class QuaternionState(State):
     ValueError: QuaternionState.q must be a unit quaternion (| |q| - 1 | <= 1e-06), got |q| = 2.0
     """
 
-    omega: object
-    q: object
+    omega: Vector3
+    q: Quaternion
     component_sizes: ClassVar = {"omega": 3, "q": 4}
 
     def validate(self):

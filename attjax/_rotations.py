@@ -10,12 +10,14 @@ broadcast over leading (batch) axes.
 
 import jax.numpy as jnp
 
+from ._typing import Matrix3, Matrix3Out, Quaternion, QuaternionOut, Vector3, Vector3Out
+
 
 def _stack_matrix(rows):
     return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def quaternion_to_matrix(q):
+def quaternion_to_matrix(q: Quaternion) -> Matrix3Out:
     """Attitude matrix ``A(q)``, shape ``(..., 3, 3)``, of a unit quaternion ``(..., 4)``.
 
     >>> import jax.numpy as jnp
@@ -33,7 +35,7 @@ def quaternion_to_matrix(q):
     )
 
 
-def matrix_to_quaternion(A):
+def matrix_to_quaternion(A: Matrix3) -> QuaternionOut:
     """Unit quaternion (scalar-last, ``q4 >= 0``) of an attitude matrix ``(..., 3, 3)``.
 
     Shepperd's method: of the four algebraically equal formulas, the one with the
@@ -61,7 +63,7 @@ def matrix_to_quaternion(A):
     return jnp.where(q[..., 3:] < 0, -q, q)
 
 
-def zxz_to_matrix(angles):
+def zxz_to_matrix(angles: Vector3) -> Matrix3Out:
     """Attitude matrix ``A = R3(psi) R1(theta) R3(phi)`` of ZXZ angles ``(..., 3)``."""
     phi, theta, psi = (angles[..., i] for i in range(3))
     cf, sf, ct, st, cp, sp = (
@@ -81,7 +83,7 @@ def zxz_to_matrix(angles):
     )
 
 
-def matrix_to_zxz(A):
+def matrix_to_zxz(A: Matrix3) -> Vector3Out:
     """ZXZ angles ``(phi, theta, psi)`` of an attitude matrix, ``theta`` in ``[0, pi]``.
 
     ``phi`` and ``psi`` lie in ``(-pi, pi]``. At the singularity ``sin(theta) = 0``
@@ -111,7 +113,7 @@ def components(x):
     return tuple(x[..., i] for i in range(x.shape[-1]))
 
 
-def quaternion_multiply(a, b):
+def quaternion_multiply(a: Quaternion, b: Quaternion) -> QuaternionOut:
     """Quaternion product with ``A(a * b) = A(a) @ A(b)`` (scalar-last).
 
     >>> import jax.numpy as jnp
@@ -140,7 +142,7 @@ def axis_angle_quaternion(axis, angle):
     return jnp.concatenate([jnp.sin(half) * axis, jnp.cos(half)], axis=-1)
 
 
-def quaternion_to_zxz(q):
+def quaternion_to_zxz(q: Quaternion) -> Vector3Out:
     """ZXZ angles of a unit quaternion (via the attitude matrix)."""
     return matrix_to_zxz(quaternion_to_matrix(q))
 
@@ -161,7 +163,7 @@ def rotation_chain(*rotations):
     return q
 
 
-def zxz_to_quaternion(angles):
+def zxz_to_quaternion(angles: Vector3) -> QuaternionOut:
     """Unit quaternion of ZXZ angles: ``q3(psi) * q1(theta) * q3(phi)``, with ``q4 >= 0``."""
     phi, theta, psi = (angles[..., i] for i in range(3))
     q = rotation_chain(("z", psi), ("x", theta), ("z", phi))

@@ -18,6 +18,7 @@ import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_last_axis, concrete
 from ._pytree import unchecked
+from ._typing import Component, Field, Rows
 
 
 class State:
@@ -75,7 +76,7 @@ def validate_fields(state):
     return values
 
 
-def _split(x, size):
+def _split(x: Field, size: int | None) -> Rows | Component:
     return x if size is None else tuple(x[..., i] for i in range(size))
 
 
@@ -103,7 +104,7 @@ def as_components(state):
     return unchecked(type(state), **{f: _split(getattr(state, f), n) for f, n in field_sizes(state).items()})
 
 
-def to_rows(state, batch, n):
+def to_rows(state, batch, n: int):
     """Broadcast to ``batch``, flatten to ``n`` bodies, split every component."""
     return as_components(
         unchecked(

@@ -20,6 +20,7 @@ import numpy as np
 
 from ._checks import concrete, first_bad, where_text
 from ._pytree import pytree_dataclass
+from ._typing import SampleIndex
 
 RK4_MAX_STEP_ANGLE = 1.0
 """The largest ``dt |omega|`` (rad per step) ``propagate`` takes without a ``StepSizeWarning``:
@@ -53,8 +54,8 @@ class Status:
     ([4, -1], [False, True])
     """
 
-    first_non_finite: object
-    first_singular: object
+    first_non_finite: SampleIndex
+    first_singular: SampleIndex
     event_ndim: ClassVar = {"first_non_finite": 0, "first_singular": 0}
 
     @property
@@ -95,13 +96,14 @@ def report(status, t, check, explained):
             jax.debug.callback(_raise, status.first_non_finite, status.first_singular, t)
         return
     first_non_finite, first_singular = values
+    (t,) = concrete(t)
     if check == "raise":
-        _raise(first_non_finite, first_singular, concrete(t)[0])
+        _raise(first_non_finite, first_singular, t)
         return
     if explained:
         first_non_finite = np.where(first_singular >= 0, -1, first_non_finite)
     if (first_non_finite >= 0).any():
-        warnings.warn(_non_finite_message(first_non_finite, concrete(t)[0]), NonFiniteWarning, stacklevel=3)
+        warnings.warn(_non_finite_message(first_non_finite, t), NonFiniteWarning, stacklevel=3)
 
 
 def _raise(first_non_finite, first_singular, t):
@@ -127,10 +129,24 @@ def _non_finite_message(first_non_finite, t):
     )
 
 
-def check_step_size(rate, dt):
-    """Warn (``StepSizeWarning``) where ``dt * rate`` (concrete rates ``(*batch,)``, rad/s) is
-    above ``RK4_MAX_STEP_ANGLE``, naming the first such body."""
-    angle = np.abs(dt) * np.asarray(rate)
+def fastest_rate(state, inertia):
+    """A concrete bound on the body rates ``|omega|`` ``(*batch,)`` of ``state`` (Andoyer
+    variables: ``G`` over the smallest principal moment), or ``None`` when traced."""
+    omega = getattr(state, "omega", None)
+    if omega is not None:
+        values = concrete(omega)
+        return None if values is None else np.linalg.norm(values[0], axis=-1)
+    values = concrete(state.G, inertia.principal_moments)
+    return None if values is None else np.abs(values[0]) / values[1].min(axis=-1)
+
+
+def check_step_size(state, inertia, dt):
+    """Warn (``StepSizeWarning``) where ``dt |omega|`` of a concrete ``state`` is above
+    ``RK4_MAX_STEP_ANGLE``, naming the first such body (nothing to check when traced)."""
+    rate = fastest_rate(state, inertia)
+    if rate is None:
+        return
+    angle = np.abs(dt) * rate
     too_long = angle > RK4_MAX_STEP_ANGLE
     if not too_long.any():
         return
@@ -138,7 +154,7 @@ def check_step_size(rate, dt):
     state = "unstable" if angle[i] > RK4_STABILITY_ANGLE else "inaccurate"
     warnings.warn(
         f"dt * |omega| = {angle[i]:.3g} rad per step (first body{where_text(i)}, |omega| = "
-        f"{np.asarray(rate)[i]:.3g} rad/s, dt = {dt}): RK4 is {state} there (it follows about "
+        f"{rate[i]:.3g} rad/s, dt = {dt}): RK4 is {state} there (it follows about "
         f"{RK4_MAX_STEP_ANGLE:g} rad per step, with a phase error of about (dt |omega|)^5 / 3840 rad "
         f"per step, and is unstable above {RK4_STABILITY_ANGLE:.2f}): take dt below "
         f"{RK4_MAX_STEP_ANGLE / angle[i] * abs(dt):.3g} s, or the Splitting solver, exact in the free motion",

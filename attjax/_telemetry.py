@@ -291,6 +291,9 @@ class TensorData(typing.NamedTuple):
         )
 
 
+VECTORS = ("delta", "bias", "scale", "torque")  # the tensor fit's optional 3-vectors
+
+
 @dataclasses.dataclass(frozen=True)
 class TensorModel:
     """The forward model of a tensor fit: its static layout (``n_t`` samples, blocks of
@@ -326,12 +329,7 @@ class TensorModel:
         ``torque`` to ``(B, 3)``, zero when not fitted."""
         J = (components_to_tensor if self.components else theta_to_tensor)(theta[:, : self.n_tensor])
         omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
-        at = {name: self.n_tensor + 3 * (k + 1) for k, name in enumerate(self.extras)}
-        vectors = {
-            name: theta[:, at[name] : at[name] + 3] if name in at else jnp.zeros_like(omega0)
-            for name in ("delta", "bias", "scale", "torque")
-        }
-        return J, omega0, vectors
+        return J, omega0, named_vectors(theta, self.extras, self.n_tensor + 3)
 
     def misfits(self, theta, data):
         """The model's measurements minus the data, unweighted, ``(B, n_t, 3)`` per group: the
@@ -385,6 +383,14 @@ class TensorModel:
         return window_mask(self.n_t, 3 * (self.rates + self.attitude), n_window)
 
 
+def named_vectors(theta, names, start):
+    """``delta``, ``bias``, ``scale`` and ``torque`` ``(B, 3)``: the 3-vectors ``names`` of ``theta``
+    ``(B, P)`` in that order from column ``start`` on, zero where not fitted."""
+    at = {name: start + 3 * k for k, name in enumerate(names)}
+    zero = jnp.zeros((len(theta), 3), theta.dtype)
+    return {name: theta[:, at[name] : at[name] + 3] if name in at else zero for name in VECTORS}
+
+
 class Shots(typing.NamedTuple):
     """``TensorSegments``' data: a ``TensorData`` laid out per segment (``segmented``: rates,
     attitudes and weights ``(B, K, L, ...)``, zero weights past the history's end, ``q_ref``
@@ -430,10 +436,7 @@ class TensorSegments:
     def residuals(self, theta, shots):
         m, data, B = self.shot, shots.data, len(theta)
         J = theta_to_tensor(theta[:, : m.n_tensor])
-        vectors = {name: jnp.zeros((B, 3), theta.dtype) for name in ("bias", "scale", "torque")}
-        vectors |= {
-            name: theta[:, m.n_tensor + 3 * k : m.n_tensor + 3 * k + 3] for k, name in enumerate(self.shared)
-        }
+        vectors = named_vectors(theta, self.shared, m.n_tensor)
         omega0, delta = self.starts(theta)
         q0 = jnp.zeros((B, self.n_segments, 4), theta.dtype).at[..., 3].set(1)
         if m.attitude:

@@ -10,6 +10,7 @@ from ._checks import check_finite, concrete, first_bad, where_text
 from ._inertia import BodyInertia, Inertia
 from ._pytree import pytree_dataclass, unchecked
 from ._rotations import components, matrix_to_quaternion, multiply_components, quaternion_to_matrix
+from ._typing import Matrix3
 
 SYMMETRY_TOLERANCE = 1e-12  # |J - J^T| relative to the largest component
 
@@ -33,7 +34,7 @@ class InertiaTensor(BodyInertia):
     ValueError: InertiaTensor is not positive definite: principal moments [-1.  1.  1.]
     """
 
-    matrix: object
+    matrix: Matrix3
     event_ndim: ClassVar = {"matrix": 2}
 
     def validate(self):

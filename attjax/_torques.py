@@ -48,6 +48,7 @@ from ._pytree import batch_shape_of, flatten_batch, is_pytree, pytree_dataclass
 from ._rotations import components, rotate_components
 from ._spline import CubicSpline, spline_second_derivatives
 from ._tensor import InertiaTerms
+from ._typing import FloatArray, Times, Vector3
 
 EARTH_MU = 3.986004418e14
 """The Earth's gravitational parameter, m^3/s^2 (the default of ``CircularOrbit``)."""
@@ -393,7 +394,7 @@ class TorqueHistory(TorqueModel):
         )
 
 
-def jacobi_integral(state, inertia, orbit, t, rotor_momentum=None):
+def jacobi_integral(state, inertia, orbit, t: Times, rotor_momentum: Vector3 | None = None) -> FloatArray:
     """The Jacobi integral of attitude motion under gravity gradient on a circular orbit,
 
         ``E = 1/2 w_r . J w_r + 3/2 n^2 c3 . J c3 - 1/2 n^2 c2 . J c2``,

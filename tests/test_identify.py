@@ -129,6 +129,7 @@ def test_degenerate_data_is_flagged_with_the_reason(rng):
 UNIT_Q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
 
 
+@pytest.mark.bad_input
 @pytest.mark.parametrize(
     "t, omega, kwargs, message",
     [

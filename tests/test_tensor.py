@@ -49,6 +49,7 @@ def body_state(momentum_along_z=False):
     return as_state(R.T @ OMEGA_P, aj.matrix_to_quaternion(R.T @ principal_attitude(momentum_along_z)))
 
 
+@pytest.mark.bad_input
 @pytest.mark.parametrize(
     "matrix, message",
     [

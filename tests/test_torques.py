@@ -473,6 +473,7 @@ def test_bad_torque_models(make, message):
         make()
 
 
+@pytest.mark.bad_input
 def test_torque_of_the_wrong_shape_is_named_at_trace_time():
     def wrong(t, state, args):
         return jnp.zeros(2)

@@ -44,6 +44,7 @@ def test_non_physical_inertia(moments, message):
         aj.Inertia(*moments)
 
 
+@pytest.mark.bad_input
 def test_complex_moments_are_refused_at_construction():
     with pytest.raises(ValueError, match=r"Inertia.Ix must be real, got \(1\+1j\)"):
         aj.Inertia(1 + 1j, 1.0, 1.0)
@@ -53,11 +54,13 @@ def test_flat_plate_is_allowed():
     aj.Inertia(1.0, 2.0, 3.0)  # Ix + Iy = Iz exactly: a lamina
 
 
+@pytest.mark.bad_input
 def test_inertia_fields_must_broadcast():
     with pytest.raises(ValueError, match="do not broadcast"):
         aj.Inertia(np.ones(2), np.ones(3), 1.0)
 
 
+@pytest.mark.bad_input
 @pytest.mark.parametrize(
     "omega, q, message",
     [
@@ -94,6 +97,7 @@ def test_euler_state_checks():
         aj.EulerState((0.0, 0.0, 1.0), (0.0, 1.0))
 
 
+@pytest.mark.bad_input
 @pytest.mark.parametrize(
     "kwargs, message",
     [
