@@ -1,6 +1,7 @@
 """Root pytest configuration: float64 for tests and doctests (attjax itself never sets it), the
-annotated shapes of attjax's signatures checked at every call, and compiled programs released
-after each module."""
+annotated shapes of attjax's signatures checked at every call, strict dtype promotion, compiled
+programs kept on disk across workers, modules and runs, and released from memory after each
+module."""
 
 import gc
 import os

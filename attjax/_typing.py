@@ -41,9 +41,13 @@ Samples4 = Real[ArrayLike, "*#bodies n_t 4"] | _Nested
 FloatArray = Float[Array, "..."]
 """A JAX float array of any shape."""
 Vector3Out = Float[Array, "*out 3"]
+"""3-vectors returned: rates, momenta, ZXZ angles."""
 QuaternionOut = Float[Array, "*out 4"]
+"""Scalar-last quaternions returned."""
 Matrix3Out = Float[Array, "*out 3 3"]
+"""Attitude matrices returned."""
 BatchScalarOut = Float[Array, "*out"]
+"""One number per body (and time) returned: an energy, a norm, a margin."""
 SampleIndex = Int[Array, "*bodies"]
 """A sample index per body, ``-1`` for none (``Status``)."""
 
