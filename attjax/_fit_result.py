@@ -3,10 +3,9 @@
 import dataclasses
 
 import numpy as np
-from jaxtyping import Bool
 
 from ._inertia import Inertia
-from ._typing import FitFlags, FitMatrices, FitVectors, PerFit
+from ._typing import FitFlags, FitMatrices, FitVectors, PerFit, SampleFlags
 
 RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
 AXES = "xyz"
@@ -70,7 +69,7 @@ class InertiaFit:
     gyro_bias_errors: FitVectors | None = None
     disturbance_torque: FitVectors | None = None
     disturbance_torque_errors: FitVectors | None = None
-    outliers: Bool[np.ndarray, "*fits n_t"] | None = None
+    outliers: SampleFlags | None = None
     gyro_scale_factors: FitVectors | None = None
     gyro_scale_factor_errors: FitVectors | None = None
     recovered: PerFit | None = None

@@ -60,6 +60,8 @@ FitMatrices = Float[np.ndarray, "*fits _ _"]
 """A ``k x k`` matrix per history (covariances, tensors)."""
 FitFlags = Bool[np.ndarray, "*fits _"]
 """``k`` flags per history."""
+SampleFlags = Bool[np.ndarray, "*fits n_t"]
+"""A flag per sample of each history (``outliers``)."""
 
 Rows = tuple[Shaped[Array, "*n"], ...]
 """The loop's layout of one field: one array per component, bodies along its axes (``(n,)`` in the

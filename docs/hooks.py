@@ -135,12 +135,10 @@ def benchmarks_figure():
     return svg
 
 
-def executed_notebook(source):
-    """The executed copy of a notebook: the test suite's when it is newer than the source, else
-    executed now (and kept for the next build)."""
-    copy = EXECUTED / source.name
-    if copy.exists() and copy.stat().st_mtime >= source.stat().st_mtime:
-        return copy
+def execute_notebook(source):
+    """Run a notebook top to bottom (nbclient raises on a failing cell) and keep the executed copy
+    in build/notebooks, atomically (the docs never read half a notebook); returns the notebook.
+    The test suite runs every notebook through this."""
     import nbformat
     from nbclient import NotebookClient
 
@@ -149,9 +147,18 @@ def executed_notebook(source):
         nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(source.parent)}}
     ).execute()
     EXECUTED.mkdir(parents=True, exist_ok=True)
-    partial = copy.with_suffix(".partial")
+    partial = EXECUTED / (source.stem + ".partial")
     nbformat.write(nb, partial)
-    partial.replace(copy)
+    partial.replace(EXECUTED / source.name)
+    return nb
+
+
+def executed_notebook(source):
+    """The executed copy of a notebook: the test suite's when it is newer than the source, else
+    executed now (and kept for the next build)."""
+    copy = EXECUTED / source.name
+    if not (copy.exists() and copy.stat().st_mtime >= source.stat().st_mtime):
+        execute_notebook(source)
     return copy
 
 

@@ -78,3 +78,19 @@ def dop853_reference(state, J, orbit, samples, rotor=None, damping=0.0):
     y0 = np.concatenate([np.asarray(state.omega), np.asarray(state.q)])
     sol = solve_ivp(f, (0, times[-1]), y0, method="DOP853", t_eval=times, rtol=2.5e-14, atol=1e-18)
     return sol.y[:3].T, np.stack([attitude_matrix_np(q / np.linalg.norm(q)) for q in sol.y[3:].T])
+
+
+@pytest.fixture(scope="session")
+def docs_module():
+    """Load a module of the docs site (``docs/NAME.py``, not a package) by its name."""
+    import importlib.util
+    import pathlib
+
+    def load(name):
+        path = pathlib.Path(__file__).parent.parent / "docs" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(f"docs_{name}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -2,7 +2,6 @@
 README's table, and the API reference shows each doctest as code. ``make docs`` builds the site
 itself, in strict mode."""
 
-import importlib.util
 import pathlib
 import re
 
@@ -10,13 +9,6 @@ import yaml
 
 ROOT = pathlib.Path(__file__).parent.parent
 README = (ROOT / "README.md").read_text()
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_every_included_readme_section_is_marked_once():
@@ -51,16 +43,16 @@ def test_every_page_and_notebook_is_in_the_navigation():
     assert nav == pages | notebooks
 
 
-def test_the_benchmark_figure_reads_the_readme_table():
-    rows = _load("hooks").benchmark_rows(README)
+def test_the_benchmark_figure_reads_the_readme_table(docs_module):
+    rows = docs_module("hooks").benchmark_rows(README)
     names = [name for name, _, _ in rows]
     assert names[0] == "attjax" and len(rows) >= 4
     for name, b1, b2 in rows:
         assert b1 is not None and b2 is not None and 0 < b1[0] <= b1[1] and 0 < b2[0] <= b2[1], name
 
 
-def test_doctests_are_fenced_and_prose_is_left_alone():
-    fence = _load("doctest_blocks").fence_doctests
+def test_doctests_are_fenced_and_prose_is_left_alone(docs_module):
+    fence = docs_module("doctest_blocks").fence_doctests
     text = "Prose with ``code``.\n\n>>> 1 + 1\n2\n>>> x = 3\n\nMore prose.\n    >>> indented\n"
     assert fence(text) == (
         "Prose with ``code``.\n\n```pycon\n>>> 1 + 1\n2\n>>> x = 3\n```\n\n"
