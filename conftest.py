@@ -1,11 +1,13 @@
 """Root pytest configuration: float64 for tests and doctests (attjax itself never sets it), the
 annotated shapes of attjax's signatures checked at every call, strict dtype promotion, compiled
 programs kept on disk across workers, modules and runs, and released from memory after each
-module."""
+module, and XLA:CPU's faster-compiling emitters."""
 
 import gc
 import os
 import pathlib
+import subprocess
+import sys
 
 import jaxtyping
 
@@ -15,6 +17,29 @@ import jaxtyping
 # environment, so the notebooks' kernels and the scripts the tests start share it too.
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(__file__).parent / "build" / "jax-cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+
+# Two thirds of a cold run is XLA:CPU compiling (measured: 1,990 of 2,960 worker-seconds). Its
+# older, elemental emitters compile the suite's programs in 0.6x the time of its fusion emitters,
+# and run them as fast (measured on six of the heaviest tests, twice each: backend compile 125 and
+# 132 s against 77 and 75 s, execution 30 and 29 s). Only the code generation changes, not the
+# program; the benchmarks keep XLA's defaults. Set in the environment, so the workers, notebook
+# kernels and scripts inherit it; a caller's own choice is kept (``XLA_FLAGS=
+# --xla_cpu_use_fusion_emitters=true make test`` runs the suite as XLA compiles by default), and
+# a jaxlib that does not know the flag (XLA aborts on one) compiles as it does by default.
+FAST_COMPILE = "--xla_cpu_use_fusion_emitters=false"
+
+
+def _compile_faster():
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags:
+        return
+    flags = f"{flags} {FAST_COMPILE}".strip()
+    probe = [sys.executable, "-c", "import jax.numpy as jnp; jnp.zeros(1).block_until_ready()"]
+    if subprocess.run(probe, env={**os.environ, "XLA_FLAGS": flags}, capture_output=True).returncode == 0:
+        os.environ["XLA_FLAGS"] = flags
+
+
+_compile_faster()
 
 # Before anything imports attjax: every annotated function and state of attjax is checked at run
 # time (jaxtyping's shapes, with beartype), so a shape mistake in a test fails loudly.
