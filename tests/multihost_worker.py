@@ -3,7 +3,8 @@
 device and joins the other through ``jax.distributed`` with gloo's CPU collectives; both run
 the same sweep into the checkpoint ``DIR/checkpoint``. Process 0 writes the summaries to
 ``DIR/summaries.npz`` and the body counts its progress reported to ``DIR/progress_0.json``.
-With ``EXIT_AFTER``, process 1 dies (``os._exit``) once that many bodies are done."""
+With ``EXIT_AFTER``, process 1 dies (``os._exit``) once that many bodies are done.
+``python multihost_worker.py one PATH`` runs the same sweep in one process, into ``PATH``."""
 
 import json
 import os
@@ -39,5 +40,14 @@ def main(process_id, port, directory, exit_after=None):
             json.dump(dict(devices=len(jax.devices()), reported=reported), f)
 
 
+def one_process(path):
+    jax.config.update("jax_enable_x64", True)
+    import attjax as aj
+
+    np.savez(path, **aj.sweep(IY_IX, IZ_IX, OMEGA0, **STEPS).summaries)
+
+
 if __name__ == "__main__":
+    if sys.argv[1] == "one":
+        sys.exit(one_process(sys.argv[2]))
     main(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], *(int(x) for x in sys.argv[4:]))

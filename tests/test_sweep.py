@@ -198,34 +198,41 @@ SHARDED = textwrap.dedent(
     import sys, jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np, attjax as aj
-    assert len(jax.devices()) == 2, jax.devices()
+    devices, paths = int(sys.argv[1]), sys.argv[2:]
+    assert len(jax.devices()) == devices, jax.devices()
+    chunks = dict(chunk_size=5) if devices > 1 else {}  # one device: the whole grid at once
     res = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]),
-                   dt=1.0, n_steps=1003, chunk_size=5)
-    res.save(sys.argv[1])
+                   dt=1.0, n_steps=1003, **chunks)
+    res.save(paths[0])
     orbit = aj.CircularOrbit(np.linspace(7e6, 8e6, 7)[:, None, None])  # batched: sharded with the bodies
     res = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=503,
                    chunk_size=5, torque=aj.GravityGradient(orbit), rotor_momentum=[0.0, 0.0, 1e-3])
-    res.save(sys.argv[2])
+    res.save(paths[1])
     """
 )
 
 
+def xla_defaults_env(devices=None):
+    """The environment of a subprocess on the CPU that compiles as XLA does by default (without
+    the suite's faster-compiling emitters, see the root conftest), with ``devices`` host devices
+    (jax's default if ``None``). Bit-for-bit identity across devices and processes is a property
+    of the programs XLA compiles by default: with the elemental emitters, 2 devices and 1 differ
+    in the last bits of momentum_drift (measured)."""
+    flags = f"--xla_force_host_platform_device_count={devices}" if devices else ""
+    return os.environ | {"XLA_FLAGS": flags, "JAX_PLATFORMS": "cpu"}
+
+
 def test_two_devices_give_identical_results(tmp_path):
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
-    paths = [str(tmp_path / "two.npz"), str(tmp_path / "two_torqued.npz")]
-    subprocess.run([sys.executable, "-c", SHARDED, *paths], env=env, check=True)
-    two = aj.SweepResult.load(paths[0])
-    one = aj.sweep(np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=1003)
-    for name in aj.SUMMARY_FIELDS:
-        assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
-    two = aj.SweepResult.load(paths[1])
-    orbit = aj.CircularOrbit(np.linspace(7e6, 8e6, 7)[:, None, None])
-    one = aj.sweep(
-        np.linspace(0.8, 1.2, 7), 0.26, aj.rate_ratio_grid([0.0, 0.3, 0.9]), dt=1.0, n_steps=503,
-        chunk_size=5, torque=aj.GravityGradient(orbit), rotor_momentum=[0.0, 0.0, 1e-3],
-    )  # fmt: skip
-    for name in aj.SUMMARY_FIELDS:
-        assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
+    """A sweep sharded over two devices, in chunks, equals one device's, bit for bit."""
+    runs = {}
+    for devices in (2, 1):
+        runs[devices] = [str(tmp_path / f"{devices}_{name}.npz") for name in ("free", "torqued")]
+        subprocess.run([sys.executable, "-c", SHARDED, str(devices), *runs[devices]],
+                       env=xla_defaults_env(devices), check=True)  # fmt: skip
+    for two, one in zip(runs[2], runs[1], strict=True):
+        two, one = aj.SweepResult.load(two), aj.SweepResult.load(one)
+        for name in aj.SUMMARY_FIELDS:
+            assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
 
 
 def _free_port():
@@ -237,7 +244,7 @@ def _free_port():
 def _two_processes(directory, *exit_after):
     """Start ``multihost_worker`` as processes 0 and 1 of one ``jax.distributed`` run."""
     port = str(_free_port())
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} | {"JAX_PLATFORMS": "cpu"}
+    env = xla_defaults_env()
     command = [sys.executable, str(pathlib.Path(__file__).with_name("multihost_worker.py"))]
     return [
         subprocess.Popen([*command, str(i), port, str(directory), *map(str, exit_after)], env=env,
@@ -267,10 +274,11 @@ def test_two_processes_sweep_as_one_and_resume_after_one_is_killed(tmp_path):
     report = json.loads((tmp_path / "progress_0.json").read_text())
     assert report == {"devices": 2, "reported": [4, 8, 10]}  # resumed: the first chunk's 4 bodies loaded
     two = np.load(tmp_path / "summaries.npz")
-    one = aj.sweep(multihost_worker.IY_IX, multihost_worker.IZ_IX, multihost_worker.OMEGA0,
-                   **multihost_worker.STEPS)  # fmt: skip
+    one, env = tmp_path / "one.npz", xla_defaults_env()  # the same sweep in one process, compiled alike
+    subprocess.run([sys.executable, multihost_worker.__file__, "one", one], env=env, check=True)
+    one = np.load(one)
     for name in aj.SUMMARY_FIELDS:
-        assert np.array_equal(one.summaries[name], two[name], equal_nan=True), name
+        assert np.array_equal(one[name], two[name], equal_nan=True), name
 
 
 def test_rate_ratio_grid_keeps_its_old_keywords_for_a_release():
