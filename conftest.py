@@ -23,15 +23,15 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
 # and run them as fast (measured on six of the heaviest tests, twice each: backend compile 125 and
 # 132 s against 77 and 75 s, execution 30 and 29 s). Only the code generation changes, not the
 # program; the benchmarks keep XLA's defaults. Set in the environment, so the workers, notebook
-# kernels and scripts inherit it; a caller's own choice is kept (``XLA_FLAGS=
-# --xla_cpu_use_fusion_emitters=true make test`` runs the suite as XLA compiles by default), and
-# a jaxlib that does not know the flag (XLA aborts on one) compiles as it does by default.
+# kernels and scripts inherit it; a caller's own choice of the flag is kept (set it to true to run
+# the suite as XLA compiles by default), and a jaxlib that does not know the flag (XLA aborts on
+# one) compiles as it does by default.
 FAST_COMPILE = "--xla_cpu_use_fusion_emitters=false"
 
 
 def _compile_faster():
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags:
+    if FAST_COMPILE.partition("=")[0] in flags:
         return
     flags = f"{flags} {FAST_COMPILE}".strip()
     probe = [sys.executable, "-c", "import jax.numpy as jnp; jnp.zeros(1).block_until_ready()"]

@@ -49,5 +49,6 @@ def one_process(path):
 
 if __name__ == "__main__":
     if sys.argv[1] == "one":
-        sys.exit(one_process(sys.argv[2]))
-    main(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], *(int(x) for x in sys.argv[4:]))
+        one_process(sys.argv[2])
+    else:
+        main(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], *(int(x) for x in sys.argv[4:]))
