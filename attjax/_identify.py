@@ -46,7 +46,7 @@ from ._least_squares import (
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
-from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot
+from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._telemetry import fit_tensor, local_polynomial
 from ._torques import as_torque
 from ._typing import Samples3, Samples4, SampleTimes
@@ -148,6 +148,10 @@ class _Segments:
     n_segments: int
     length: int
     every: int
+
+    @property
+    def sparsity(self):
+        return shooting_sparsity(2, 1, self.n_segments, self.length, 1)
 
     def residuals(self, theta, data):
         omega_obs, present, weights, continuity, grid, positions = data

@@ -6,7 +6,8 @@ A model is a static (hashable) object with ``n_t`` (samples per body), ``residua
 data) -> (B, m)`` (whitened, per body; ``data`` a pytree of arrays: the measurements and
 whatever else varies between fits, so that fits of the same shapes share one compilation)
 and ``mask(n_window) -> (B, m)`` (0/1 weights keeping each body's first ``n_window``
-samples); every body is an independent problem.
+samples); every body is an independent problem. A model whose parameters each move only some
+residuals (multiple shooting's) gives their ``sparsity``: fewer passes for its Jacobian.
 """
 
 import functools
@@ -16,16 +17,24 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def jacobian(fn, theta):
+def jacobian(fn, theta, sparsity=None):
     """``(r (B, m), J (B, m, P))`` of a function acting on independent bodies ``theta (B, P)``:
-    one forward-mode pass per parameter, shared by all bodies (no stored trajectory)."""
-    basis = jnp.eye(theta.shape[1], dtype=theta.dtype)
+    one forward-mode pass per parameter, shared by all bodies (no stored trajectory). With a
+    ``sparsity`` (``_shooting.Sparsity``), one pass per colour instead, the columns of a colour
+    taken apart by the residuals each can move (Curtis, Powell and Reid's compression)."""
+    P = theta.shape[1]
+    colors = np.arange(P) if sparsity is None else np.asarray(sparsity.colors)
+    seeds = jnp.asarray(np.arange(colors.max() + 1)[:, None] == colors, theta.dtype)
 
     def column(e):
         return jax.jvp(fn, (theta,), (jnp.broadcast_to(e, theta.shape),))
 
-    r, J = jax.vmap(column, out_axes=(None, 2))(basis)
-    return r, J
+    r, J = jax.vmap(column, out_axes=(None, 2))(seeds)
+    if sparsity is None:
+        return r, J
+    segment, first, last = (jnp.asarray(x) for x in sparsity[1:])
+    moves = (segment < 0) | ((first[:, None] <= segment) & (segment <= last[:, None]))
+    return r, jnp.where(moves, J[:, :, colors], 0)
 
 
 def window_mask(n_t, per_sample, n_window):
@@ -42,23 +51,28 @@ def total_cost(model, theta, data, n_window):
 
 
 @functools.partial(jax.jit, static_argnames=("model",))
-def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolerance):
-    """One Levenberg-Marquardt iteration for every active body (Marquardt's diagonal scaling)."""
+def _normal_equations(model, theta, data, n_window):
+    """``(H, g)``: Gauss-Newton's ``J^T J`` ``(B, P, P)`` and ``J^T r`` ``(B, P)`` of the model's
+    residuals at ``theta`` over each body's first ``n_window`` samples (the Jacobian's passes,
+    the step's expensive part)."""
     mask = model.mask(n_window).astype(theta.dtype)
+    r, J = jacobian(lambda th: model.residuals(th, data) * mask, theta, getattr(model, "sparsity", None))
+    return jnp.einsum("bmp,bmq->bpq", J, J), jnp.einsum("bmp,bm->bp", J, r)
 
-    def residuals(th):
-        return model.residuals(th, data) * mask
 
-    r, J = jacobian(residuals, theta)
-    H = jnp.einsum("bmp,bmq->bpq", J, J)
-    g = jnp.einsum("bmp,bm->bp", J, r)
+@functools.partial(jax.jit, static_argnames=("model",))
+def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, H, g):
+    """One Levenberg-Marquardt iteration for every active body (Marquardt's diagonal scaling),
+    on the normal equations ``H``, ``g`` at ``theta``: ``(theta, lam, cost, done, accept)``. A
+    rejected step leaves ``theta``, and so ``H`` and ``g``, as they were."""
+    mask = model.mask(n_window).astype(theta.dtype)
     # Marquardt's scaling, floored (in units of ``scale``) at 1e-8 of the largest curvature:
     # a direction the data hardly see (a pure spin's ratios) takes no wild steps.
     d = jnp.diagonal(H, axis1=1, axis2=2) * scale**2
     d = jnp.maximum(d, 1e-8 * d.max(axis=1, keepdims=True) + jnp.finfo(theta.dtype).tiny) / scale**2
     step = -jnp.linalg.solve(H + lam[:, None, None] * jax.vmap(jnp.diag)(d), g[..., None])[..., 0]
     trial = theta + step
-    r_new = residuals(trial)
+    r_new = model.residuals(trial, data) * mask
     cost_new = 0.5 * jnp.sum(r_new * r_new, axis=1)
     accept = active & jnp.isfinite(cost_new) & (cost_new < cost)
     small_step = jnp.max(jnp.abs(step) / scale, axis=1) < 1e-3 * gain_tolerance
@@ -72,7 +86,7 @@ def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolera
     theta = jnp.where(accept[:, None], trial, theta)
     cost = jnp.where(accept, cost_new, cost)
     lam = jnp.where(accept, jnp.maximum(lam / 3, 1e-12), jnp.where(active, lam * 5, lam))
-    return theta, lam, cost, done, H
+    return theta, lam, cost, done, accept
 
 
 def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
@@ -165,28 +179,27 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         cost = total_cost(model, theta, data, n_window)
         lam = jnp.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
         active = jnp.ones(B, bool)
+        normal = _normal_equations(model, theta, data, n_window)
         for _ in range(max_iterations):
-            theta, lam, cost, done, _ = _lm_step(
-                model, theta, lam, cost, active, scale, data, n_window, gain_tolerance
+            theta, lam, cost, done, accept = _lm_step(
+                model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, *normal
             )
             iterations += np.asarray(active)
             active = active & ~done
             if not active.any():
                 break
+            if np.asarray(accept).any():  # after steps all rejected, the Jacobian is the same
+                normal = _normal_equations(model, theta, data, n_window)
         converged = ~np.asarray(active)
     return np.asarray(theta), iterations, converged
 
 
 def gauss_newton_information(model, theta, data):
     """``J^T J`` ``(B, P, P)`` of the model's residuals at ``theta`` over the whole history: the
-    Fisher information in units of the residuals' weights (the compiled step, taking none)."""
-    B = theta.shape[0]
+    Fisher information in units of the residuals' weights (the compiled normal equations)."""
     data = jax.tree_util.tree_map(jnp.asarray, data)
-    theta = jnp.asarray(theta)
-    zero = jnp.zeros(B, theta.dtype)
-    step = _lm_step(model, theta, zero + 1, zero, jnp.zeros(B, bool), jnp.ones_like(theta), data,
-                    np.full(B, model.n_t), 0.0)  # fmt: skip
-    return np.asarray(step[-1])
+    H, _ = _normal_equations(model, jnp.asarray(theta), data, np.full(theta.shape[0], model.n_t))
+    return np.asarray(H)
 
 
 NULL_EIGENVALUE = 1e-12  # of the equilibrated information, whose largest is at most P

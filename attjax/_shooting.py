@@ -7,7 +7,14 @@ long shot's answer.
 The segments take the history's own RK4 blocks (``time_blocks``), each padded with empty
 blocks to the longest segment's count, so that they differ only in their data: ``shoot``
 propagates them all at once (``vmap``), at any spacing of the samples.
+
+A segment's start moves only its own samples and the jumps on either side of it, so two
+segments apart touch no common residual: the Jacobian takes one forward pass per shared
+parameter and per start parameter of two segments (``Sparsity``), not one per parameter
+(about 5x fewer at 16 segments).
 """
+
+import typing
 
 import jax
 import jax.numpy as jnp
@@ -80,3 +87,38 @@ def shoot(state0, dynamics, every, grid, positions, batch):
         return jnp.take_along_axis(x, at.reshape(1, *at.shape, *(1,) * (x.ndim - 3)), axis=2)
 
     return jax.tree_util.tree_map(gather, states)
+
+
+class Sparsity(typing.NamedTuple):
+    """Which residuals each parameter can move, and the columns that share a forward pass (see
+    ``_least_squares.jacobian``): parameter ``p`` of segment ``segment[p]`` (-1: shared by all,
+    moving every residual) moves residual ``i`` only if ``first[i] <= segment[p] <= last[i]``,
+    and columns of one ``colors`` value move disjoint residuals."""
+
+    colors: np.ndarray  # (P,)
+    segment: np.ndarray  # (P,)
+    first: np.ndarray  # (m,)
+    last: np.ndarray  # (m,)
+
+
+def shooting_sparsity(n_shared, n_blocks, n_segments, length, n_groups):
+    """The ``Sparsity`` of multiple shooting's residuals: ``n_shared`` parameters shared by all
+    segments, then ``n_blocks`` blocks of each segment's 3-vector starts ``(K, 3)``; residuals
+    laid out per group (``n_groups``: rates, attitudes) as every sample's misfit ``(K, L, 3)``,
+    then the jumps from each segment's end to the next one's start ``(K - 1, 3)``.
+
+    >>> sparsity = shooting_sparsity(2, 1, 3, 2, 1)
+    >>> sparsity.colors.tolist()  # segments 0 and 2 share their passes
+    [0, 1, 2, 3, 4, 5, 6, 7, 2, 3, 4]
+    """
+    K = n_segments
+    per_segment = 3 * n_blocks
+    within = np.tile(np.arange(per_segment), K).reshape(K, n_blocks, 3).transpose(1, 0, 2).ravel()
+    segment = np.repeat(np.arange(K), 3)
+    segment = np.concatenate([np.full(n_shared, -1), np.tile(segment, n_blocks)])
+    starts = n_shared + (segment[n_shared:] % 2) * per_segment + within
+    colors = np.concatenate([np.arange(n_shared), starts])
+    misfit, jump = np.repeat(np.arange(K), 3 * length), np.repeat(np.arange(K - 1), 3)
+    first = np.tile(np.concatenate([misfit, jump]), n_groups)
+    last = np.tile(np.concatenate([misfit, jump + 1]), n_groups)
+    return Sparsity(colors, segment, first, last)

@@ -50,7 +50,7 @@ from ._least_squares import (
 from ._pytree import unchecked
 from ._quaternion import QuaternionState
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
-from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot
+from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._spline import CubicSpline, spline_second_derivatives
 from ._state import from_rows
 from ._tensor import InertiaTensor, principal_axes
@@ -426,6 +426,12 @@ class TensorSegments:
     @property
     def shared(self):
         return tuple(name for name in self.shot.extras if name != "delta")
+
+    @property
+    def sparsity(self):
+        m = self.shot
+        n_shared = m.n_tensor + 3 * len(self.shared)
+        return shooting_sparsity(n_shared, 1 + m.attitude, self.n_segments, self.length, m.rates + m.attitude)
 
     def starts(self, theta):
         """``(omega, delta)`` of each segment ``(B, K, 3)`` (``delta`` ``None`` without attitudes)."""

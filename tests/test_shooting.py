@@ -1,0 +1,86 @@
+"""Multiple shooting's Jacobian: one forward pass per shared parameter and per start parameter of
+two segments (``Sparsity``) gives the Jacobian of one pass per parameter."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import attjax as aj
+from attjax import _identify as identify
+from attjax import _telemetry as telemetry
+from attjax._integrate import time_blocks
+from attjax._least_squares import jacobian
+from attjax._shooting import segment_blocks, segmented
+from conftest import as_state, random_unit_quaternions
+
+J_BODY = np.array([[0.010, 0.001, -0.002], [0.001, 0.020, 0.0015], [-0.002, 0.0015, 0.026]])  # kg m^2
+
+
+class Captured(Exception):
+    """Raised by the captured solve: its model and arguments are all the test needs."""
+
+
+def captured_segments(monkeypatch, module, run):
+    """The segments model, parameters and data of the first multiple-shooting solve of ``run()``."""
+    seen = {}
+
+    def capture(method, model, theta, scale, data, *args, **kwargs):
+        seen.update(model=model, theta=jnp.asarray(theta), data=data)
+        raise Captured
+
+    monkeypatch.setattr(module, "solve", capture)
+    with pytest.raises(Captured):
+        run()
+    return seen["model"], seen["theta"], seen["data"]
+
+
+def assert_compressed_jacobian_is_dense(model, theta, data):
+    def residuals(th):
+        return model.residuals(th, data)
+
+    r, dense = jacobian(residuals, theta)
+    r_compressed, compressed = jacobian(residuals, theta, model.sparsity)
+    passes = model.sparsity.colors.max() + 1
+    assert passes < theta.shape[1] / 2, (passes, theta.shape[1])
+    np.testing.assert_array_equal(r_compressed, r)
+    # exact in principle (a colour's other columns add exact zeros); rounding allowed
+    np.testing.assert_allclose(compressed, dense, rtol=0, atol=1e-13 * np.abs(dense).max())
+    assert np.count_nonzero(dense) > 0.5 * np.count_nonzero(compressed)
+
+
+def test_tensor_segments_jacobian_from_few_passes_equals_the_dense_one(monkeypatch, rng):
+    """The tensor fit's segments with a bias and attitudes: two groups of residuals (rates,
+    attitudes), two blocks of starts (rates, rotations), 6 segments at uneven times."""
+    B = 2
+    t = np.cumsum(np.r_[0.0, rng.choice([1.0, 2.0, 3.0], 47)])
+    state0 = as_state(np.array([[0.02, 0.03, 0.01], [-0.01, 0.02, 0.03]]), random_unit_quaternions(rng, B))
+    _, truth = aj.propagate(state0, aj.InertiaTensor(J_BODY), dt=0.5, times=t)
+    every, starts, ends, index = time_blocks(t, 0.5)
+    model = telemetry.TensorModel(len(t), 5, True, every, tuple(int(i) for i in index), attitude=True)
+    omega, q = np.asarray(truth.omega), np.asarray(truth.q)
+    weights = np.ones((B, len(t), 3))
+    data = telemetry.TensorData(
+        omega, 1e5 * weights, (starts, ends), q_ref=q[:, 0], q_obs=q, q_weights=1e4 * weights
+    )
+    theta = np.concatenate([telemetry.tensor_to_theta(J_BODY, False), [0.02, 0.03, 0.01], np.zeros(6)])
+    theta = np.tile(theta, (B, 1)) + 1e-3 * rng.normal(size=(B, 14))
+
+    def run():
+        telemetry.recover(model, theta, np.ones((B, 14)), data, np.ones((2, B)), 16, 10)
+
+    segments, x, shots = captured_segments(monkeypatch, telemetry, run)
+    assert segments.n_segments == 6
+    assert_compressed_jacobian_is_dense(segments, x + 1e-4 * rng.normal(size=x.shape), shots)
+
+
+def test_principal_segments_jacobian_from_few_passes_equals_the_dense_one(rng):
+    """The principal fit's segments (ratios shared, each segment's rates its own), 5 segments."""
+    B, K, length = 2, 5, 6
+    t = np.arange(K * length) * 2.0
+    every, grid, positions = segment_blocks(time_blocks(t, 0.5), length)
+    omega = rng.normal(size=(B, len(t), 3)) * 0.02
+    data = (segmented(omega, length), segmented(np.ones((1, len(t))), length)[0], np.full(B, 1e4), 10.0,
+            grid, positions)  # fmt: skip
+    segments = identify._Segments(len(t), K, length, every)
+    theta = np.concatenate([rng.normal(size=(B, 2)), 0.02 * rng.normal(size=(B, 3 * K))], 1)
+    assert_compressed_jacobian_is_dense(segments, jnp.asarray(theta), data)
