@@ -14,9 +14,12 @@ import jaxtyping
 # Compiled programs are kept on disk (build/jax-cache, keyed by the program itself), so a program
 # compiled by one worker, by an earlier module (whose in-memory caches are released, see below) or
 # by an earlier run is loaded instead of compiled again: the suite is compile-bound. Set in the
-# environment, so the notebooks' kernels and the scripts the tests start share it too.
+# environment, so the notebooks' kernels and the scripts the tests start share it too. Every
+# program is kept, the smallest too: jax compiles each eager operation of a new shape (9,000 of
+# them in the suite, 230 of its 1,560 seconds of compilation, each under 0.1 s), and loading
+# them made a warm run of six tensor fits 45-49 s instead of 54-60 s (measured).
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(pathlib.Path(__file__).parent / "build" / "jax-cache"))
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 # Two thirds of a cold run is XLA:CPU compiling (measured: 1,990 of 2,960 worker-seconds). Its
 # older, elemental emitters compile the suite's programs in 0.6x the time of its fusion emitters,
