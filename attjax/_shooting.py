@@ -113,11 +113,11 @@ def shooting_sparsity(n_shared, n_blocks, n_segments, length, n_groups):
     """
     K = n_segments
     per_segment = 3 * n_blocks
+    # the start parameters' segments and places within their segment, block by block
+    own = np.tile(np.repeat(np.arange(K), 3), n_blocks)
     within = np.tile(np.arange(per_segment), K).reshape(K, n_blocks, 3).transpose(1, 0, 2).ravel()
-    segment = np.repeat(np.arange(K), 3)
-    segment = np.concatenate([np.full(n_shared, -1), np.tile(segment, n_blocks)])
-    starts = n_shared + (segment[n_shared:] % 2) * per_segment + within
-    colors = np.concatenate([np.arange(n_shared), starts])
+    segment = np.concatenate([np.full(n_shared, -1), own])
+    colors = np.concatenate([np.arange(n_shared), n_shared + (own % 2) * per_segment + within])
     misfit, jump = np.repeat(np.arange(K), 3 * length), np.repeat(np.arange(K - 1), 3)
     first = np.tile(np.concatenate([misfit, jump]), n_groups)
     last = np.tile(np.concatenate([misfit, jump + 1]), n_groups)
