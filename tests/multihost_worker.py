@@ -20,7 +20,6 @@ STEPS = dict(dt=1.0, n_steps=500, chunk_size=4)  # 10 bodies in 3 chunks
 
 
 def main(process_id, port, directory, exit_after=None):
-    jax.config.update("jax_enable_x64", True)
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(f"localhost:{port}", num_processes=2, process_id=process_id)
     import attjax as aj
@@ -41,13 +40,13 @@ def main(process_id, port, directory, exit_after=None):
 
 
 def one_process(path):
-    jax.config.update("jax_enable_x64", True)
     import attjax as aj
 
     np.savez(path, **aj.sweep(IY_IX, IZ_IX, OMEGA0, **STEPS).summaries)
 
 
 if __name__ == "__main__":
+    jax.config.update("jax_enable_x64", True)
     if sys.argv[1] == "one":
         one_process(sys.argv[2])
     else:
