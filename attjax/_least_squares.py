@@ -129,6 +129,16 @@ def explains_history(model, theta, data, noise):
 
 
 WHOLE_FIRST_ITERATIONS = 30  # of the trial on the whole history, before the growing horizon
+STALL_WINDOW = 10  # iterations over which a fit's rate of progress is measured
+
+
+def stalled(costs, explained, iterations_left):
+    """Per body: the cost (``costs``, the last ``STALL_WINDOW + 1`` iterations') falls too slowly
+    to reach ``explained`` (the cost of residuals at 1.5x the noise) in ``iterations_left``,
+    were it to keep falling by as much per iteration as over the window: a fit creeping in a
+    local minimum, whose cost falls by a small fraction per iteration."""
+    now, before = costs[-1], costs[-1 - STALL_WINDOW]
+    return now - (before - now) * iterations_left / STALL_WINDOW > explained
 
 
 def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None,
@@ -136,6 +146,10 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn (``method`` "lm" or
     "adam"). A body whose current fit already explains the whole history (the residuals' rms
     within 1.5x of ``noise``, the data's own in the residuals' units) skips to the last horizon.
+
+    With ``noise``, a body whose cost falls too slowly to explain its horizon within the
+    iterations left (``stalled``) stops there, not converged: a fit in a local minimum would
+    creep through all ``max_iterations``, and multiple shooting is the way out of it.
 
     With ``whole_first`` (and ``noise``) a good start is first fitted to the whole history, in
     at most ``WHOLE_FIRST_ITERATIONS``: the bodies that converge there and explain it are done,
@@ -178,19 +192,27 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
             continue
         cost = total_cost(model, theta, data, n_window)
         lam = jnp.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
-        active = jnp.ones(B, bool)
+        active, stuck = jnp.ones(B, bool), np.zeros(B, bool)
         normal = _normal_equations(model, theta, data, n_window)
-        for _ in range(max_iterations):
+        if noise is not None:
+            m = np.asarray(model.mask(n_window)).sum(axis=1)
+            explained, costs = 0.5 * m * (1.5 * np.asarray(noise)) ** 2, [np.asarray(cost)]
+        for k in range(max_iterations):
             theta, lam, cost, done, accept = _lm_step(
                 model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, *normal
             )
             iterations += np.asarray(active)
             active = active & ~done
+            if noise is not None:
+                costs = [*costs[-STALL_WINDOW:], np.asarray(cost)]
+                if len(costs) > STALL_WINDOW:
+                    stop = np.asarray(active) & stalled(costs, explained, max_iterations - 1 - k)
+                    stuck, active = stuck | stop, active & ~stop
             if not active.any():
                 break
             if np.asarray(accept).any():  # after steps all rejected, the Jacobian is the same
                 normal = _normal_equations(model, theta, data, n_window)
-        converged = ~np.asarray(active)
+        converged = ~np.asarray(active) & ~stuck
     return np.asarray(theta), iterations, converged
 
 

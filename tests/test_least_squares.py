@@ -10,14 +10,16 @@ from attjax import _least_squares as least_squares
 
 @dataclasses.dataclass(frozen=True)
 class Rosenbrock:
-    """Rosenbrock's valley per body, ``r = (10 (y - x^2), a - x)``, minimum at ``(a, a^2)``:
-    Levenberg-Marquardt rejects some of its steps there."""
+    """Rosenbrock's valley per body, ``r = (c (y - x^2), a - x)``, minimum at ``(a, a^2)``:
+    Levenberg-Marquardt rejects some of its steps there (``data`` is ``a``, with ``c = 10``,
+    or ``(a, c)``; the narrower valley of ``c = 100`` it creeps along)."""
 
     n_t: int = 1
 
-    def residuals(self, theta, a):
+    def residuals(self, theta, data):
+        a, c = data if isinstance(data, tuple) else (data, 10.0)
         x, y = theta[:, 0], theta[:, 1]
-        return jnp.stack([10 * (y - x**2), a - x], 1)
+        return jnp.stack([c * (y - x**2), a - x], 1)
 
     def mask(self, n_window):
         return jnp.ones((len(n_window), 2))
@@ -55,3 +57,27 @@ def test_steps_every_body_rejects_reuse_the_normal_equations(monkeypatch):
     np.testing.assert_array_equal(again, fitted)
     np.testing.assert_array_equal(iterations_again, iterations)
     assert len(evaluations) == iterations.max() > reused
+
+
+def test_a_fit_too_slow_to_explain_the_data_in_its_budget_stops_early():
+    """Given the noise, a body whose cost falls too slowly to reach it within the iterations left
+    (along the valley of c = 100, 50 allowed) stops after 12, not converged, where it used to creep
+    through all 50; the body beside it (c = 10) is fitted bit for bit as before. With the budget
+    to get there (250), the same creep goes on to the minimum."""
+    theta, scale, windows = np.array([[-3.0, 5.0]] * 2), np.ones((2, 2)), [np.ones(2, int)]
+    data, noise = (np.ones(2), np.array([10.0, 100.0])), np.full(2, 1e-3)
+
+    def fit(limit, noise=None):
+        return least_squares.solve("lm", Rosenbrock(), theta, scale, data, windows, limit, 0, 0, noise)
+
+    creeping, iterations, converged = fit(50)
+    np.testing.assert_array_equal(iterations, (39, 50))
+    np.testing.assert_array_equal(converged, (True, False))
+    stopped, iterations, converged = fit(50, noise)
+    np.testing.assert_array_equal(iterations, (39, 12))  # 2 past the first full window (measured)
+    np.testing.assert_array_equal(converged, (True, False))
+    np.testing.assert_array_equal(stopped[0], creeping[0])
+    np.testing.assert_allclose(stopped[0], (1.0, 1.0), rtol=1e-10)
+    reached, iterations, converged = fit(250, noise)
+    assert converged.all() and iterations[1] > 200, iterations
+    np.testing.assert_allclose(reached, 1.0, rtol=1e-10)
