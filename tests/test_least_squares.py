@@ -10,14 +10,14 @@ from attjax import _least_squares as least_squares
 
 @dataclasses.dataclass(frozen=True)
 class Rosenbrock:
-    """Rosenbrock's valley per body, ``r = (c (y - x^2), a - x)``, minimum at ``(a, a^2)``:
-    Levenberg-Marquardt rejects some of its steps there (``data`` is ``a``, with ``c = 10``,
-    or ``(a, c)``; the narrower valley of ``c = 100`` it creeps along)."""
+    """Rosenbrock's valley per body, ``r = (c (y - x^2), a - x)`` (``data = (a, c)``), minimum at
+    ``(a, a^2)``: Levenberg-Marquardt rejects some of its steps there (``c = 10``), and creeps
+    along the narrower valley of ``c = 100``."""
 
     n_t: int = 1
 
     def residuals(self, theta, data):
-        a, c = data if isinstance(data, tuple) else (data, 10.0)
+        a, c = data
         x, y = theta[:, 0], theta[:, 1]
         return jnp.stack([c * (y - x**2), a - x], 1)
 
@@ -30,6 +30,7 @@ def test_steps_every_body_rejects_reuse_the_normal_equations(monkeypatch):
     the fit skips those evaluations and ends where recomputing them after each step ends,
     bit for bit, at Rosenbrock's minimum."""
     theta, a = np.array([[-3.0, 5.0]]), np.array([1.0])  # 39 steps, 12 of them rejected (measured)
+    data = (a, np.array([10.0]))
     evaluations = []
     normal_equations = least_squares._normal_equations
 
@@ -39,7 +40,7 @@ def test_steps_every_body_rejects_reuse_the_normal_equations(monkeypatch):
 
     monkeypatch.setattr(least_squares, "_normal_equations", counted)
     model, scale, windows = Rosenbrock(), np.ones((1, 2)), [np.ones(1, int)]
-    fitted, iterations, converged = least_squares.solve("lm", model, theta, scale, a, windows, 200, 0, 0)
+    fitted, iterations, converged = least_squares.solve("lm", model, theta, scale, data, windows, 200, 0, 0)
     assert converged.all()
     np.testing.assert_allclose(fitted, np.stack([a, a**2], 1), rtol=1e-10)
     reused = len(evaluations)
@@ -53,7 +54,7 @@ def test_steps_every_body_rejects_reuse_the_normal_equations(monkeypatch):
 
     monkeypatch.setattr(least_squares, "_lm_step", every_step_accepted)
     evaluations.clear()
-    again, iterations_again, _ = least_squares.solve("lm", model, theta, scale, a, windows, 200, 0, 0)
+    again, iterations_again, _ = least_squares.solve("lm", model, theta, scale, data, windows, 200, 0, 0)
     np.testing.assert_array_equal(again, fitted)
     np.testing.assert_array_equal(iterations_again, iterations)
     assert len(evaluations) == iterations.max() > reused
