@@ -120,12 +120,15 @@ def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
     return x * scale, settled
 
 
+EXPLAINED = 1.5  # a fit explains its data when its residuals' rms is within this many noises
+
+
 def explains_history(model, theta, data, noise):
-    """Per body: the residuals' rms over the whole history within 1.5x of ``noise``."""
+    """Per body: the residuals' rms over the whole history within ``EXPLAINED`` noises."""
     B, n_t = theta.shape[0], model.n_t
     full = np.asarray(total_cost(model, theta, data, np.full(B, n_t)))
     m = np.asarray(model.mask(jnp.full(B, n_t))).sum(axis=1)
-    return np.sqrt(2 * full / m) <= 1.5 * noise
+    return np.sqrt(2 * full / m) <= EXPLAINED * noise
 
 
 WHOLE_FIRST_ITERATIONS = 30  # of the trial on the whole history, before the growing horizon
@@ -134,7 +137,7 @@ STALL_WINDOW = 10  # iterations over which a fit's rate of progress is measured
 
 def stalled(costs, explained, iterations_left):
     """Per body: the cost (``costs``, the last ``STALL_WINDOW + 1`` iterations') falls too slowly
-    to reach ``explained`` (the cost of residuals at 1.5x the noise) in ``iterations_left``,
+    to reach ``explained`` (the cost of residuals at ``EXPLAINED`` noises) in ``iterations_left``,
     were it to keep falling by as much per iteration as over the window: a fit creeping in a
     local minimum, whose cost falls by a small fraction per iteration."""
     now, before = costs[-1], costs[-1 - STALL_WINDOW]
@@ -196,7 +199,7 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         normal = _normal_equations(model, theta, data, n_window)
         if noise is not None:
             m = np.asarray(model.mask(n_window)).sum(axis=1)
-            explained, costs = 0.5 * m * (1.5 * np.asarray(noise)) ** 2, [np.asarray(cost)]
+            explained, costs = 0.5 * m * (EXPLAINED * np.asarray(noise)) ** 2, [np.asarray(cost)]
         for k in range(max_iterations):
             theta, lam, cost, done, accept = _lm_step(
                 model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, *normal
