@@ -263,7 +263,10 @@ class TensorData(typing.NamedTuple):
     momentum and the known torque, or ``None``; with attitudes, ``q_ref`` ``(B, 4)`` (the first
     measured one, which ``delta`` turns into ``q0``), ``q_obs`` ``(B, n_t, 4)`` and
     ``q_weights`` ``(B, n_t, 3)``; ``torque_model`` a ``TorqueSum`` shared by all bodies (gravity
-    gradient on its orbit), or ``None``."""
+    gradient on its orbit), or ``None``; ``components`` a boolean array ``()``: the parameters'
+    tensor is in ``components_to_tensor``'s coordinates (the uncertainty's), not the fit's: as
+    data, not a static flag, so that the uncertainty's information runs the fit's compiled
+    programs."""
 
     omega: object
     weights: object
@@ -274,6 +277,7 @@ class TensorData(typing.NamedTuple):
     q_obs: object = None
     q_weights: object = None
     torque_model: object = None
+    components: object = np.array(False)
 
     def take(self, rows):
         """The data of the bodies ``rows`` (an index array): the fields per body sliced, the
@@ -315,7 +319,6 @@ class TensorModel:
     scale_factors: bool = False
     rates: bool = True
     attitude: bool = False
-    components: bool = False  # the tensor in components_to_tensor's coordinates (the uncertainty's)
 
     @property
     def extras(self):
@@ -324,10 +327,16 @@ class TensorModel:
                   ("torque", self.disturbance))  # fmt: skip
         return tuple(name for name, on in fitted if on)
 
-    def parts(self, theta):
+    def parts(self, theta, components):
         """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale`` and
-        ``torque`` to ``(B, 3)``, zero when not fitted."""
-        J = (components_to_tensor if self.components else theta_to_tensor)(theta[:, : self.n_tensor])
+        ``torque`` to ``(B, 3)``, zero when not fitted; ``components``: the tensor's parameters
+        are in ``components_to_tensor``'s coordinates (a bool, or a boolean array: both are
+        evaluated and one is selected)."""
+        x = theta[:, : self.n_tensor]
+        if isinstance(components, bool):
+            J = (components_to_tensor if components else theta_to_tensor)(x)
+        else:
+            J = jnp.where(components, components_to_tensor(x), theta_to_tensor(x))
         omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
         return J, omega0, named_vectors(theta, self.extras, self.n_tensor + 3)
 
@@ -345,7 +354,7 @@ class TensorModel:
     def states(self, theta, data):
         """``(states, vectors)``: the states at the samples, fields ``(B, n_t, ...)``, and
         ``parts``' vectors."""
-        J, omega0, v = self.parts(theta)
+        J, omega0, v = self.parts(theta, data.components)
         q0 = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
         if self.attitude:
             q0 = quaternion_multiply(small_rotation(v["delta"]), data.q_ref)
@@ -857,7 +866,7 @@ def _derived(model, theta):
 
     The moments are the eigenvalues, in ``principal_axes``' labelling: their derivative stays
     finite where two are equal (an axisymmetric body), while the frame's does not."""
-    J, omega0, vectors = model.parts(theta[None])
+    J, omega0, vectors = model.parts(theta[None], components=True)
     principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0] / jnp.trace(J[0])))  # the shape's
     rank = jnp.argsort(jnp.argsort(principal.moments))
     moments = jnp.linalg.eigvalsh(J[0])[rank]
@@ -874,7 +883,7 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
     in the tensor's own components (``components_to_tensor``), regular on a flat body too."""
     n_tensor = model.n_tensor
     tensor = np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor])))
-    model = dataclasses.replace(model, components=True)
+    data = data._replace(components=np.array(True))
     theta = np.concatenate([theta_to_components(theta[:, :n_tensor]), theta[:, n_tensor:]], 1)
     scale = scale.copy()
     scale[:, n_tensor - 5 : n_tensor] = 1.0  # the unit-trace shape's components

@@ -79,6 +79,28 @@ def test_every_parameter_vector_is_a_physical_body(n_parameters):
     np.testing.assert_allclose(back, theta, rtol=1e-9, atol=1e-9)
 
 
+def test_the_uncertaintys_coordinates_are_data_that_select_the_tensor_in_one_program():
+    """Whether the parameters are the fit's or the uncertainty's (``components_to_tensor``'s) is
+    a boolean of the data, selected at run time: each gives its own tensor and derivatives, and
+    both run one compiled program (so a fit's information runs its normal equations' program)."""
+    model = telemetry.TensorModel(n_t=2, n_tensor=6, bias=True, every=1, index=(1, 2))
+    theta = jnp.asarray(np.random.default_rng(4).normal(size=(3, 12)))
+
+    def tensor(theta, components):
+        return jax.jvp(lambda x: model.parts(x, components)[0], (theta,), (jnp.ones_like(theta),))
+
+    selected = jax.jit(tensor)
+    for components, parametrisation in (
+        (False, telemetry.theta_to_tensor),
+        (True, telemetry.components_to_tensor),
+    ):
+        value, derivative = selected(theta, np.array(components))
+        expected = jax.jvp(parametrisation, (theta[:, :6],), (jnp.ones((3, 6)),))
+        np.testing.assert_allclose(value, expected[0], rtol=1e-15, atol=0)
+        np.testing.assert_allclose(derivative, expected[1], rtol=1e-15, atol=1e-300)
+    assert selected._cache_size() == 1
+
+
 GRAVITY = aj.GravityGradient(aj.CircularOrbit(7.0e6, inclination=np.radians(51.6), raan=0.3, arg_lat0=0.2))
 
 
