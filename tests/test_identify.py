@@ -320,3 +320,22 @@ def test_near_separatrix_local_minima_at_uneven_times_are_left_by_multiple_shoot
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", "")
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
     assert np.allclose(fit.residual_rms, sigma, rtol=0.03)
+
+
+def test_a_fit_at_other_times_of_one_layout_runs_the_compiled_programs_of_the_first(clean):
+    """The sample times are data, not part of the compiled model: histories sampled at another
+    spacing, with as many samples and RK4 steps per spacing, are fitted by the first fit's
+    compiled programs, and both recover their bodies (noise-free) to the RK4 model's error."""
+    from attjax import _identify, _least_squares
+
+    programs = (_least_squares._normal_equations, _least_squares._lm_step, _least_squares.total_cost,
+                _identify._states, _identify._information)  # fmt: skip
+    first = aj.fit_inertia(T[:200], clean.omega[:2, :200], substeps=4)
+    compiled = [f._cache_size() for f in programs]
+    slower = 1.5 * T[:200]
+    second = aj.fit_inertia(slower, history(RATIOS[:2], RATES[:2], t=slower).omega, substeps=4)
+    assert [f._cache_size() for f in programs] == compiled
+    # the RK4 model's error in the ratios, as the fourth power of the step: measured 1.1e-12 at
+    # 0.25 s steps and 5.1e-12 at 0.375 s
+    for fit in (first, second):
+        assert np.all(np.abs(fit.ratios / RATIOS[:2] - 1) < 2e-11) and fit.converged.all()
