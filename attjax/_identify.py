@@ -107,13 +107,13 @@ class _Model:
         return window_mask(self.n_t, 6 if self.attitude else 3, n_window)
 
 
-def model_and_clock(t, substeps, kind, attitude):
-    """``(model, clock)`` of samples at the times ``t`` (s, any increasing spacing), in RK4
+def model_and_clock(t, substeps, kind):
+    """``(model, clock)`` of rates sampled at the times ``t`` (s, any increasing spacing), in RK4
     steps of at most the median spacing over ``substeps``: the static ``_Model`` and its data,
     ``clock = (times, starts, ends)``, the times from the first and RK4's blocks."""
     times = np.asarray(t, float) - t[0]
     every, starts, ends, index = time_blocks(times, float(np.median(np.diff(times))) / substeps)
-    model = _Model(len(times), every, tuple(int(i) for i in index), kind, attitude)
+    model = _Model(len(times), every, tuple(int(i) for i in index), kind, attitude=False)
     return model, (times, starts, ends)
 
 
@@ -432,7 +432,7 @@ def fit_inertia(
     )
     windows = windows_of(n_t, (t[-1] - t[0]) / (n_t - 1), period)
 
-    rate_model, clock = model_and_clock(t, substeps, model, False)
+    rate_model, clock = model_and_clock(t, substeps, model)
     full_model = dataclasses.replace(rate_model, attitude=attitude)
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
     unit = (jnp.ones(B), jnp.ones(B))
