@@ -45,9 +45,27 @@ def window_mask(n_t, per_sample, n_window):
 
 
 @functools.partial(jax.jit, static_argnames=("model",))
-def total_cost(model, theta, data, n_window):
-    r = model.residuals(theta, data) * model.mask(n_window)
+def residuals(model, theta, data):
+    """The model's whitened residuals ``(B, m)`` at ``theta``: the one compiled program of a
+    model's evaluation, which the cost and every Levenberg-Marquardt trial run (the rest of a
+    step is linear algebra that does not depend on the model, compiled once per shape)."""
+    return model.residuals(theta, data)
+
+
+@functools.partial(jax.jit, static_argnames=("model",))
+def _mask(model, n_window):
+    return model.mask(n_window)
+
+
+@jax.jit
+def _cost(r, mask):
+    r = r * mask.astype(r.dtype)
     return 0.5 * jnp.sum(r * r, axis=1)
+
+
+def total_cost(model, theta, data, n_window):
+    """Per body, half the sum of the squared residuals over its first ``n_window`` samples."""
+    return _cost(residuals(model, theta, data), _mask(model, n_window))
 
 
 @functools.partial(jax.jit, static_argnames=("model",))
@@ -60,20 +78,31 @@ def _normal_equations(model, theta, data, n_window):
     return jnp.einsum("bmp,bmq->bpq", J, J), jnp.einsum("bmp,bm->bp", J, r)
 
 
-@functools.partial(jax.jit, static_argnames=("model",))
 def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, H, g):
     """One Levenberg-Marquardt iteration for every active body (Marquardt's diagonal scaling),
     on the normal equations ``H``, ``g`` at ``theta``: ``(theta, lam, cost, done, accept)``. A
-    rejected step leaves ``theta``, and so ``H`` and ``g``, as they were."""
-    mask = model.mask(n_window).astype(theta.dtype)
+    rejected step leaves ``theta``, and so ``H`` and ``g``, as they were. Three programs: the
+    trial step, the model's residuals there (``residuals``, as the cost) and the verdict."""
+    trial, step = _lm_trial(theta, lam, scale, H, g)
+    r_new = residuals(model, trial, data)
+    return _lm_verdict(theta, trial, step, r_new, _mask(model, n_window), lam, cost, active, scale,
+                       gain_tolerance, H)  # fmt: skip
+
+
+@jax.jit
+def _lm_trial(theta, lam, scale, H, g):
     # Marquardt's scaling, floored (in units of ``scale``) at 1e-8 of the largest curvature:
     # a direction the data hardly see (a pure spin's ratios) takes no wild steps.
     d = jnp.diagonal(H, axis1=1, axis2=2) * scale**2
     d = jnp.maximum(d, 1e-8 * d.max(axis=1, keepdims=True) + jnp.finfo(theta.dtype).tiny) / scale**2
     step = -jnp.linalg.solve(H + lam[:, None, None] * jax.vmap(jnp.diag)(d), g[..., None])[..., 0]
-    trial = theta + step
-    r_new = model.residuals(trial, data) * mask
-    cost_new = 0.5 * jnp.sum(r_new * r_new, axis=1)
+    return theta + step, step
+
+
+@jax.jit
+def _lm_verdict(theta, trial, step, r_new, mask, lam, cost, active, scale, gain_tolerance, H):
+    mask = mask.astype(theta.dtype)
+    cost_new = _cost(r_new, mask)
     accept = active & jnp.isfinite(cost_new) & (cost_new < cost)
     small_step = jnp.max(jnp.abs(step) / scale, axis=1) < 1e-3 * gain_tolerance
     tiny_gain = (cost - cost_new) <= gain_tolerance * cost

@@ -43,6 +43,7 @@ from ._least_squares import (
     default_window,
     gauss_newton_information,
     model_step,
+    residuals,
     solve,
     window_mask,
     windows_of,
@@ -742,7 +743,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         theta, more, converged = solve(
             "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True
         )
-        r = np.stack([np.asarray(x) for x in _misfits(model, jnp.asarray(theta), data)])
+        r = _misfits(model, jnp.asarray(theta), data)
         return theta, more, converged, r
 
     def residual_rms(r):
@@ -795,7 +796,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
             model, theta[at], scale[at], some, 1 / first_sigmas[:, at], windows[0][at].max(), max_iterations
         )
         iterations = iterations + np.bincount(at, more, B).astype(int)
-        r_retry = np.stack([np.asarray(x) for x in _misfits(model, jnp.asarray(retry), some)])
+        r_retry = _misfits(model, jnp.asarray(retry), some)
         weights = np.stack([w for w in (some.weights, some.q_weights) if w is not None])
         before, after = (np.sum((x * weights) ** 2, axis=(0, 2, 3)) for x in (r[:, at], r_retry))
         better = after < before
@@ -842,9 +843,13 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     return fit
 
 
-@functools.partial(jax.jit, static_argnums=0)
 def _misfits(model, theta, data):
-    return model.misfits(theta, data)
+    """``TensorModel.misfits`` as one numpy array ``(G, B, n_t, 3)``: the residuals at unit
+    weights, from the fit's compiled ``residuals`` (not a program of their own)."""
+    unit = {name: None if w is None else np.ones(w.shape) for name, w in
+            (("weights", data.weights), ("q_weights", data.q_weights))}  # fmt: skip
+    r = residuals(model, theta, data._replace(**unit))
+    return np.moveaxis(np.array(r).reshape(len(theta), -1, model.n_t, 3), 1, 0)
 
 
 @functools.partial(jax.jit, static_argnums=0)

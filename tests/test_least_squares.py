@@ -82,3 +82,28 @@ def test_a_fit_too_slow_to_explain_the_data_in_its_budget_stops_early():
     reached, iterations, converged = fit(250, noise)
     assert converged.all() and iterations[1] > 200, iterations
     np.testing.assert_allclose(reached, 1.0, rtol=1e-10)
+
+
+class MirroredRosenbrock(Rosenbrock):
+    """Rosenbrock's residuals negated: another model (compiled apart) with the same steps."""
+
+    def residuals(self, theta, data):
+        return -super().residuals(theta, data)
+
+
+def test_a_model_is_compiled_into_its_residuals_and_normal_equations_and_the_steps_rest_is_shared():
+    """A fit compiles two programs of its model: its residuals (run by the cost and by every
+    trial step) and its normal equations. The step's linear algebra and its verdict depend on
+    the shapes alone, so a second model of the same shapes compiles none of them again, and
+    Rosenbrock's negated residuals (the same normal equations) take the same steps, bit for bit."""
+    theta, scale, windows = np.array([[-3.0, 5.0]]), np.ones((1, 2)), [np.ones(1, int)]
+    data = (np.ones(1), np.array([10.0]))
+    first = least_squares.solve("lm", Rosenbrock(), theta, scale, data, windows, 200, 0, 0)
+    of_the_model = (least_squares.residuals, least_squares._normal_equations)
+    shared = (least_squares._lm_trial, least_squares._lm_verdict, least_squares._cost)
+    before = [f._cache_size() for f in of_the_model + shared]
+    second = least_squares.solve("lm", MirroredRosenbrock(), theta, scale, data, windows, 200, 0, 0)
+    after = [f._cache_size() for f in of_the_model + shared]
+    assert np.subtract(after, before).tolist() == [1, 1, 0, 0, 0]
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)
