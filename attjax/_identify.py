@@ -40,6 +40,7 @@ from ._least_squares import (
     jacobian,
     model_step,
     oscillation_period,
+    residuals,
     solve,
     window_mask,
     windows_of,
@@ -115,13 +116,6 @@ def model_and_clock(t, substeps, kind):
     every, starts, ends, index = time_blocks(times, float(np.median(np.diff(times))) / substeps)
     model = _Model(len(times), every, tuple(int(i) for i in index), kind, attitude=False)
     return model, (times, starts, ends)
-
-
-@functools.partial(jax.jit, static_argnames=("model",))
-def _states(model, ratios, omega0, q0, clock):
-    """The model's trajectory, compiled (and so never re-validated: the fitted bodies are
-    physical by construction, and a flat one at rounding distance must not raise)."""
-    return model.states(ratios, omega0, q0, clock)
 
 
 def _natural(theta, q_ref):
@@ -519,28 +513,29 @@ def _model_substeps(omega, dt, span, noise):
 def _noise(model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms):
     """Per body ``((sigma_rates, sigma_attitude), (rms_rates, rms_attitude))``: the noise
     given, or from the residuals (with a floor at the model's own accuracy, 1e-9 of the
-    rates' rms ``data_rms``, for noise-free data); and the residuals' plain rms."""
+    rates' rms ``data_rms``, for noise-free data); and the residuals' plain rms (the fit's
+    compiled ``residuals`` at unit weights)."""
     B, n_t = omega.shape[:2]
-    ratios, omega0, q0 = _natural(jnp.asarray(theta), jnp.asarray(q_ref))
-    traj = _states(model, ratios, omega0, q0, clock)
+    unit = (jnp.ones(B), jnp.ones(B))
+    r = residuals(model, jnp.asarray(theta), (q_ref, omega, q, unit, clock))
+    rms_rates, *rms_attitude = np.sqrt(np.mean(np.asarray(r).reshape(B, -1, n_t * 3) ** 2, axis=2)).T
     m = n_t * (6 if model.attitude else 3)
     dof = max(m - P, 1) / m
-    rate_rms = np.sqrt(np.mean((np.asarray(traj.omega) - omega) ** 2, axis=(1, 2)))
     floor = 1e-9 * data_rms
     s_rate = (
         np.broadcast_to(np.asarray(sigma, float), (B,))
         if sigma is not None
-        else np.maximum(rate_rms / np.sqrt(dof), floor)
+        else np.maximum(rms_rates / np.sqrt(dof), floor)
     )
     if not model.attitude:
-        return (s_rate, np.ones(B)), (rate_rms, None)
-    att_rms = np.sqrt(np.mean(np.asarray(attitude_error(traj.q, jnp.asarray(q))) ** 2, axis=(1, 2)))
+        return (s_rate, np.ones(B)), (rms_rates, None)
+    (att_rms,) = rms_attitude
     s_att = (
         np.broadcast_to(np.asarray(sigma_attitude, float), (B,))
         if sigma_attitude is not None
         else np.maximum(att_rms / np.sqrt(dof), 1e-9)
     )
-    return (s_rate, s_att), (rate_rms, att_rms)
+    return (s_rate, s_att), (rms_rates, att_rms)
 
 
 @functools.partial(jax.jit, static_argnames=("model",))

@@ -328,8 +328,7 @@ def test_a_fit_at_other_times_of_one_layout_runs_the_compiled_programs_of_the_fi
     compiled programs, and both recover their bodies (noise-free) to the RK4 model's error."""
     from attjax import _identify, _least_squares
 
-    programs = (_least_squares._normal_equations, _least_squares.residuals, _identify._states,
-                _identify._information)  # fmt: skip
+    programs = (_least_squares._normal_equations, _least_squares.residuals, _identify._information)
     first = aj.fit_inertia(T[:200], clean.omega[:2, :200], substeps=4)
     compiled = [f._cache_size() for f in programs]
     slower = 1.5 * T[:200]
