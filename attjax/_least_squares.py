@@ -54,11 +54,13 @@ def residuals(model, theta, data):
 
 @functools.partial(jax.jit, static_argnames=("model",))
 def _mask(model, n_window):
+    """The model's 0/1 weights ``(B, m)`` of each body's first ``n_window`` samples."""
     return model.mask(n_window)
 
 
 @jax.jit
 def _cost(r, mask):
+    """Per body, half the sum of the squared residuals ``r`` that ``mask`` keeps."""
     r = r * mask.astype(r.dtype)
     return 0.5 * jnp.sum(r * r, axis=1)
 
@@ -91,6 +93,7 @@ def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolera
 
 @jax.jit
 def _lm_trial(theta, lam, scale, H, g):
+    """``(trial, step)``: the damped Gauss-Newton step from ``theta`` and where it leads."""
     # Marquardt's scaling, floored (in units of ``scale``) at 1e-8 of the largest curvature:
     # a direction the data hardly see (a pure spin's ratios) takes no wild steps.
     d = jnp.diagonal(H, axis1=1, axis2=2) * scale**2
@@ -101,6 +104,8 @@ def _lm_trial(theta, lam, scale, H, g):
 
 @jax.jit
 def _lm_verdict(theta, trial, step, r_new, mask, lam, cost, active, scale, gain_tolerance, H):
+    """``_lm_step``'s result from the trial's residuals ``r_new``: accepted or not, the new
+    damping, and which bodies are done."""
     mask = mask.astype(theta.dtype)
     cost_new = _cost(r_new, mask)
     accept = active & jnp.isfinite(cost_new) & (cost_new < cost)
