@@ -80,15 +80,15 @@ def _normal_equations(model, theta, data, n_window):
     return jnp.einsum("bmp,bmq->bpq", J, J), jnp.einsum("bmp,bm->bp", J, r)
 
 
-def _lm_step(model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, H, g):
+def _lm_step(model, theta, lam, cost, active, scale, data, mask, gain_tolerance, H, g):
     """One Levenberg-Marquardt iteration for every active body (Marquardt's diagonal scaling),
-    on the normal equations ``H``, ``g`` at ``theta``: ``(theta, lam, cost, done, accept)``. A
-    rejected step leaves ``theta``, and so ``H`` and ``g``, as they were. Three programs: the
-    trial step, the model's residuals there (``residuals``, as the cost) and the verdict."""
+    on the normal equations ``H``, ``g`` at ``theta`` and the horizon's ``mask`` (``_mask``):
+    ``(theta, lam, cost, done, accept)``. A rejected step leaves ``theta``, and so ``H`` and
+    ``g``, as they were. Three programs: the trial step, the model's residuals there
+    (``residuals``, as the cost) and the verdict."""
     trial, step = _lm_trial(theta, lam, scale, H, g)
     r_new = residuals(model, trial, data)
-    return _lm_verdict(theta, trial, step, r_new, _mask(model, n_window), lam, cost, active, scale,
-                       gain_tolerance, H)  # fmt: skip
+    return _lm_verdict(theta, trial, step, r_new, mask, lam, cost, active, scale, gain_tolerance, H)
 
 
 @jax.jit
@@ -160,7 +160,7 @@ EXPLAINED = 1.5  # a fit explains its data when its residuals' rms is within thi
 def explained_cost(model, n_window, noise):
     """Per body: the cost of residuals whose rms is ``EXPLAINED`` noises, over its first
     ``n_window`` samples."""
-    m = np.asarray(model.mask(jnp.asarray(n_window))).sum(axis=1)
+    m = np.asarray(_mask(model, jnp.asarray(n_window))).sum(axis=1)
     return 0.5 * m * (EXPLAINED * np.asarray(noise)) ** 2
 
 
@@ -236,12 +236,12 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         cost = total_cost(model, theta, data, n_window)
         lam = jnp.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
         active, stuck = jnp.ones(B, bool), np.zeros(B, bool)
-        normal = _normal_equations(model, theta, data, n_window)
+        normal, mask = _normal_equations(model, theta, data, n_window), _mask(model, n_window)
         if noise is not None:
             explained, costs = explained_cost(model, n_window, noise), [np.asarray(cost)]
         for k in range(max_iterations):
             theta, lam, cost, done, accept = _lm_step(
-                model, theta, lam, cost, active, scale, data, n_window, gain_tolerance, *normal
+                model, theta, lam, cost, active, scale, data, mask, gain_tolerance, *normal
             )
             iterations += np.asarray(active)
             active = active & ~done
