@@ -15,7 +15,8 @@ propagated by ``propagate`` and converted into one another by ``to_quaternion``,
 Conventions: scalar-last quaternions ``(q1, q2, q3, q4)``; the attitude matrix ``A``
 maps inertial to body components; Euler angles are ZXZ ``(phi, theta, psi)`` with
 ``A = R3(psi) R1(theta) R3(phi)``. float64 needs ``jax.config.update("jax_enable_x64", True)``;
-attjax never changes that setting itself.
+attjax never changes that setting itself. ``enable_compile_cache()`` keeps compiled programs
+on disk, so that a new process's first call loads them instead of compiling them.
 """
 
 from . import elliptic as elliptic
@@ -26,6 +27,8 @@ from ._closed_form import axisymmetric_andoyer as axisymmetric_andoyer
 from ._closed_form import axisymmetric_euler as axisymmetric_euler
 from ._closed_form import axisymmetric_omega as axisymmetric_omega
 from ._closed_form import axisymmetric_quaternion as axisymmetric_quaternion
+from ._compile_cache import default_cache_dir as default_cache_dir
+from ._compile_cache import enable_compile_cache as enable_compile_cache
 from ._euler_angles import MAX_STEP_ANGLE as MAX_STEP_ANGLE
 from ._euler_angles import SINGULAR_AMPLIFICATION as SINGULAR_AMPLIFICATION
 from ._euler_angles import EulerSingularityWarning as EulerSingularityWarning
@@ -74,6 +77,7 @@ from ._sweep import sweep as sweep
 from ._tensor import InertiaTensor as InertiaTensor
 from ._tensor import principal_axes as principal_axes
 from ._torques import EARTH_MU as EARTH_MU
+from ._torques import EARTH_RADIUS as EARTH_RADIUS
 from ._torques import CircularOrbit as CircularOrbit
 from ._torques import ConstantTorque as ConstantTorque
 from ._torques import GravityGradient as GravityGradient
@@ -92,6 +96,7 @@ __all__ = [
     "ConstantTorque",
     "Dynamics",
     "EARTH_MU",
+    "EARTH_RADIUS",
     "EulerSingularityWarning",
     "EulerState",
     "GravityGradient",
@@ -114,6 +119,7 @@ __all__ = [
     "TorqueSum",
     "andoyer_hamiltonian",
     "elliptic",
+    "enable_compile_cache",
     "andoyer_rhs",
     "angular_momentum_body",
     "angular_momentum_inertial",
@@ -124,6 +130,7 @@ __all__ = [
     "axisymmetric_quaternion",
     "body_rates",
     "chunk_size_for_memory",
+    "default_cache_dir",
     "euler_equations",
     "euler_rhs",
     "exact",

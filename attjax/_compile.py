@@ -1,5 +1,14 @@
-"""How the integration loop is compiled on a CPU: the one place with XLA options, and the
-layout in which the loop carries the state (``carry_layout``).
+"""How attjax's programs are compiled on a CPU: the one place with XLA options (``jit`` for
+every program but the integration loop, ``LoopCompiler`` for the loop), and the layout in which
+the loop carries the state (``carry_layout``).
+
+Every program but the loop is compiled with XLA:CPU's elemental emitters
+(``FAST_COMPILE_OPTIONS``): they compile in about half the time of its fusion emitters and run
+as fast there (measured: the first ``exact`` of one body at 100 times compiles in 1.86 s
+instead of 3.34 s and evaluates 1,000 bodies x 100 times in 10.1 ms against 10.6 ms; a first
+tensor fit of one body takes 3.8-4.6 s instead of 5.0-5.6 s, a second 0.21-0.24 s against
+0.21 s). The loop keeps the fusion emitters: saving every 10th state (B2) ran at 0.7x their
+speed with the elemental ones (3.5-3.9e7 body-steps/s against 5.0-5.8e7; B1 equal).
 
 Measured on a 2-core AVX-512 CPU with B1/B2 of scripts/bench.py: letting XLA use 512-bit
 vectors and unrolling the steps between two samples take RK4 from 6.3e7 to 1.1e8
@@ -15,18 +24,82 @@ import jax
 import jax.numpy as jnp
 
 _CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
+FAST_COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def _accepted(options):
+    """``options`` where the backend is a CPU and this jaxlib accepts them, else ``{}``."""
+    if jax.default_backend() == "cpu":
+        try:
+            jax.jit(lambda x: x + 1, compiler_options=options).lower(1.0).compile()
+            return options
+        except Exception:  # an XLA without the option: plain compilation is correct, only slower
+            pass
+    return {}
 
 
 @functools.cache
 def cpu_compiler_options():
-    """``_CPU_OPTIONS`` where the backend is a CPU and this jaxlib accepts them, else ``{}``."""
-    if jax.default_backend() == "cpu":
-        try:
-            jax.jit(lambda x: x + 1, compiler_options=_CPU_OPTIONS).lower(1.0).compile()
-            return _CPU_OPTIONS
-        except Exception:  # an XLA without the option: plain compilation is correct, only slower
-            pass
-    return {}
+    """The loop's ``_CPU_OPTIONS`` where the backend is a CPU that accepts them, else ``{}``."""
+    return _accepted(_CPU_OPTIONS)
+
+
+@functools.cache
+def fast_compile_options():
+    """``FAST_COMPILE_OPTIONS`` where the backend is a CPU that accepts them, else ``{}``."""
+    return _accepted(FAST_COMPILE_OPTIONS)
+
+
+class Program:
+    """``jax.jit(fn, **jit_options)`` compiled with ``fast_compile_options()``, which are looked
+    up at the first call (so that importing attjax starts no backend). Attributes of the
+    top-level jitted function (``lower``, ``trace``, ``_cache_size``) pass through."""
+
+    def __init__(self, fn, **jit_options):
+        functools.update_wrapper(self, fn)
+        self._fn, self._jit_options = fn, jit_options
+
+    @functools.cached_property
+    def jitted(self):
+        return jax.jit(self._fn, **self._jit_options)
+
+    @functools.cached_property
+    def _fast(self):
+        options = fast_compile_options()
+        return jax.jit(self._fn, **self._jit_options, compiler_options=options) if options else self.jitted
+
+    def __call__(self, *args, **kwargs):
+        """The fast-compiling program at top level, the plain one inside a transformation
+        (where XLA takes no options: the caller's program is compiled as a whole)."""
+        return (self._fast if at_top_level((args, kwargs)) else self.jitted)(*args, **kwargs)
+
+    def __getattr__(self, name):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self._fast, name)
+
+
+def jit(fn=None, **jit_options):
+    """``jax.jit`` for attjax's programs (a ``Program``); as a decorator, with or without
+    ``jax.jit``'s keyword arguments (``static_argnames``, ``static_argnums``)."""
+    if fn is None:
+        return functools.partial(jit, **jit_options)
+    return Program(fn, **jit_options)
+
+
+def bucket(n):
+    """The padded size of a count ``n`` (of bodies, times or samples): ``n`` up to 8, then the
+    next multiple of a quarter of the largest power of two below it (10, 12, 14, 16, 20, 24,
+    28, 32, 40, ...): four sizes per octave, so padding adds less than 25%, and other counts in
+    a bucket run its compiled program.
+
+    >>> [bucket(n) for n in (1, 8, 9, 17, 100, 200, 1000)]
+    [1, 8, 10, 20, 112, 224, 1024]
+    """
+    if n <= 8:
+        return n
+    step = (1 << ((n - 1).bit_length() - 1)) // 4
+    return -(-n // step) * step
 
 
 def unroll_for(every, most):
@@ -37,6 +110,16 @@ def unroll_for(every, most):
 
 def is_traced(tree):
     return any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
+
+
+def at_top_level(tree):
+    """Whether a jitted call with the arguments ``tree`` is compiled on its own (no trace is
+    active: not under a caller's ``jit``, ``grad`` or ``vmap``, even with constant arguments)."""
+    try:
+        from jax._src.core import trace_ctx
+    except ImportError:  # a jax without it: traced arguments are the sign of a transformation
+        return not is_traced(tree)
+    return trace_ctx.is_top_level() and not is_traced(tree)
 
 
 class LoopCompiler:
@@ -59,7 +142,7 @@ class LoopCompiler:
     def __call__(self, *args, every, most, **static):
         """Run ``fn(*args, unroll=..., **static)``: tuned and unrolled (``unroll_for(every,
         most)``) at top level, plain and not unrolled inside the caller's transformations."""
-        if is_traced(args):
+        if not at_top_level(args):
             return self.plain(*args, unroll=1, **static)
         return self._tuned(*args, unroll=unroll_for(every, most), **{**static, **self.untraced})
 

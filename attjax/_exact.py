@@ -46,8 +46,10 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._checks import broadcast_batch, check_finite, concrete
+from ._compile import at_top_level, bucket, jit
 from ._exact_forms import carlson_forms, forms_tangent, materialise, theta_forms
 from ._inertia import validate_inertia
 from ._numerics import safe_div, safe_sqrt
@@ -133,12 +135,31 @@ def exact(state0, inertia, t: Times):
     t = jnp.asarray(t, dtype)
     omega0, q0 = (x.reshape(-1, x.shape[-1]) for x in broadcast_fields(state0, batch, dtype))
     moments = jnp.broadcast_to(inertia.moments.astype(dtype), (*batch, 3)).reshape(-1, 3)
-    omega, q = _exact(omega0, q0, moments, t.ravel())
+    omega, q = _padded(_exact, (omega0, q0, moments), t.ravel())
     shape = (*batch, *t.shape)
     return unchecked(QuaternionState, omega=omega.reshape(*shape, 3), q=q.reshape(*shape, 4))
 
 
-@jax.jit
+MIN_STATES = 4096  # an eager evaluation is padded to at least this many states (under 1 ms)
+
+
+def _padded(evaluate, bodies, t):
+    """``evaluate(*bodies, t)`` for bodies ``(B, ...)`` and times ``(T,)``, padded to buckets at
+    top level (``bucket(B)`` bodies, ``bucket(T)`` times and at least ``MIN_STATES`` states: the
+    last body and time repeated), so that other counts within the buckets run the same compiled
+    program. Each state is computed alone, so the padding changes no value but for XLA compiling
+    each shape on its own (tested: within 2 ulp; measured bit for bit at 100 and 200 times)."""
+    if not at_top_level((bodies, t)):
+        return evaluate(*bodies, t)
+    n_bodies, n_times = len(bodies[0]), len(t)
+    padded_bodies = bucket(n_bodies)
+    padded_times = bucket(max(n_times, -(-MIN_STATES // padded_bodies)))
+    bodies = [np.pad(np.asarray(x), ((0, padded_bodies - n_bodies), (0, 0)), mode="edge") for x in bodies]
+    t = np.pad(np.asarray(t), (0, padded_times - n_times), mode="edge")
+    return tuple(jax.lax.slice(x, (0, 0, 0), (n_bodies, n_times, x.shape[-1])) for x in evaluate(*bodies, t))
+
+
+@jit
 def _exact(omega0, q0, moments, t):
     m0 = moments * omega0
     P, J, ms = _relabel(moments, m0)

@@ -22,14 +22,13 @@ and so do the segments of multiple shooting. The times are data to the compiled 
 """
 
 import dataclasses
-import functools
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_finite, check_increasing, first_bad, where_text
+from ._compile import jit
 from ._exact import exact
 from ._fit_result import RATE_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
@@ -56,6 +55,9 @@ from ._typing import Samples3, Samples4, SampleTimes
 from ._vector_field import unchecked_dynamics
 
 MIN_SAMPLES = 3
+# the tensor fit's start differentiates each sample's local cubic, a least-squares fit through
+# at least 5 samples (order + 2: a cubic through 4 leaves no residual, so no noise to estimate)
+TENSOR_MIN_SAMPLES = 5
 
 
 # --- parametrisation -----------------------------------------------------------------
@@ -254,6 +256,11 @@ def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, tensor=False):
         raise ValueError(f"t has {len(t)} samples; a fit needs at least {MIN_SAMPLES}")
     check_finite("t", t)
     check_increasing("t", "t", t)
+    if tensor and len(t) < TENSOR_MIN_SAMPLES:
+        raise ValueError(
+            f"t has {len(t)} samples; the tensor fit needs at least {TENSOR_MIN_SAMPLES} (its start "
+            "fits a cubic through each sample's neighbours)"
+        )
     if omega_obs is None and (q_obs is None or not tensor):
         raise ValueError("omega_obs is missing: fits from attitudes alone take tensor=True and q_obs")
     if omega_obs is not None:
@@ -538,7 +545,7 @@ def _noise(model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_
     return (s_rate, s_att), (rms_rates, att_rms)
 
 
-@functools.partial(jax.jit, static_argnames=("model",))
+@jit(static_argnames=("model",))
 def _information(model, natural, q0, omega_obs, q_obs, weights, clock):
     """Fisher information ``J^T J`` of the whitened residuals in the natural parameters
     ``(Iy/Ix, Iz/Ix, p0, q0, r0[, delta])``, ``(B, P, P)``."""

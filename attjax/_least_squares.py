@@ -10,11 +10,11 @@ samples); every body is an independent problem. A model whose parameters each mo
 residuals (multiple shooting's) gives their ``sparsity``: fewer passes for its Jacobian.
 """
 
-import functools
-
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from ._compile import jit
 
 
 def jacobian(fn, theta, sparsity=None):
@@ -44,7 +44,7 @@ def window_mask(n_t, per_sample, n_window):
     return jnp.concatenate([keep] * (per_sample // 3), 1)
 
 
-@functools.partial(jax.jit, static_argnames=("model",))
+@jit(static_argnames=("model",))
 def residuals(model, theta, data):
     """The model's whitened residuals ``(B, m)`` at ``theta``: the one compiled program of a
     model's evaluation, which the cost and every Levenberg-Marquardt trial run (the rest of a
@@ -52,13 +52,13 @@ def residuals(model, theta, data):
     return model.residuals(theta, data)
 
 
-@functools.partial(jax.jit, static_argnames=("model",))
+@jit(static_argnames=("model",))
 def _mask(model, n_window):
     """The model's 0/1 weights ``(B, m)`` of each body's first ``n_window`` samples."""
     return model.mask(n_window)
 
 
-@jax.jit
+@jit
 def _cost(r, mask):
     """Per body, half the sum of the squared residuals ``r`` that ``mask`` keeps."""
     r = r * mask.astype(r.dtype)
@@ -70,7 +70,7 @@ def total_cost(model, theta, data, n_window):
     return _cost(residuals(model, theta, data), _mask(model, n_window))
 
 
-@functools.partial(jax.jit, static_argnames=("model",))
+@jit(static_argnames=("model",))
 def _normal_equations(model, theta, data, n_window):
     """``(H, g)``: Gauss-Newton's ``J^T J`` ``(B, P, P)`` and ``J^T r`` ``(B, P)`` of the model's
     residuals at ``theta`` over each body's first ``n_window`` samples (the Jacobian's passes,
@@ -91,7 +91,7 @@ def _lm_step(model, theta, lam, cost, active, scale, data, mask, gain_tolerance,
     return _lm_verdict(theta, trial, step, r_new, mask, lam, cost, active, scale, gain_tolerance, H)
 
 
-@jax.jit
+@jit
 def _lm_trial(theta, lam, scale, H, g):
     """``(trial, step)``: the damped Gauss-Newton step from ``theta`` and where it leads."""
     # Marquardt's scaling, floored (in units of ``scale``) at 1e-8 of the largest curvature:
@@ -102,7 +102,7 @@ def _lm_trial(theta, lam, scale, H, g):
     return theta + step, step
 
 
-@jax.jit
+@jit
 def _lm_verdict(theta, trial, step, r_new, mask, lam, cost, active, scale, gain_tolerance, H):
     """``_lm_step``'s result from the trial's residuals ``r_new``: accepted or not, the new
     damping, and which bodies are done."""
@@ -131,7 +131,7 @@ def _adam_fit(model, theta, scale, data, n_window, steps, learning_rate):
     def loss(x):
         return jnp.sum(total_cost(model, x * scale, data, n_window))
 
-    @jax.jit
+    @jit
     def update(x, opt_state):
         value, grad = jax.value_and_grad(loss)(x)
         with jax.numpy_dtype_promotion("standard"):  # optax's schedules mix int32 counts and floats

@@ -45,7 +45,8 @@ def matrix_to_quaternion(A: Matrix3) -> QuaternionOut:
     >>> matrix_to_quaternion(jnp.eye(3)).tolist()
     [0.0, 0.0, 0.0, 1.0]
     """
-    a = lambda i, j: A[..., i - 1, j - 1]  # noqa: E731
+    entries = [[A[..., i, j] for j in range(3)] for i in range(3)]  # each indexed once (traced once)
+    a = lambda i, j: entries[i - 1][j - 1]  # noqa: E731
     tr = a(1, 1) + a(2, 2) + a(3, 3)
     candidates = jnp.stack(
         [

@@ -10,7 +10,6 @@ the compiled code through a host callback (``jax.debug.callback``; jax reports i
 ``dt |omega|`` is beyond what RK4 follows accurately (``StepSizeWarning``).
 """
 
-import functools
 import warnings
 from typing import ClassVar
 
@@ -19,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import concrete, first_bad, where_text
+from ._compile import jit
 from ._pytree import pytree_dataclass
 from ._typing import SampleIndex
 
@@ -69,7 +69,7 @@ def _first(flags):
     return jnp.where(flags.any(axis=-1), jnp.argmax(flags, axis=-1), -1)
 
 
-@functools.partial(jax.jit, static_argnums=2)
+@jit(static_argnums=2)
 def trajectory_status(states, flags, n_batch):
     """The ``Status`` of saved ``states`` (fields ``(*batch, n_saved, ...)``, ``n_batch`` batch
     axes) and the representation's singularity ``flags`` ``(*batch, n_saved)`` (or ``None``)."""

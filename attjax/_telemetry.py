@@ -28,7 +28,6 @@ physical region where the Cholesky factor's log diagonal runs off to infinity.
 """
 
 import dataclasses
-import functools
 import itertools
 import typing
 
@@ -36,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._compile import jit
 from ._fit_result import RATE_NAMES, explain_degeneracy
 from ._integrate import on_grid, time_blocks
 from ._least_squares import (
@@ -522,7 +522,7 @@ def recover(model, theta, scale, data, jump_weights, first_window, max_iteration
     return one_shot, iterations + more, converged, segments.n_segments
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@jit(static_argnums=0)
 def _model_states(model, theta, data):
     return model.states(theta, data)[0]
 
@@ -540,7 +540,7 @@ def _at_samples(spline, t, shape):
     return tuple(np.broadcast_to(np.moveaxis(np.asarray(x), 0, -2), shape) for x in pairs)
 
 
-@jax.jit
+@jit
 def torque_model_terms(torque, t, omega, q):
     """``(a, T)``: a torque model at the samples ``t`` ``(n,)`` of the rates ``omega`` and unit
     attitudes ``q`` written ``tau(J) = a + T j`` (``(n, 3)`` and ``(n, 3, 6)``, ``j = (xx, yy,
@@ -852,7 +852,7 @@ def _misfits(model, theta, data):
     return np.moveaxis(np.array(r).reshape(len(theta), -1, model.n_t, 3), 1, 0)
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@jit(static_argnums=0)
 def _linearised(model, theta):
     """The reported quantities (``_derived``), the principal frame and their Jacobian
     ``(B, D + 3, P)`` in the parameters (the principal axes' angles last)."""

@@ -51,6 +51,7 @@ from ._tensor import InertiaTerms
 from ._typing import FloatArray, Times, Vector3
 
 EARTH_MU = 3.986004418e14
+EARTH_RADIUS = 6.378137e6  # m, WGS 84's equatorial radius: the least radius of an orbit about EARTH_MU
 """The Earth's gravitational parameter, m^3/s^2 (the default of ``CircularOrbit``)."""
 
 
@@ -143,7 +144,10 @@ class CircularOrbit:
     ``radius`` (m), ``inclination``, ``raan`` and ``arg_lat0`` (the argument of latitude at
     ``t = 0``) in rad, ``mu`` (m^3/s^2, the Earth's by default). Each may be an array
     carrying the ensemble's batch axes. The argument of latitude is ``u = arg_lat0 + n t``
-    with ``n = sqrt(mu / radius^3)``.
+    with ``n = sqrt(mu / radius^3)``. About the Earth (``mu = EARTH_MU``) the radius must be
+    at least ``EARTH_RADIUS`` (6,378,137 m): a smaller one lies inside the planet (a radius of
+    1 km, a mistake for 7,000 km, makes the torque 3e11 times too large). Other ``mu`` take any
+    positive radius.
 
     >>> orbit = CircularOrbit(7.0e6)
     >>> round(float(orbit.period), 3)
@@ -167,6 +171,16 @@ class CircularOrbit:
             check_finite(f"CircularOrbit.{field}", value)
         _check_positive("CircularOrbit.radius", values[0])
         _check_positive("CircularOrbit.mu", values[4])
+        radius, mu = np.broadcast_arrays(values[0], values[4])
+        inside = (mu == EARTH_MU) & (radius < EARTH_RADIUS)
+        if inside.any():
+            i = first_bad(inside)
+            radius = radius[i] if radius.ndim else radius
+            raise ValueError(
+                f"CircularOrbit.radius must be at least the Earth's radius, {EARTH_RADIUS:.0f} m, about "
+                f"the Earth (mu = EARTH_MU), got {float(radius):g} m{where_text(i)}: inside the planet "
+                "(radius is in metres, from the Earth's centre)"
+            )
         batch_shape_of(self)
 
     @property

@@ -18,7 +18,8 @@ same vector field, numpy and Basilisk. B7: the splitting solvers' cost per step 
 long scan, checkpointed and plain reverse mode against forward mode (see ``run_b9``). B10:
 where the splittings start to beat RK4, in ``epsilon / omega^2`` and horizon (``run_b10``).
 B11: the Jacobi integral at 1e7 and 1e8 s, on the tumbler (``run_b11``, over an hour) and on the
-libration (``run_b11_libration``).
+libration (``run_b11_libration``). B12: the first call's latency, each in a fresh process with an
+empty and then a warm compile cache, and a scipy peer (``scripts/first_call.py``).
 
 B1: float64 quaternion + omega, 10,000 bodies with Iy/Ix evenly in [0.8, 1.0],
 Iz/Ix = 0.10307/0.39499, the seed's rates, identity attitude, 2,000 RK4 steps of
@@ -1292,6 +1293,7 @@ def main(argv=None):
     )
     parser.add_argument("--b11-horizons", default="1e7,1e8", help="B11's horizons in seconds (--quick: 1e5)")
     parser.add_argument("--no-libration", action="store_true", help="B11: the tumbler only")
+    parser.add_argument("--b12-baseline", help="B12: also measure this commit (a worktree), in the same run")
     parser.add_argument(
         "--problems", default="", help="B8: comma-separated subset of tumbler,libration (default: both)"
     )
@@ -1403,6 +1405,8 @@ def main(argv=None):
             horizons = tuple(comma_list(args.b11_horizons, float))
             figure = args.figure.with_name(args.figure.stem + "_long" + args.figure.suffix)
             results["cases"][case] = report_b11(horizons, args.quick, figure, not args.no_libration)
+        elif case == "B12":
+            results["cases"][case] = report_b12(n, steps, repeats, args.quick, args.b12_baseline)
         elif case == "B8":
             horizons = (1e5,) if args.quick else tuple(comma_list(args.horizons, float))
             only, problems = comma_list(args.methods) or None, comma_list(args.problems) or None
@@ -1569,7 +1573,14 @@ def report_b9(n, steps, repeats, quick):
     return rows
 
 
-CASES = ("B1", "B2", "B3", "B4", "B5", "B5b", "B6", "B7", "B8", "B9", "B10", "B11")
+def report_b12(n, steps, repeats, quick, baseline=None):
+    """B12, the first call's latency in fresh processes (``scripts/first_call.py``)."""
+    import first_call
+
+    return first_call.run_b12(baseline)
+
+
+CASES = ("B1", "B2", "B3", "B4", "B5", "B5b", "B6", "B7", "B8", "B9", "B10", "B11", "B12")
 RUNNERS = {
     "B3": report_b3,
     "B4": report_b4,

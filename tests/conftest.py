@@ -31,6 +31,22 @@ def random_bodies(rng, n):
     return aj.Inertia(np.ones(n), Iy, Iz)
 
 
+# XLA:CPU's own behaviour (the complex-pair carry, which is the identity elsewhere, and compiled
+# memory sizes): checked where the backend is a CPU, skipped, with this reason, on any other
+cpu_only = pytest.mark.skipif(
+    jax.default_backend() != "cpu", reason="checks XLA:CPU's layout or memory, not the physics"
+)
+
+
+def z_rms_band(n, tail=1e-3):
+    """``(low, high)``: the rms of ``n`` standard normal z-scores lies inside with probability
+    ``1 - 2 tail`` (chi-square quantiles). A calibration's spread check derived from its trial
+    count: errors 1.5x too small or too large leave it at 100 trials."""
+    from scipy.stats import chi2
+
+    return tuple(float(np.sqrt(chi2.ppf(p, n) / n)) for p in (tail, 1 - tail))
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20041024)

@@ -5,7 +5,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from test_torques import INCLINED, TENSOR, TUMBLE
 
 import attjax as aj
@@ -18,8 +17,9 @@ HORIZON = 6000.0
 SAMPLES = np.arange(0.0, HORIZON + 1, 600.0)
 
 
-@pytest.mark.skipif(not basilisk_reference.available(), reason="Basilisk (bsk) is not installed")
 def test_attjax_matches_basilisk_and_dop853_under_gravity_gradient():
+    # bsk is a test dependency (pyproject's test extra): missing, this fails instead of skipping
+    assert basilisk_reference.available(), "Basilisk (bsk) is not installed: pip install -e '.[test]'"
     omega_ref, A_ref = dop853_reference(TUMBLE, TENSOR.matrix, INCLINED, SAMPLES)
     orbit = dict(radius=7.0e6, inclination=0.5, raan=0.3, arg_lat0=0.1)
     # Basilisk's RKF78 restarts at the task step, which sets its accuracy (torques notes)

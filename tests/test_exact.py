@@ -140,13 +140,15 @@ def test_near_the_separatrix(gap, side):
     ex = aj.exact(state, inertia, t)
     assert np.isfinite(ex.q).all()
     # Near the hyperbolic point rounding is amplified: RK4's gap to exact does not converge
-    # with dt (6.7e-12, 3.2e-11, 4.5e-12, 4.2e-11 in A at dt = 0.04 ... 0.005 for gap 1e-4).
-    # So exact must agree to the design's 1e-11, or to twice the reference's own spread.
+    # with dt (6.7e-12, 3.2e-11, 4.5e-12, 4.2e-11 in A at dt = 0.04 ... 0.005 for gap 1e-4), and
+    # the reference's two step sizes differ by as much (measured up to 5.9e-11 in A and 1.5e-12
+    # in omega, over the six cases). So the bound is that rounding error, fixed: 1e-10 in A and
+    # 3e-12 rad/s in omega (measured: exact within 3.2e-11 and 8.2e-13 of dt = 0.02), and the
+    # reference's own spread must lie within it too.
     A, A_ref, A_finer = (np.asarray(aj.attitude_matrix(x)) for x in (ex, traj, finer))
-    spread_A = np.abs(A_ref - A_finer).max()
-    spread_w = np.abs(np.asarray(traj.omega) - finer.omega).max()
-    assert np.abs(A - A_ref).max() <= max(1e-11, 2 * spread_A), (np.abs(A - A_ref).max(), spread_A)
-    assert np.abs(ex.omega - traj.omega).max() <= max(1e-11, 2 * spread_w)
+    assert np.abs(A_ref - A_finer).max() < 1e-10 and np.abs(traj.omega - finer.omega).max() < 3e-12
+    assert np.abs(A - A_ref).max() < 1e-10, np.abs(A - A_ref).max()
+    assert np.abs(ex.omega - traj.omega).max() < 3e-12, np.abs(ex.omega - traj.omega).max()
 
 
 def test_batched_over_bodies_and_any_time_shape(rng):
@@ -371,3 +373,26 @@ def test_float32_keeps_its_dtype_and_accuracy(rng):
     tangents = [tangent(state, jnp.asarray(MOMENTS)), tangent(s32, jnp.asarray(MOMENTS, jnp.float32))]
     assert tangents[1].dtype == jnp.float32
     np.testing.assert_allclose(tangents[1], tangents[0], rtol=0, atol=bound * np.abs(tangents[0]).max())
+
+
+EPS64 = float(np.finfo(np.float64).eps)
+
+
+def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing_but_rounding(rng, exact_module):
+    """An eager call is padded to buckets of bodies and times (repeating the last of each), so
+    100 and 200 times of 6 bodies run one compiled program. Each state is computed alone (one
+    chunk): the padded evaluation equals the unpadded one but for XLA compiling each shape on its
+    own (measured: bit for bit at 100 and 200 times, 1 ulp apart in 15 of 120 values at 5)."""
+    state, inertia = bodies(rng)
+    omega0, q0 = np.asarray(state.omega), np.asarray(state.q)
+    moments = np.stack([inertia.Ix, inertia.Iy, inertia.Iz], -1)
+    programs = []
+    for n_times in (100, 200, 5):
+        t = np.linspace(0, 3e3, n_times)
+        padded = aj.exact(state, inertia, t)
+        programs.append(exact_module._exact._cache_size())
+        plain = exact_module._exact(omega0, q0, moments, t)  # this shape exactly
+        np.testing.assert_allclose(padded.omega, plain[0], rtol=2 * EPS64, atol=0)
+        np.testing.assert_allclose(padded.q, plain[1], rtol=0, atol=2 * EPS64)
+    # each later padded call compiled nothing: the count grew by the unpadded program before it
+    assert np.diff(programs).tolist() == [1, 1]

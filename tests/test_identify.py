@@ -56,10 +56,13 @@ def test_uncertainty_is_calibrated_coverage_over_100_noisy_trials():
     z = (fit.ratios - RATIOS[0]) / fit.ratio_errors
     assert np.mean(np.all(np.abs(z) < 3, axis=1)) >= 0.95
     assert 0.7 < np.std(z) < 1.3  # the errors are the spread, not merely an upper bound
-    assert np.allclose(fit.sigma, sigma, rtol=0.1) and fit.converged.all() and not fit.degenerate.any()
+    np.testing.assert_allclose(fit.sigma, sigma, rtol=0.1, atol=0)
+    assert fit.converged.all() and not fit.degenerate.any()
     # a known sigma gives the same errors, scaled
     known = aj.fit_inertia(T[:600], noisy[:3], sigma=sigma)
-    assert np.allclose(known.ratio_errors, fit.ratio_errors[:3] * sigma / fit.sigma[:3, None], rtol=1e-6)
+    np.testing.assert_allclose(
+        known.ratio_errors, fit.ratio_errors[:3] * sigma / fit.sigma[:3, None], rtol=1e-6, atol=0
+    )
 
 
 def test_batched_fit_equals_separate_fits(rng):
@@ -68,8 +71,12 @@ def test_batched_fit_equals_separate_fits(rng):
     batch = aj.fit_inertia(T[:400], noisy)
     for b in range(3):
         one = aj.fit_inertia(T[:400], noisy[b])
-        assert np.allclose(one.ratios, batch.ratios[b], rtol=1e-10, atol=0)
-        assert np.allclose(one.covariance, batch.covariance[b], rtol=1e-6)
+        np.testing.assert_allclose(one.ratios, batch.ratios[b], rtol=1e-10, atol=0)
+        # the covariances' entries are below 1e-10: compared as standard errors and correlations
+        scale = np.sqrt(np.diagonal(batch.covariance[b]))
+        np.testing.assert_allclose(np.sqrt(np.diagonal(one.covariance)), scale, rtol=1e-6, atol=0)
+        correlation = [c / np.outer(scale, scale) for c in (one.covariance, batch.covariance[b])]
+        np.testing.assert_allclose(*correlation, rtol=0, atol=1e-6)
         assert one.converged == batch.converged[b] and one.message == batch.message[b]
 
 
@@ -88,7 +95,8 @@ def test_attitudes_add_q0_and_tighten_the_fit(rng):
     noisy_q /= np.linalg.norm(noisy_q, axis=-1, keepdims=True)
     both = aj.fit_inertia(T[:500], noisy_w, noisy_q)
     rates_only = aj.fit_inertia(T[:500], noisy_w)
-    assert np.allclose(both.sigma, 1e-5, rtol=0.15) and np.allclose(both.sigma_attitude, 1e-4, rtol=0.15)
+    np.testing.assert_allclose(both.sigma, 1e-5, rtol=0.15, atol=0)
+    np.testing.assert_allclose(both.sigma_attitude, 1e-4, rtol=0.15, atol=0)
     assert np.all(both.ratio_errors < rates_only.ratio_errors)
     assert np.all(np.abs(both.ratios - RATIOS[:2]) < 4 * both.ratio_errors)
 
@@ -96,12 +104,14 @@ def test_attitudes_add_q0_and_tighten_the_fit(rng):
 def test_exact_model_and_adam_agree_with_the_default(clean):
     omega = np.asarray(clean.omega)[:1, :200]
     with_exact = aj.fit_inertia(T[:200], omega, model="exact")
-    assert np.allclose(with_exact.ratios, RATIOS[:1], rtol=1e-9) and with_exact.converged.all()
+    np.testing.assert_allclose(with_exact.ratios, RATIOS[:1], rtol=1e-9, atol=0)
+    assert with_exact.converged.all()
     # Adam from the same start: slower to settle than Levenberg-Marquardt (4e-7 measured
     # after 2 x 500 steps), so only a looser recovery is asked of it; the start explains the
     # data already, so one pass over the whole history is taken
     adam = aj.fit_inertia(T[:200], omega, method="adam", adam_steps=400)
-    assert np.allclose(adam.ratios, RATIOS[:1], rtol=1e-5) and adam.iterations.item() == 400
+    np.testing.assert_allclose(adam.ratios, RATIOS[:1], rtol=1e-5, atol=0)
+    assert adam.iterations.item() == 400
 
 
 def test_degenerate_data_is_flagged_with_the_reason(rng):
@@ -244,6 +254,12 @@ UNIT_Q = np.tile([0.0, 0.0, 0.0, 1.0], (5, 1))
             },
             r"torque_model must be one model for all bodies of the fit, got batch shape \(2,\)",
         ),
+        (
+            np.arange(4.0),
+            np.ones((4, 3)),
+            {"tensor": True},
+            r"t has 4 samples; the tensor fit needs at least 5",
+        ),
     ],
 )
 def test_bad_input_is_refused(t, omega, kwargs, message):
@@ -265,7 +281,7 @@ def test_long_noisy_histories_of_unseen_bodies_need_no_guess():
     fit = aj.fit_inertia(t, noisy)
     assert fit.converged.all() and not fit.degenerate.any()
     assert np.all(np.abs(fit.ratios - ratios) < 4 * fit.ratio_errors)
-    assert np.allclose(fit.residual_rms, 1e-5, rtol=0.05)
+    np.testing.assert_allclose(fit.residual_rms, 1e-5, rtol=0.05, atol=0)
 
 
 def test_near_separatrix_local_minima_are_left_by_multiple_shooting():
@@ -281,7 +297,7 @@ def test_near_separatrix_local_minima_are_left_by_multiple_shooting():
     fit = aj.fit_inertia(t, np.asarray(clean.omega) + sigma * rng.normal(size=clean.omega.shape))
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", "")
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
-    assert np.allclose(fit.residual_rms, sigma, rtol=0.03)
+    np.testing.assert_allclose(fit.residual_rms, sigma, rtol=0.03, atol=0)
 
 
 # uneven times, like telemetry: spacings of 0.5-1.5 s and a 40 s gap after sample 500
@@ -319,7 +335,7 @@ def test_near_separatrix_local_minima_at_uneven_times_are_left_by_multiple_shoot
     fit = aj.fit_inertia(t, np.asarray(clean.omega) + sigma * rng.normal(size=clean.omega.shape))
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", "")
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
-    assert np.allclose(fit.residual_rms, sigma, rtol=0.03)
+    np.testing.assert_allclose(fit.residual_rms, sigma, rtol=0.03, atol=0)
 
 
 def test_a_fit_at_other_times_of_one_layout_runs_the_compiled_programs_of_the_first(clean):

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 import attjax as aj
 import attjax._integrate
 import conftest
-from conftest import EPS32, SEED_IX, SEED_IZ, as_state, random_bodies, random_unit_quaternions
+from conftest import EPS32, SEED_IX, SEED_IZ, as_state, cpu_only, random_bodies, random_unit_quaternions
 
 OMEGA0 = np.array([0.0246, 0.01, 0.003])  # the seed's rates with r0 != 0 (nutation)
 Q0 = np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9])
@@ -281,6 +281,7 @@ def _reverse_mode(checkpoint, n_steps, save_every):
     return jax.jit(jax.grad(loss))
 
 
+@cpu_only
 def test_checkpointed_reverse_mode_equals_plain_in_sqrt_memory():
     """Checkpointing recomputes the same operations, so the gradients agree to rounding; what
     reverse mode stores grows like ``sqrt(n_steps)`` with it and like ``n_steps`` without."""

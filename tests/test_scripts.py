@@ -44,29 +44,41 @@ def test_reproduce_paper_writes_figures_and_checks(tmp_path, capsys):
 
 import signal  # noqa: E402
 import subprocess  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import sweep as sweep_script  # noqa: E402
 
 SWEEP = Path(__file__).parent.parent / "scripts" / "sweep.py"
-# 64 bodies in 8 chunks of about 0.2 s each: long enough to be killed mid-run.
+# 64 bodies in 8 chunks.
 SWEEP_ARGS = ["--iy-ix", "0.745:1.255:8", "--rate-ratio", "0:1:8", "--horizon", "100000", "--chunk-size", "8"]
+
+
+# The sweep script, killed by SIGKILL (as by `kill -9`) right after it has written chunk KILLED_AFTER:
+# a deterministic kill point, whatever the machine's speed or the compile cache.
+KILLED_AFTER = 2
+KILL_AFTER_CHUNK = """
+import os, runpy, signal, sys
+from attjax._checkpoint import Checkpoint
+save, last = Checkpoint.save, int(sys.argv[1])
+def save_then_die(self, index, values):
+    save(self, index, values)
+    if index == last:
+        os.kill(os.getpid(), signal.SIGKILL)
+Checkpoint.save = save_then_die
+sys.argv = sys.argv[2:]
+runpy.run_path(sys.argv[0], run_name="__main__")
+"""
 
 
 def test_sweep_script_resumes_after_kill_9(tmp_path):
     out = tmp_path / "killed"
     command = [sys.executable, str(SWEEP), "--out", str(out), "--no-plots", *SWEEP_ARGS]
-    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while not (out / "chunks" / "00001.npz").exists():
-        assert job.poll() is None and time.monotonic() < deadline, "the sweep ended before it could be killed"
-        time.sleep(0.01)
-    job.send_signal(signal.SIGKILL)
-    job.wait()
+    killed = [sys.executable, "-c", KILL_AFTER_CHUNK, str(KILLED_AFTER), *command[1:]]
+    job = subprocess.run(killed, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=300)
+    assert job.returncode == -signal.SIGKILL
     finished = sorted(p.name for p in (out / "chunks").glob("*.npz"))
-    assert 2 <= len(finished) < 8 and not (out / "sweep.npz").exists()
+    assert finished == [f"{c:05d}.npz" for c in range(KILLED_AFTER + 1)] and not (out / "sweep.npz").exists()
     resumed = subprocess.run(command, capture_output=True, text=True, check=True)
     assert resumed.stdout.startswith("resumed 64 bodies")
     # tqdm's bar: it starts at the finished chunks' bodies, and its rate counts this run's alone

@@ -1,6 +1,7 @@
 """Sweeps: on-the-fly summaries against the exact solution, regimes against the analytic
 separatrix, batch = loop, chunking and sharding change nothing, checkpoints resume."""
 
+import contextlib
 import json
 import os
 import pathlib
@@ -16,11 +17,12 @@ import multihost_worker
 import numpy as np
 import pytest
 from scipy.integrate import simpson
+from scipy.special import ellipk
 
 import attjax as aj
 from attjax._sweep import device_bytes_per_body
 from attjax.paper import polhode_period
-from conftest import EPS32, SEED_IX, SEED_IZ
+from conftest import EPS32, SEED_IX, SEED_IZ, cpu_only
 
 IZ = SEED_IZ / SEED_IX
 IY = np.array([0.9, 0.95, 1.1])  # x major; the seed's case; y major with x intermediate
@@ -110,8 +112,13 @@ def test_regimes_flips_and_periods_of_known_cases():
     # r0 = 0.8 |(p0, q0)|: rotation about the minor axis z, where x (closest to G) turns over.
     assert res.regime[:, 0, 1].tolist() == [-1, -1, -1] and (res.spin_axis[:, 0, 1] == 2).all()
     assert np.array_equal(res.regime, np.sign(res.separatrix_margin))
-    # The seed's case: r period 4K/|lambda| = 639.14 s, nutation about 90 deg.
-    assert abs(res.r_period[1, 0, 0] - 639.1439) < 1e-3
+    # The seed's case, circulating about x (the major axis): with J1 < J2 < J3 = (Iz, Iy, Ix), r
+    # carries cn, so its period is 4 K(k^2) / lambda (639.14 s); nutation about 90 deg.
+    (J1, J2, J3), (p, q, r) = (IZ, IY[1], 1.0), OMEGA0[0]
+    G2, twoE = p**2 + (J2 * q) ** 2 + (J1 * r) ** 2, p**2 + J2 * q**2 + J1 * r**2
+    k2 = (J2 - J1) * (twoE * J3 - G2) / ((J3 - J2) * (G2 - twoE * J1))
+    lam = np.sqrt((J3 - J2) * (G2 - twoE * J1) / (J1 * J2 * J3))
+    assert abs(res.r_period[1, 0, 0] - 4 * ellipk(k2) / lam) < 1e-3
     assert abs(res.nutation_mean[1, 0, 0] - np.pi / 2) < 1e-3
     assert np.all(res.energy_drift < 1e-8) and np.all(res.momentum_drift < 1e-7)
 
@@ -171,6 +178,7 @@ def test_float32_is_kept_with_its_own_accuracy():
     assert np.all(b.energy_drift < np.sqrt(n_steps) * EPS32 * 10)
 
 
+@cpu_only
 def test_chunks_change_nothing_and_their_size_follows_memory():
     omega0 = aj.rate_ratio_grid(np.linspace(0, 1, 5))
     kwargs = dict(dt=1.0, n_steps=500)
@@ -235,15 +243,20 @@ def test_two_devices_give_identical_results(tmp_path):
             assert np.array_equal(one.summaries[name], two.summaries[name], equal_nan=True), name
 
 
-def _free_port():
+@contextlib.contextmanager
+def _reserved_port():
+    """A free localhost port, held (bound with SO_REUSEPORT, not listening) while the block runs:
+    the coordinator, whose gRPC server binds with SO_REUSEPORT too, can bind it, and no other
+    program can take it between the choice and that bind."""
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
         s.bind(("localhost", 0))
-        return s.getsockname()[1]
+        yield s.getsockname()[1]
 
 
-def _two_processes(directory, *exit_after):
+def _two_processes(directory, port, *exit_after):
     """Start ``multihost_worker`` as processes 0 and 1 of one ``jax.distributed`` run."""
-    port = str(_free_port())
+    port = str(port)
     env = xla_defaults_env()
     command = [sys.executable, str(pathlib.Path(__file__).with_name("multihost_worker.py"))]
     return [
@@ -258,19 +271,21 @@ def test_two_processes_sweep_as_one_and_resume_after_one_is_killed(tmp_path):
     collectives, run one sharded sweep into one checkpoint. Process 1 dies after the first of
     three chunks (its peer's next collective then fails, and the job is killed); a rerun of
     both loads that chunk, computes the other two, and every summary equals one process's."""
-    first = _two_processes(tmp_path, 4)
-    assert first[1].wait(timeout=240) == 3, first[1].communicate()[0]
     chunks = tmp_path / "checkpoint" / "chunks"
-    deadline = time.monotonic() + 30
-    while not (chunks / "00000.npz").exists() and time.monotonic() < deadline:
-        time.sleep(0.1)  # process 0 writes the chunk that both computed (atomically), then fails
-    first[0].kill()  # at its next collective, and may hang in the runtime's shutdown
-    first[0].communicate()
+    with _reserved_port() as port:
+        first = _two_processes(tmp_path, port, 4)
+        assert first[1].wait(timeout=240) == 3, first[1].communicate()[0]
+        deadline = time.monotonic() + 30
+        while not (chunks / "00000.npz").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)  # process 0 writes the chunk that both computed (atomically), then fails
+        first[0].kill()  # at its next collective, and may hang in the runtime's shutdown
+        first[0].communicate()
     assert sorted(p.name for p in chunks.iterdir()) == ["00000.npz"]
-    again = _two_processes(tmp_path)
-    for process in again:
-        output = process.communicate(timeout=240)[0]
-        assert process.returncode == 0, output
+    with _reserved_port() as port:
+        again = _two_processes(tmp_path, port)
+        for process in again:
+            output = process.communicate(timeout=240)[0]
+            assert process.returncode == 0, output
     report = json.loads((tmp_path / "progress_0.json").read_text())
     assert report == {"devices": 2, "reported": [4, 8, 10]}  # resumed: the first chunk's 4 bodies loaded
     two = np.load(tmp_path / "summaries.npz")

@@ -9,7 +9,7 @@ import pytest
 import attjax as aj
 from attjax import _telemetry as telemetry
 from attjax._spline import CubicSpline
-from conftest import as_state, dop853_reference, random_unit_quaternions
+from conftest import as_state, dop853_reference, random_unit_quaternions, z_rms_band
 
 
 def turned(moments, axis, angle):
@@ -148,14 +148,17 @@ def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no
     fit = aj.fit_inertia(t, np.asarray(clean.omega) + BIAS, tensor=True)
     assert fit.converged and not fit.degenerate and not fit.scale_observable
     np.testing.assert_allclose(np.trace(fit.tensor), 1.0, rtol=1e-14)
+    # noise-free data from the exact solution: the fit stops at rounding, measured 8.0e-14 in the
+    # shape, 1.7e-13 in the bias (of |omega|), 4.9e-13 in omega0, 2.4e-13 in the moments and
+    # 4.1e-14 rad in the axes; each bound about 10x its measure
     shape = J_TRUE / np.trace(J_TRUE)
-    assert np.abs(fit.tensor - shape).max() < 1e-8 * np.abs(shape).max()  # measured 5e-14
-    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
-    np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=1e-8)
+    assert np.abs(fit.tensor - shape).max() < 1e-12 * np.abs(shape).max()
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, rtol=0, atol=2e-12 * np.abs(clean.omega).max())
+    np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=5e-12, atol=0)
     moments, frame = aj.principal_axes(aj.InertiaTensor(shape))
-    np.testing.assert_allclose(fit.principal_moments, moments.moments, rtol=1e-8)
+    np.testing.assert_allclose(fit.principal_moments, moments.moments, rtol=3e-12, atol=0)
     assert (
-        np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))).max() < 1e-8
+        np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))).max() < 5e-13
     )
 
 
@@ -171,10 +174,12 @@ def test_noise_free_tensor_shape_from_attitudes_alone_needs_no_guess():
     q[1::3] *= -1
     fit = aj.fit_inertia(t, None, q, tensor=True)
     assert fit.converged and not fit.degenerate and not fit.scale_observable, fit.message
+    # noise-free, exact data: measured 1.5e-13 in the shape, 6.5e-13 in omega0, 2.7e-13 rad in
+    # q0; each bound about 10x its measure
     shape = J_TRUE / np.trace(J_TRUE)
-    assert np.abs(fit.tensor - shape).max() < 1e-8 * np.abs(shape).max()  # measured 1.5e-13
-    np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=1e-8)
-    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 1e-8
+    assert np.abs(fit.tensor - shape).max() < 2e-12 * np.abs(shape).max()
+    np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=7e-12, atol=0)
+    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 3e-12
     assert fit.gyro_bias is None and fit.sigma is None and fit.residual_rms is None
     assert fit.parameters[11:] == ("delta_x", "delta_y", "delta_z")
 
@@ -193,9 +198,12 @@ def test_noise_free_tensor_with_a_wheel_profile_is_absolute_with_gyro_scale_fact
     measured = (1 + scale_factors) * np.asarray(clean.omega) + BIAS
     fit = aj.fit_inertia(t, measured, tensor=True, rotor_momentum=samples, gyro_scale_factors=True)
     assert fit.converged and not fit.degenerate and fit.scale_observable
-    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 2.7e-10
-    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
-    np.testing.assert_allclose(fit.gyro_scale_factors, scale_factors, atol=1e-8)  # measured 1.7e-10
+    # the fit's wheel is a spline through 2 s samples of the data's: its interpolation error
+    # sets the recovery, measured 2.7e-10 in the tensor, 2.1e-10 in the bias (of |omega|) and
+    # 1.7e-10 in the scale factors; each bound about 10x its measure
+    assert np.abs(fit.tensor - J_TRUE).max() < 3e-9 * np.abs(J_TRUE).max()
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, rtol=0, atol=3e-9 * np.abs(clean.omega).max())
+    np.testing.assert_allclose(fit.gyro_scale_factors, scale_factors, rtol=0, atol=2e-9)
     assert fit.parameters[11:17] == ("bias_x", "bias_y", "bias_z", "scale_x", "scale_y", "scale_z")
 
 
@@ -222,9 +230,11 @@ def test_noise_free_tensor_with_a_known_torque_and_an_unknown_disturbance_is_abs
         disturbance_torque=True,
     )  # fmt: skip
     assert fit.converged and not fit.degenerate and fit.scale_observable
-    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 6.4e-14
-    np.testing.assert_allclose(fit.disturbance_torque, DISTURBANCE, rtol=1e-8)  # measured 2.4e-12
-    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(clean.omega).max())
+    # the data's torque is the fit's own spline: measured 6.4e-14 in the tensor, 2.1e-12 in the
+    # disturbance and 3.8e-14 in the bias (of |omega|); each bound about 10x its measure
+    assert np.abs(fit.tensor - J_TRUE).max() < 1e-12 * np.abs(J_TRUE).max()
+    np.testing.assert_allclose(fit.disturbance_torque, DISTURBANCE, rtol=2e-11, atol=0)
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, rtol=0, atol=1e-12 * np.abs(clean.omega).max())
     assert fit.parameters[-3:] == ("torque_x", "torque_y", "torque_z")
 
 
@@ -286,10 +296,12 @@ def test_noise_free_tensor_shape_under_gravity_gradient_from_rates_and_attitudes
     t, omega, q = under_gravity()
     fit = aj.fit_inertia(t, omega + BIAS, q, tensor=True, torque_model=GRAVITY)
     assert fit.converged and not fit.degenerate and not fit.scale_observable, fit.message
+    # against DOP853 at rtol 2.5e-14: measured 2.0e-13 in the shape, 1.8e-13 in the bias (of
+    # |omega|), 8.6e-13 rad in q0; each bound about 10x its measure
     shape = J_TRUE / np.trace(J_TRUE)
-    assert np.abs(fit.tensor - shape).max() < 1e-8 * np.abs(shape).max()  # measured 2.0e-13
-    np.testing.assert_allclose(fit.gyro_bias, BIAS, atol=1e-8 * np.abs(omega).max())
-    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 1e-8
+    assert np.abs(fit.tensor - shape).max() < 2e-12 * np.abs(shape).max()
+    np.testing.assert_allclose(fit.gyro_bias, BIAS, rtol=0, atol=2e-12 * np.abs(omega).max())
+    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 9e-12
 
 
 def test_noise_free_tensor_under_gravity_gradient_with_a_wheel_from_attitudes_alone_is_absolute():
@@ -299,8 +311,10 @@ def test_noise_free_tensor_under_gravity_gradient_with_a_wheel_from_attitudes_al
     wheel_samples = (t[[0, -1]], np.stack([WHEEL, WHEEL]))
     fit = aj.fit_inertia(t, None, q, tensor=True, torque_model=GRAVITY, rotor_momentum=wheel_samples)
     assert fit.converged and not fit.degenerate and fit.scale_observable, fit.message
-    assert np.abs(fit.tensor - J_TRUE).max() < 1e-8 * np.abs(J_TRUE).max()  # measured 6.7e-12
-    np.testing.assert_allclose(fit.omega0, SLOW, rtol=1e-8)
+    # against DOP853 at rtol 2.5e-14, from attitudes alone: measured 6.7e-12 in the tensor and
+    # 1.3e-12 in omega0; each bound about 10x its measure
+    assert np.abs(fit.tensor - J_TRUE).max() < 7e-11 * np.abs(J_TRUE).max()
+    np.testing.assert_allclose(fit.omega0, SLOW, rtol=1.3e-11, atol=0)
 
 
 def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
@@ -362,7 +376,11 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
     lost = np.array(["(relative standard error inf of its trace)" in m for m in fit.message])
     assert np.all(~np.isfinite(trace_variance[lost])) and np.all(np.isfinite(trace_variance[~flagged]))
     assert np.all(flagged | ((np.abs(trace_z) < 3) & (ratio_z.max(axis=1) < 3))), (trace_z, ratio_z)
-    assert 0 < flagged.sum() < n  # measured 7 of 20
+    # the flag is not an escape hatch: near as many flagged as measured (6 of 20), and the
+    # others' scale calibrated (the rms of their trace's z-scores within its chi-square band)
+    assert 3 <= flagged.sum() <= 10, flagged.sum()
+    low, high = z_rms_band((~flagged).sum())
+    assert low < np.sqrt(np.mean(trace_z[~flagged] ** 2)) < high, trace_z[~flagged]
 
 
 @pytest.fixture(scope="module")
@@ -446,12 +464,13 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
 def test_batched_tensor_fit_equals_single_fits(noisy_trials):
     t, noisy, fit, _ = noisy_trials
     one = aj.fit_inertia(t, noisy[3], tensor=True)
-    # the batch shares its model's step (chosen from all its bodies): the estimates agree far
-    # within their standard errors
+    # the batch shares its model's step (chosen from all its bodies), here the single fit's too:
+    # measured 1.0e-11 of the largest standard error apart, the errors 6.8e-13 (relative); each
+    # bound about 10x its measure
     assert np.all(
-        np.abs(one.tensor - fit.tensor[3]) < 1e-3 * np.sqrt(np.diagonal(one.tensor_covariance)).max()
+        np.abs(one.tensor - fit.tensor[3]) < 1e-10 * np.sqrt(np.diagonal(one.tensor_covariance)).max()
     )
-    np.testing.assert_allclose(one.standard_errors, fit.standard_errors[3], rtol=1e-2)
+    np.testing.assert_allclose(one.standard_errors, fit.standard_errors[3], rtol=7e-12, atol=0)
     assert one.converged == fit.converged[3] and one.message == fit.message[3]
 
 
@@ -539,7 +558,7 @@ def test_tensor_local_minima_near_the_separatrix_are_left_by_multiple_shooting()
     fit = aj.fit_inertia(t, noisy, tensor=True, gyro_bias=False)
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", ""), fit.message
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
-    assert np.allclose(fit.residual_rms, 1e-5, rtol=0.03)
+    np.testing.assert_allclose(fit.residual_rms, 1e-5, rtol=0.03, atol=0)
     principal = aj.fit_inertia(t, noisy)
     np.testing.assert_allclose(fit.ratio_errors, principal.ratio_errors, rtol=0.02)
 
@@ -558,7 +577,8 @@ def test_tensor_local_minima_with_a_bias_and_attitudes_are_left_by_multiple_shoo
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", ""), fit.message
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
     assert np.all(np.abs(fit.gyro_bias - bias) < 3 * fit.gyro_bias_errors)
-    assert np.allclose(fit.sigma, 1e-5, rtol=0.03) and np.allclose(fit.sigma_attitude, 1e-4, rtol=0.03)
+    np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.03, atol=0)
+    np.testing.assert_allclose(fit.sigma_attitude, 1e-4, rtol=0.03, atol=0)
 
 
 def test_tensor_data_of_some_bodies_slices_what_is_per_body_and_keeps_what_is_shared():

@@ -16,7 +16,7 @@ import attjax as aj
 from attjax._compile import carry_layout
 from attjax._solvers import rk4_step
 from attjax._state import to_rows
-from conftest import as_state
+from conftest import as_state, cpu_only
 
 MU = aj.EARTH_MU
 ORBIT = aj.CircularOrbit(7.0e6)  # 5828.5 s
@@ -175,10 +175,12 @@ def test_three_representations_agree_under_gravity_gradient():
     _, euler = aj.propagate(aj.to_euler(TUMBLE), TENSOR, **kw)
     _, andoyer = aj.propagate(aj.to_andoyer(TUMBLE, TENSOR), TENSOR, **kw)
     A = aj.attitude_matrix(quaternion)
-    # three integrations of one motion at dt = 1 s over 6000 s: measured 5e-12 apart
+    # three integrations of one motion at dt = 1 s over 6000 s, each with RK4's own truncation
+    # in its own variables: measured 5.0e-12 and 1.1e-12 apart in A, 5.8e-15 and 7.5e-16 rad/s
+    # in omega; bounded at 10x the larger
     for other in (euler, aj.to_quaternion(andoyer, TENSOR)):
-        np.testing.assert_allclose(aj.attitude_matrix(other), A, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(other.omega, quaternion.omega, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(aj.attitude_matrix(other), A, rtol=0, atol=5e-11)
+        np.testing.assert_allclose(other.omega, quaternion.omega, rtol=0, atol=6e-14)
 
 
 def test_andoyer_hamiltonian_and_momentum_routes_agree():
@@ -331,9 +333,10 @@ def _final_for_radius(radius):
 def test_gradient_in_orbit_radius_matches_central_differences():
     radius = jnp.asarray(7.0e6)
     jac = jax.jacfwd(_final_for_radius)(radius)
-    h = 1.0  # m: truncation h^2 |f'''| and rounding eps / h, both ~1e-10 relative
+    h = 1.0  # m: truncation h^2 |f'''| ~1e-10 relative; rounding eps |f| / h ~1e-16 absolute
     fd = (_final_for_radius(radius + h) - _final_for_radius(radius - h)) / (2 * h)
-    np.testing.assert_allclose(jac, fd, rtol=1e-5, atol=1e-17)
+    # measured: 2.6e-7 relative at most (the smallest component, 1.3e-11, carries the rounding)
+    np.testing.assert_allclose(jac, fd, rtol=3e-6, atol=1e-17)
     assert np.abs(jac).max() > 0
 
 
@@ -352,6 +355,7 @@ def test_batched_orbits_equal_single_runs():
 
 
 # --- the loop's carry ----------------------------------------------------------------
+@cpu_only
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
 def test_the_loop_carries_the_state_in_complex_pairs_exactly(dtype):
     """On a CPU the loop carries the rates as a complex pair and a real, the quaternion as two
@@ -458,6 +462,8 @@ def test_float32_with_gravity_gradient():
             r"CircularOrbit.inclination must be finite, got nan",
         ),
         (lambda: aj.CircularOrbit(7e6, mu=0.0), r"CircularOrbit.mu must be positive"),
+        (lambda: aj.CircularOrbit(1e3), r"at least the Earth's radius, 6378137 m, .* got 1000 m: inside"),
+        (lambda: aj.CircularOrbit(np.array([7e6, 6e6])), r"Earth's radius.*got 6e\+06 m at index \(1,\)"),
         (lambda: aj.CircularOrbit(np.ones(2) * 7e6, raan=np.zeros(3)), r"batch shapes do not broadcast"),
         (lambda: aj.ConstantTorque(), r"needs body=... or inertial=..."),
         (lambda: aj.ConstantTorque(body=[1.0, 2.0]), r"ConstantTorque.body must have shape \(..., 3\)"),

@@ -1,6 +1,7 @@
 """The ``attjax`` command: ``attjax fit DATA.csv``, ``attjax sweep --out DIR`` and ``attjax
 demo``; ``attjax COMMAND --help`` says more. Each command is a program, so it turns on
-``jax_enable_x64`` itself (``enable_x64``); the library never does.
+``jax_enable_x64`` itself (``enable_x64``) and JAX's persistent compilation cache (``add_cache_option``,
+``use_cache``: in ``attjax.default_cache_dir()``, unless ``--no-cache``); the library does neither.
 
 >>> main(["--version"])  # doctest: +ELLIPSIS
 attjax ...
@@ -10,6 +11,7 @@ attjax ...
 import argparse
 import importlib
 import importlib.metadata
+import os
 import sys
 
 COMMANDS = {
@@ -26,6 +28,31 @@ def enable_x64():
     jax.config.update("jax_enable_x64", True)
 
 
+def add_cache_option(parser):
+    """The command's ``--no-cache`` flag."""
+    from attjax._compile_cache import CACHE_ENV, default_cache_dir
+
+    where = f"${CACHE_ENV}" if os.environ.get(CACHE_ENV) else default_cache_dir()
+    parser.add_argument(
+        "--no-cache", action="store_true",
+        help=f"compile every program afresh: neither read nor write the compile cache ({where}; "
+        "delete that folder to clear it)",
+    )  # fmt: skip
+
+
+def use_cache(args):
+    """Turn on the compile cache, or with ``--no-cache`` turn it off (even where
+    ``$JAX_COMPILATION_CACHE_DIR``, which JAX itself reads, names a folder)."""
+    if args.no_cache:
+        import jax
+
+        jax.config.update("jax_enable_compilation_cache", False)
+    else:
+        from attjax._compile_cache import enable_compile_cache
+
+        enable_compile_cache()
+
+
 def main(argv=None):
     """Run ``attjax COMMAND ARGS...``; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -33,7 +60,9 @@ def main(argv=None):
     parser = argparse.ArgumentParser(
         prog="attjax",
         description="Batched, differentiable spacecraft attitude propagation in JAX.",
-        epilog=f"commands:\n{listing}\n\n'attjax COMMAND --help' describes a command's options.",
+        epilog=f"commands:\n{listing}\n\n'attjax COMMAND --help' describes a command's options.\n\n"
+        "Compiled programs are kept on disk (attjax.default_cache_dir(), or $JAX_COMPILATION_CACHE_DIR),\n"
+        "so that a later run loads them instead of compiling them; a command's --no-cache turns that off.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")

@@ -15,7 +15,7 @@ import numpy as np
 
 import attjax as aj
 from attjax import paper
-from attjax._cli import enable_x64
+from attjax._cli import add_cache_option, enable_x64, use_cache
 from attjax.plotting import plot_andoyer, plot_precession, plot_quaternion, plot_rates
 
 PRECESSION_R0 = 0.02  # rad/s: r0 != 0 makes the spin axis precess about the symmetry axis
@@ -40,7 +40,9 @@ def main(argv=None):
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("figures"))
     parser.add_argument("--horizon", type=float, default=3000.0, help="seconds (default 3000)")
     parser.add_argument("--dt", type=float, default=1.0, help="RK4 step in seconds (default 1)")
+    add_cache_option(parser)
     args = parser.parse_args(argv)
+    use_cache(args)
     args.out.mkdir(parents=True, exist_ok=True)
     written = []
 

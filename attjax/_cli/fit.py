@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import attjax as aj
-from attjax._cli import enable_x64
+from attjax._cli import add_cache_option, enable_x64, use_cache
 from attjax._rotations import attitude_error
 
 RATE_COLUMNS = ("t", "p", "q", "r")
@@ -324,7 +324,9 @@ def main(argv=None):
         "--orbit", type=float, nargs=4, metavar=("RADIUS", "INCLINATION", "RAAN", "ARG_LAT0"),
         help="tensor fit with attitudes: gravity gradient on this circular orbit (m, deg, deg, deg at t = 0)",
     )  # fmt: skip
+    add_cache_option(parser)
     args = parser.parse_args(argv)
+    use_cache(args)
     gravity = None
     try:
         if args.orbit is not None:
@@ -354,7 +356,7 @@ def main(argv=None):
     if gravity is not None:
         period = float(gravity.orbit.period)
         print(f"  gravity gradient on a circular orbit of radius {radius:g} m (period {period:.1f} s)")
-    print(report(fit))
+    print(report(fit), flush=True)  # the answer first: the figures compile their own programs
     figure = args.plot or args.data.with_name(args.data.stem + "_fit.png")
     plot(t, omega, fit, figure, h, tau, q, gravity)
     print(f"figure: {figure}")

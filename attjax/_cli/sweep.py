@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 import attjax as aj
-from attjax._cli import enable_x64
+from attjax._cli import add_cache_option, enable_x64, use_cache
 from attjax.paper import SEED_IX, SEED_IZ, SEED_OMEGA0
 
 
@@ -98,7 +98,9 @@ def parse_args(argv):
     )
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_cache_option(parser)
     args = parser.parse_args(argv)
+    use_cache(args)
     if not (np.isfinite(args.dt) and args.dt > 0):
         parser.error(f"--dt must be positive, got {args.dt}")
     n_steps = round(args.horizon / args.dt)
