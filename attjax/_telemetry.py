@@ -209,6 +209,7 @@ def tensor_to_theta(J, scale_observable):
 LOG_TRACE_BOUND = 40.0
 
 
+@jit
 def theta_to_tensor(theta):
     """``J (..., 3, 3)`` of the shape's five Cholesky parameters ``(..., 5)``, at unit trace, or
     of ``(..., 6)``: the log of the trace, then the shape's. The scale is a coordinate of its
@@ -856,13 +857,15 @@ def _misfits(model, theta, data):
 def _linearised(model, theta):
     """The reported quantities (``_derived``), the principal frame and their Jacobian
     ``(B, D + 3, P)`` in the parameters (the principal axes' angles last)."""
-    natural, q_axes = jax.vmap(lambda th: _derived(model, th))(theta)
 
-    def derived_and_axes(th, q_hat):
+    def derived_and_axes(th):
+        """The quantities and the axes' small rotation from themselves (zero; its derivative
+        is the frame's), with the primal quantities as the auxiliary output: one trace."""
         nat, q = _derived(model, th)
-        return jnp.concatenate([nat, attitude_error(q, q_hat)])
+        return jnp.concatenate([nat, attitude_error(q, jax.lax.stop_gradient(q))]), (nat, q)
 
-    return natural, q_axes, jax.vmap(jax.jacfwd(derived_and_axes))(theta, q_axes)
+    jacobian, (natural, q_axes) = jax.vmap(jax.jacfwd(derived_and_axes, has_aux=True))(theta)
+    return natural, q_axes, jacobian
 
 
 def _derived(model, theta):

@@ -3,10 +3,12 @@
 import itertools
 from typing import ClassVar
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_finite, concrete, first_bad, where_text
+from ._compile import jit
 from ._inertia import BodyInertia, Inertia
 from ._pytree import pytree_dataclass, unchecked
 from ._rotations import components, matrix_to_quaternion, multiply_components, quaternion_to_matrix
@@ -160,6 +162,7 @@ class InertiaTerms:
 _PERMUTATIONS = np.array(list(itertools.permutations(range(3))))
 
 
+@jit
 def principal_axes(inertia):
     """``(Inertia, q)``: the principal moments and the rotation from the body frame to the
     principal frame, as a quaternion in the attitude's convention (``A(q)`` maps body
@@ -185,7 +188,9 @@ def principal_axes(inertia):
     xx, yy, zz, xy, xz, yz = symmetric_components(inertia.matrix)
     J = jnp.stack([jnp.stack(r, -1) for r in ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))], -2)
     w, V = jnp.linalg.eigh(J)  # J = V diag(w) V^T; columns are the principal axes
-    candidates = V[..., :, _PERMUTATIONS]  # (..., 3, 6, 3): column k of candidate c
+    # the labelling and signs: a discrete choice, made on V without derivatives (so that
+    # differentiating traces only the chosen columns, not the six candidates)
+    candidates = jax.lax.stop_gradient(V)[..., :, _PERMUTATIONS]  # (..., 3, 6, 3): column k of candidate c
     candidates = jnp.moveaxis(candidates, -2, -3)  # (..., 6, 3, 3)
     diagonal = jnp.diagonal(candidates, axis1=-2, axis2=-1)  # (..., 6, 3)
     signs = jnp.where(diagonal < 0, -1.0, 1.0).astype(V.dtype)
@@ -194,18 +199,19 @@ def principal_axes(inertia):
     weakest = jnp.argmin(jnp.abs(diagonal), axis=-1)
     flip = jnp.where(det < 0, -1.0, 1.0).astype(V.dtype)
     signs = signs * jnp.where(jnp.arange(3) == weakest[..., None], flip[..., None], 1.0)
-    candidates = candidates * signs[..., None, :]
-    score = jnp.trace(candidates, axis1=-2, axis2=-1)
+    score = jnp.sum(diagonal * signs, axis=-1)  # the trace of each signed candidate
     best = jnp.argmax(score, axis=-1)
-    index = best.reshape(*best.shape, 1, 1, 1)
+    order = jnp.asarray(_PERMUTATIONS)[best]  # (..., 3)
+    chosen = jnp.take_along_axis(signs, best[..., None, None], axis=-2)[..., 0, :]  # (..., 3)
     # rows of R: the principal axes in body components
-    R = jnp.swapaxes(jnp.take_along_axis(candidates, index, axis=best.ndim)[..., 0, :, :], -1, -2)
-    moments = jnp.take_along_axis(w, jnp.asarray(_PERMUTATIONS)[best], axis=-1)
+    R = jnp.swapaxes(jnp.take_along_axis(V, order[..., None, :], axis=-1) * chosen[..., None, :], -1, -2)
+    moments = jnp.take_along_axis(w, order, axis=-1)
     return unchecked(
         Inertia, Ix=moments[..., 0], Iy=moments[..., 1], Iz=moments[..., 2]
     ), matrix_to_quaternion(R)
 
 
+@jit
 def to_principal(frame, omega, q):
     """Body-frame ``(omega, q)`` in the principal frame of ``principal_axes``' ``frame``:
     ``omega_P = A(frame) omega``, ``q_P = frame * q`` (any batch; either may be ``None``)."""
@@ -216,6 +222,7 @@ def to_principal(frame, omega, q):
     return omega, q
 
 
+@jit
 def to_body(frame, omega, q):
     """The inverse of ``to_principal``: ``omega_B = A(frame)^T omega_P``, ``q_B = conj(frame) * q_P``."""
     if omega is not None:
