@@ -10,7 +10,6 @@ broadcast over leading (batch) axes.
 
 import jax.numpy as jnp
 
-from ._compile import jit
 from ._typing import Matrix3, Matrix3Out, Quaternion, QuaternionOut, Vector3, Vector3Out
 
 
@@ -18,7 +17,6 @@ def _stack_matrix(rows):
     return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-@jit
 def quaternion_to_matrix(q: Quaternion) -> Matrix3Out:
     """Attitude matrix ``A(q)``, shape ``(..., 3, 3)``, of a unit quaternion ``(..., 4)``.
 
@@ -37,7 +35,6 @@ def quaternion_to_matrix(q: Quaternion) -> Matrix3Out:
     )
 
 
-@jit
 def matrix_to_quaternion(A: Matrix3) -> QuaternionOut:
     """Unit quaternion (scalar-last, ``q4 >= 0``) of an attitude matrix ``(..., 3, 3)``.
 
@@ -67,7 +64,6 @@ def matrix_to_quaternion(A: Matrix3) -> QuaternionOut:
     return jnp.where(q[..., 3:] < 0, -q, q)
 
 
-@jit
 def zxz_to_matrix(angles: Vector3) -> Matrix3Out:
     """Attitude matrix ``A = R3(psi) R1(theta) R3(phi)`` of ZXZ angles ``(..., 3)``."""
     phi, theta, psi = (angles[..., i] for i in range(3))
@@ -88,7 +84,6 @@ def zxz_to_matrix(angles: Vector3) -> Matrix3Out:
     )
 
 
-@jit
 def matrix_to_zxz(A: Matrix3) -> Vector3Out:
     """ZXZ angles ``(phi, theta, psi)`` of an attitude matrix, ``theta`` in ``[0, pi]``.
 
@@ -119,7 +114,6 @@ def components(x):
     return tuple(x[..., i] for i in range(x.shape[-1]))
 
 
-@jit
 def quaternion_multiply(a: Quaternion, b: Quaternion) -> QuaternionOut:
     """Quaternion product with ``A(a * b) = A(a) @ A(b)`` (scalar-last).
 
@@ -149,7 +143,6 @@ def axis_angle_quaternion(axis, angle):
     return jnp.concatenate([jnp.sin(half) * axis, jnp.cos(half)], axis=-1)
 
 
-@jit
 def quaternion_to_zxz(q: Quaternion) -> Vector3Out:
     """ZXZ angles of a unit quaternion (via the attitude matrix)."""
     return matrix_to_zxz(quaternion_to_matrix(q))
@@ -171,7 +164,6 @@ def rotation_chain(*rotations):
     return q
 
 
-@jit
 def zxz_to_quaternion(angles: Vector3) -> QuaternionOut:
     """Unit quaternion of ZXZ angles: ``q3(psi) * q1(theta) * q3(phi)``, with ``q4 >= 0``."""
     phi, theta, psi = (angles[..., i] for i in range(3))
@@ -193,7 +185,6 @@ def rotate_components(q, v):
     return tuple(x - q4 * a + b for x, a, b in zip(v, w, ew, strict=True))
 
 
-@jit
 def small_rotation(delta):
     """Unit quaternion ``(delta/2, 1) / |.|``: a rotation by about ``|delta|`` rad (the inverse of
     ``attitude_error`` to first order)."""
@@ -201,7 +192,6 @@ def small_rotation(delta):
     return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
 
 
-@jit
 def attitude_error(q_model, q_obs):
     """Small-angle rotation (rad, body frame) from ``q_obs`` to ``q_model``, ``(..., 3)``."""
     conj = q_obs * jnp.array([-1.0, -1.0, -1.0, 1.0], q_obs.dtype)

@@ -47,6 +47,14 @@ def z_rms_band(n, tail=1e-3):
     return tuple(float(np.sqrt(chi2.ppf(p, n) / n)) for p in (tail, 1 - tail))
 
 
+def z_spread_band(n, tail=1e-3):
+    """``(low, high)``: the standard deviation (about their mean, ``np.std``) of ``n`` standard
+    normal z-scores lies inside with probability ``1 - 2 tail``: (0.78, 1.22) at 100 trials."""
+    from scipy.stats import chi2
+
+    return tuple(float(np.sqrt(chi2.ppf(p, n - 1) / n)) for p in (tail, 1 - tail))
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20041024)

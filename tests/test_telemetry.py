@@ -9,7 +9,7 @@ import pytest
 import attjax as aj
 from attjax import _telemetry as telemetry
 from attjax._spline import CubicSpline
-from conftest import as_state, dop853_reference, random_unit_quaternions, z_rms_band
+from conftest import as_state, dop853_reference, random_unit_quaternions, z_rms_band, z_spread_band
 
 
 def turned(moments, axis, angle):
@@ -408,8 +408,9 @@ def test_tensor_uncertainty_is_calibrated_over_100_noisy_trials(noisy_trials):
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
     angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
     z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
-    assert np.mean(np.abs(z) < 3) >= 0.95
-    assert np.all((0.7 < np.std(z, axis=0)) & (np.std(z, axis=0) < 1.3)), np.std(z, axis=0)
+    assert np.mean(np.abs(z) < 3) >= 0.95  # measured 99.8%
+    low, high = z_spread_band(len(z))  # (0.78, 1.22): errors 1.3x too small or large fail it
+    assert np.all((low < np.std(z, axis=0)) & (np.std(z, axis=0) < high)), np.std(z, axis=0)  # 0.93-1.02
     assert fit.converged.all() and not fit.degenerate.any()
     np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.1)
     z_bias = (fit.gyro_bias - BIAS) / fit.gyro_bias_errors
@@ -451,7 +452,8 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
     z = np.concatenate(
         [(robust.ratios - truth) / robust.ratio_errors, angles / robust.principal_axis_errors], 1
     )
-    assert np.mean(np.abs(z) < 3) >= 0.95 and np.all((0.7 < z.std(0)) & (z.std(0) < 1.3)), z.std(0)
+    low, high = z_spread_band(len(z))  # 100 trials: (0.78, 1.22)
+    assert np.mean(np.abs(z) < 3) >= 0.95 and np.all((low < z.std(0)) & (z.std(0) < high)), z.std(0)
     assert robust.outliers.shape == hit.shape and (robust.outliers | ~hit).all()  # every spike found
     assert (robust.outliers & ~hit).sum() <= 3 and robust.converged.all()
     np.testing.assert_allclose(robust.sigma, 1e-5, rtol=0.1)
