@@ -1,9 +1,9 @@
 """JAX's persistent compilation cache, for attjax's programs: ``enable_compile_cache``.
 
-Nearly all of a first call's time is compiling (a tensor fit of one body: 4 of its 5 s), and a
-compiled program does not outlive its process unless JAX keeps it on disk. attjax never turns
-that on by itself (it never changes JAX's configuration); the ``attjax`` command does, and a
-notebook or script makes one call.
+Nearly all of a first call's time is tracing and compiling (a tensor fit of one body: 3.1 of
+its 3.35 s), and a compiled program does not outlive its process unless JAX keeps it on disk.
+attjax never turns that on by itself (it never changes JAX's configuration); the ``attjax``
+command does, and a notebook or script makes one call.
 """
 
 import os
@@ -11,7 +11,7 @@ import pathlib
 
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
 # JAX caches only programs that took at least a second to compile by default; most of attjax's
-# take less (a fit compiles about 50, most in 0.01-0.5 s), and loading one is faster than
+# take less (a tensor fit compiles 23, most in 0.01-0.7 s), and loading one is faster than
 # compiling it, so every program is kept.
 MIN_COMPILE_SECONDS = 0.0
 
@@ -37,10 +37,10 @@ def enable_compile_cache(path=None):
     Turns on JAX's persistent compilation cache (process-wide: it changes JAX's configuration,
     which attjax itself never does unasked) in ``path``, and lowers its thresholds so that
     attjax's programs, most of which compile in under a second, are kept too. A first tensor
-    fit in a new process then takes about a third of its cold time. Call it once, before the
-    first computation (a later call still works: the cache is started again). The cache is an
-    ordinary folder: delete it to clear it; its size grows with each new program (about 20 kB
-    each) and is not capped.
+    fit in a new process then takes 2.0 s instead of 3.35 s (the rest is tracing). Call it
+    once, before the first computation (a later call still works: the cache is started again).
+    The cache is an ordinary folder: delete it to clear it; its size grows with each new
+    program (about 25 kB each) and is not capped.
 
     Arguments:
         path: the cache's folder (created if missing); ``None`` for ``default_cache_dir()``.
