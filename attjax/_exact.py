@@ -141,19 +141,32 @@ def exact(state0, inertia, t: Times):
 
 
 MIN_STATES = 4096  # an eager evaluation is padded to at least this many states (under 1 ms)
+# and only up to this many: the padded output is copied when it is cut (10,000 bodies x 1,000
+# times padded to 10,240 x 1,024 ran at 0.65x the unpadded rate, measured), and a larger
+# evaluation does work enough (over 5 ms) that its own compilation is less out of proportion.
+# A larger one is compiled with XLA's default (fusion) emitters: at 10,000 x 1,000 the
+# elemental ones ran at 0.93x their rate (1.13-1.17e7 against 1.19-1.28e7 states/s, measured)
+MAX_PADDED_STATES = 65_536
 
 
 def _padded(evaluate, bodies, t):
     """``evaluate(*bodies, t)`` for bodies ``(B, ...)`` and times ``(T,)``, padded to buckets at
-    top level (``bucket(B)`` bodies, ``bucket(T)`` times and at least ``MIN_STATES`` states: the
-    last body and time repeated), so that other counts within the buckets run the same compiled
-    program. Each state is computed alone, so the padding changes no value but for XLA compiling
-    each shape on its own (tested: within 2 ulp; measured bit for bit at 100 and 200 times)."""
+    top level, up to ``MAX_PADDED_STATES`` (``bucket(B)`` bodies, ``bucket(T)`` times and at least
+    ``MIN_STATES`` states: the last body and time repeated), so that other counts within the
+    buckets run the same compiled program. Each state is computed alone, so the padding changes
+    no value but for XLA compiling each shape on its own (tested: within 2 ulp; measured bit for
+    bit at 100 and 200 times)."""
+    n_bodies, n_times = len(bodies[0]), len(t)
+    if n_bodies * n_times == 0:  # no state to evaluate (the evaluation itself needs one)
+        return tuple(jnp.zeros((n_bodies, n_times, size), t.dtype) for size in (3, 4))
     if not at_top_level((bodies, t)):
         return evaluate(*bodies, t)
-    n_bodies, n_times = len(bodies[0]), len(t)
+    if n_bodies * n_times > MAX_PADDED_STATES:  # XLA's default emitters: 7% faster at B4's size
+        return evaluate.jitted(*bodies, t)
     padded_bodies = bucket(n_bodies)
     padded_times = bucket(max(n_times, -(-MIN_STATES // padded_bodies)))
+    if (padded_bodies, padded_times) == (n_bodies, n_times):
+        return evaluate(*bodies, t)
     bodies = [np.pad(np.asarray(x), ((0, padded_bodies - n_bodies), (0, 0)), mode="edge") for x in bodies]
     t = np.pad(np.asarray(t), (0, padded_times - n_times), mode="edge")
     return tuple(jax.lax.slice(x, (0, 0, 0), (n_bodies, n_times, x.shape[-1])) for x in evaluate(*bodies, t))

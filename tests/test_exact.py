@@ -396,3 +396,5 @@ def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing_bu
         np.testing.assert_allclose(padded.q, plain[1], rtol=0, atol=2 * EPS64)
     # each later padded call compiled nothing: the count grew by the unpadded program before it
     assert np.diff(programs).tolist() == [1, 1]
+    empty = aj.exact(state, inertia, np.zeros((0,)))  # no time: empty fields of the right shapes
+    assert empty.omega.shape == (6, 0, 3) and empty.q.shape == (6, 0, 4)
