@@ -9,7 +9,7 @@ instead of 3.34 s and evaluates 1,000 bodies x 100 times in 10.1 ms against 10.6
 tensor fit of one body takes 3.8-4.6 s instead of 5.0-5.6 s, a second 0.21-0.24 s against
 0.21 s). The loop keeps the fusion emitters: saving every 10th state (B2) ran at 0.7x their
 speed with the elemental ones (3.5-3.9e7 body-steps/s against 5.0-5.8e7; B1 equal). So does an
-``exact`` of over 65,536 states (``Program.jitted``, see ``_exact._padded``): 0.93x at B4's size.
+``exact`` of over 65,536 states (``Program.plain``, see ``_exact._padded``): 0.93x at B4's size.
 
 Measured on a 2-core AVX-512 CPU with B1/B2 of scripts/bench.py: letting XLA use 512-bit
 vectors and unrolling the steps between two samples take RK4 from 6.3e7 to 1.1e8
@@ -61,18 +61,19 @@ class Program:
         self._fn, self._jit_options = fn, jit_options
 
     @functools.cached_property
-    def jitted(self):
+    def plain(self):
+        """The program with XLA's default options (as ``LoopCompiler.plain``)."""
         return jax.jit(self._fn, **self._jit_options)
 
     @functools.cached_property
     def _fast(self):
         options = fast_compile_options()
-        return jax.jit(self._fn, **self._jit_options, compiler_options=options) if options else self.jitted
+        return jax.jit(self._fn, **self._jit_options, compiler_options=options) if options else self.plain
 
     def __call__(self, *args, **kwargs):
         """The fast-compiling program at top level, the plain one inside a transformation
         (where XLA takes no options: the caller's program is compiled as a whole)."""
-        return (self._fast if at_top_level((args, kwargs)) else self.jitted)(*args, **kwargs)
+        return (self._fast if at_top_level((args, kwargs)) else self.plain)(*args, **kwargs)
 
     def __getattr__(self, name):
         if name.startswith("__"):

@@ -162,7 +162,7 @@ def _padded(evaluate, bodies, t):
     if not at_top_level((bodies, t)):
         return evaluate(*bodies, t)
     if n_bodies * n_times > MAX_PADDED_STATES:  # XLA's default emitters: 7% faster at B4's size
-        return evaluate.jitted(*bodies, t)
+        return evaluate.plain(*bodies, t)
     padded_bodies = bucket(n_bodies)
     padded_times = bucket(max(n_times, -(-MIN_STATES // padded_bodies)))
     if (padded_bodies, padded_times) == (n_bodies, n_times):

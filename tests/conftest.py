@@ -38,21 +38,15 @@ cpu_only = pytest.mark.skipif(
 )
 
 
-def z_rms_band(n, tail=1e-3):
-    """``(low, high)``: the rms of ``n`` standard normal z-scores lies inside with probability
-    ``1 - 2 tail`` (chi-square quantiles). A calibration's spread check derived from its trial
-    count: errors 1.5x too small or too large leave it at 100 trials."""
+def z_band(n, about_mean=False, tail=1e-3):
+    """``(low, high)``: the rms of ``n`` standard normal z-scores (with ``about_mean``, their
+    standard deviation about their mean, ``np.std``) lies inside with probability ``1 - 2 tail``
+    (chi-square quantiles): a calibration's spread check derived from its trial count, (0.78,
+    1.22) for the standard deviation of 100 trials, so errors 1.3x too small or large fail it."""
     from scipy.stats import chi2
 
-    return tuple(float(np.sqrt(chi2.ppf(p, n) / n)) for p in (tail, 1 - tail))
-
-
-def z_spread_band(n, tail=1e-3):
-    """``(low, high)``: the standard deviation (about their mean, ``np.std``) of ``n`` standard
-    normal z-scores lies inside with probability ``1 - 2 tail``: (0.78, 1.22) at 100 trials."""
-    from scipy.stats import chi2
-
-    return tuple(float(np.sqrt(chi2.ppf(p, n - 1) / n)) for p in (tail, 1 - tail))
+    dof = n - 1 if about_mean else n
+    return tuple(float(np.sqrt(chi2.ppf(p, dof) / n)) for p in (tail, 1 - tail))
 
 
 @pytest.fixture

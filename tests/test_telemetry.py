@@ -9,7 +9,7 @@ import pytest
 import attjax as aj
 from attjax import _telemetry as telemetry
 from attjax._spline import CubicSpline
-from conftest import as_state, dop853_reference, random_unit_quaternions, z_rms_band, z_spread_band
+from conftest import as_state, dop853_reference, random_unit_quaternions, z_band
 
 
 def turned(moments, axis, angle):
@@ -377,9 +377,9 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
     assert np.all(~np.isfinite(trace_variance[lost])) and np.all(np.isfinite(trace_variance[~flagged]))
     assert np.all(flagged | ((np.abs(trace_z) < 3) & (ratio_z.max(axis=1) < 3))), (trace_z, ratio_z)
     # the flag is not an escape hatch: near as many flagged as measured (6 of 20), and the
-    # others' scale calibrated (the rms of their trace's z-scores within its chi-square band)
+    # others' scale calibrated (the rms of their trace's z-scores within its chi-square band, z_band)
     assert 3 <= flagged.sum() <= 10, flagged.sum()
-    low, high = z_rms_band((~flagged).sum())
+    low, high = z_band((~flagged).sum())
     assert low < np.sqrt(np.mean(trace_z[~flagged] ** 2)) < high, trace_z[~flagged]
 
 
@@ -409,7 +409,7 @@ def test_tensor_uncertainty_is_calibrated_over_100_noisy_trials(noisy_trials):
     angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
     z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
     assert np.mean(np.abs(z) < 3) >= 0.95  # measured 99.8%
-    low, high = z_spread_band(len(z))  # (0.78, 1.22): errors 1.3x too small or large fail it
+    low, high = z_band(len(z), about_mean=True)  # (0.78, 1.22): errors 1.3x too small or large fail it
     assert np.all((low < np.std(z, axis=0)) & (np.std(z, axis=0) < high)), np.std(z, axis=0)  # 0.93-1.02
     assert fit.converged.all() and not fit.degenerate.any()
     np.testing.assert_allclose(fit.sigma, 1e-5, rtol=0.1)
@@ -452,7 +452,7 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
     z = np.concatenate(
         [(robust.ratios - truth) / robust.ratio_errors, angles / robust.principal_axis_errors], 1
     )
-    low, high = z_spread_band(len(z))  # 100 trials: (0.78, 1.22)
+    low, high = z_band(len(z), about_mean=True)  # 100 trials: (0.78, 1.22)
     assert np.mean(np.abs(z) < 3) >= 0.95 and np.all((low < z.std(0)) & (z.std(0) < high)), z.std(0)
     assert robust.outliers.shape == hit.shape and (robust.outliers | ~hit).all()  # every spike found
     assert (robust.outliers & ~hit).sum() <= 3 and robust.converged.all()
