@@ -183,20 +183,17 @@ def _series(w, k2, n):
 
 def _doubled(v, k2, n, rho, doublings):
     """``sn, cn, dn`` and ``Pi`` at ``v``: the series at ``v / 2^N``, doubled ``N`` times, with
-    ``N = doublings`` (traced; one compiled branch per count, as each doubling costs about
-    a tenth of the step: measured, 0 instead of 6 doublings cut a Blanes-Moan step by 30-50%).
+    ``N = doublings`` (traced). The series is evaluated once, at the traced scale; the doublings
+    take one compiled branch per count (a ``lax.switch``, which reverse mode differentiates,
+    where a loop of traced length would not), as each doubling costs about a tenth of the
+    step: measured, 0 instead of 6 doublings cut a Blanes-Moan step by 30-50%.
 
     ``1 - cn`` and ``1 - dn`` are carried instead of ``cn`` and ``dn``: their duplication
     formulas, ``1 - cn(2w) = 2 sn^2 dn^2 / (1 - k^2 sn^4)`` and
     ``1 - dn(2w) = 2 k^2 sn^2 cn^2 / (1 - k^2 sn^4)``, have no cancellation, where doubling
     ``cn`` itself near 1 would double its rounding error at each step.
     """
-    branches = [functools.partial(_doubled_times, count) for count in range(DOUBLINGS + 1)]
-    return jax.lax.switch(doublings, branches, v, k2, n, rho)
-
-
-def _doubled_times(count, v, k2, n, rho):
-    s, cm, dm, P = _series(v * 2.0**-count, k2, n)
+    series = _series(jnp.ldexp(v, -doublings), k2, n)
     scale = safe_div(n, rho)
 
     def double(_, carry):
@@ -208,5 +205,6 @@ def _doubled_times(count, v, k2, n, rho):
         P = 2 * P - scale * jnp.arctan2(rho * s2 * S, 1 + n * S * S - n * s2 * C * D)
         return S, Cm, Dm, P
 
-    s, cm, dm, P = jax.lax.fori_loop(0, count, double, (s, cm, dm, P))
+    branches = [functools.partial(jax.lax.fori_loop, 0, count, double) for count in range(DOUBLINGS + 1)]
+    s, cm, dm, P = jax.lax.switch(doublings, branches, series)
     return s, 1 - cm, 1 - dm, P

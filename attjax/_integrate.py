@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_increasing, concrete
-from ._compile import LoopCompiler, carry_layout
+from ._compile import LoopCompiler, at_top_level, carry_layout
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
@@ -44,7 +44,9 @@ def integrate(
 
     ``monitor(before, after, dt)``, if given, flags bodies per step (the flags are or-ed and
     handed to the observer). Step ``i`` starts at ``t0 + i dt``; sample ``k`` (from 1) is at
-    ``t0 + k h``, ``h = every dt``. Returns ``observer.finish(...)``.
+    ``t0 + k h``, ``h = every dt``.
+
+    Returns ``(observer.finish(...), solver.failed(final solver state))``.
 
     ``grid``, if given, is a pair ``(starts, ends)`` of ``(n_blocks,)`` times in place of the
     uniform blocks (``t0``, ``dt`` and ``n_steps`` are then unused): block ``k`` takes
@@ -111,7 +113,8 @@ def integrate(
         observed, _ = observer.update(
             observed, t0 + n_steps * dt, rest * dt, unpack(state[0]), state[2], field
         )
-    return observer.finish(observed, outputs, y0, unpack(state[0]), state[2], field.terms)
+    finished = observer.finish(observed, outputs, y0, unpack(state[0]), state[2], field.terms)
+    return finished, solver.failed(state[1])
 
 
 SEGMENT_MIN = 16  # blocks of more steps than this are checkpointed in segments
@@ -145,15 +148,23 @@ LOOP = LoopCompiler(
 
 def run(state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None, checkpoint=True, grid=None):
     """The compiled loop on ``state0`` (any state type) and a ``Dynamics``, cast and laid out
-    (on the blocks ``grid``, if given: see ``integrate``)."""
+    (on the blocks ``grid``, if given: see ``integrate``). At top level, the solver's
+    ``first_try`` runs first, if it has one, and the solver itself only if that run failed."""
     rep = representation_of(state0)
     solver = solver or RK4()
-    caps = [c for c in (unroll_cap(dynamics, rep), solver.max_unroll) if c is not None]
-    most = min([observer.max_unroll, *caps])
-    return LOOP(
-        state0, dynamics, t0, dt, grid, every=observer.every, most=most, rep=rep,
-        solver=solver, observer=observer, n_steps=n_steps, batch=batch, checkpoint=checkpoint,
-    )  # fmt: skip
+    arguments = (state0, dynamics, t0, dt, grid)
+    first = solver.first_try(state0, dynamics.inertia, dt) if at_top_level(arguments) else None
+    for attempt in (first, solver):
+        if attempt is None:
+            continue
+        caps = [c for c in (unroll_cap(dynamics, rep), attempt.max_unroll) if c is not None]
+        most = min([observer.max_unroll, *caps])
+        out, failed = LOOP(
+            *arguments, every=observer.every, most=most, rep=rep, solver=attempt, observer=observer,
+            n_steps=n_steps, batch=batch, checkpoint=checkpoint,
+        )  # fmt: skip
+        if attempt is solver or not bool(failed):
+            return out
 
 
 def propagate(

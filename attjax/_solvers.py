@@ -3,7 +3,8 @@
 A solver is a frozen (hashable) dataclass with ``init(field, t0, y0, args, dt) -> state``
 and ``step(field, t, y, args, dt, state) -> (y_next, state)``, where ``field(t, y, args)``
 is the right-hand side on any pytree ``y``; ``state`` carries whatever the method keeps
-between steps (``None`` for RK4). Adding a method is adding a class here.
+between steps (``None`` for RK4). Adding a method is adding a class here. A solver may also
+offer a cheaper program to try first at top level (``first_try``, ``failed``).
 """
 
 import dataclasses
@@ -22,6 +23,18 @@ class AbstractSolver:
         """Raise if this solver cannot propagate ``state0`` (a concrete or traced state)."""
 
     def init(self, field, t0, y0, args, dt):
+        return None
+
+    def first_try(self, state0, inertia, dt):
+        """A solver to try first on these concrete, validated inputs (``inertia`` an ``Inertia``
+        or ``InertiaTensor`` broadcasting with ``state0``), or ``None`` (the default). Its program
+        must compile faster, and its ``failed(state)`` must flag a run whose result it did not
+        compute right: that run is then repeated with this solver."""
+        return None
+
+    def failed(self, state):
+        """Whether a run that ended in the solver state ``state`` must be repeated (a boolean
+        scalar), or ``None`` (the default: never)."""
         return None
 
     def step(self, field, t, y, args, dt, state):

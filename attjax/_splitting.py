@@ -27,6 +27,13 @@ Schemes (``A`` the kick, ``B`` the free flow; each symmetric):
 Torque-free and rotor-free, every scheme is one exact free flow per step: it equals
 ``attjax.exact`` to rounding at any step size.
 
+A first call at top level runs a smaller program first (``Splitting.first_try``): the
+addition-theorem series alone, without ``attjax.exact``'s map, where every body's first step is
+within half of the series' reach. A step beyond it after all is flagged, and the run repeated
+with the full program (tested). Measured: the first torqued Blanes-Moan ``propagate`` of one
+body takes 3.2 s instead of 8.4 s, at equal speed (2,000 bodies x 200 steps in 402-414 ms
+either way).
+
 ``free_flow="rotations"`` replaces the exact free flow by its splitting into rotations about
 the principal axes (McLachlan 1993; Touma and Wisdom 1994), ``R_a(h/2) R_b(h/2) R_c(h)
 R_b(h/2) R_a(h/2)``: each exact, together a Poisson map of order 2, which keeps ``|G|`` and
@@ -41,13 +48,14 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
+from ._compile import jit
 from ._exact import free_flow
-from ._free_step import free_step, phase, renormalised
+from ._free_step import DOUBLINGS, free_step, phase, renormalised
 from ._pytree import unchecked
 from ._quaternion import QuaternionState
 from ._rotations import components, matrix_to_quaternion, multiply_components, quaternion_to_matrix
 from ._solvers import AbstractSolver, rk4_step
-from ._tensor import principal_axes
+from ._tensor import principal_axes, to_principal
 from .elliptic import reduce_half_turns, sincos_reduced
 
 
@@ -146,42 +154,87 @@ class Splitting(AbstractSolver):
         return components(jnp.take_along_axis(moments, order, -1)), to_principal, to_body
 
     def step(self, field, t, y, args, dt, state):
+        omega, q, _ = self._step(field, t, y, dt, state, FREE_FLOWS[self.free_flow])
+        return unchecked(QuaternionState, omega=omega, q=q), state
+
+    def _step(self, field, t, y, dt, frame, flow):
+        """``(omega, q, fits)`` after one step, ``fits`` whether each free flow's phase was within
+        the series' reach (``attjax._free_step``)."""
         terms = field.terms
-        flow = FREE_FLOWS[self.free_flow]
         if terms.free and self.free_flow == "exact":  # the kicks are the identity: one exact flow
-            omega, q = _free(y.omega, y.q, state, dt, flow)
-            return unchecked(QuaternionState, omega=omega, q=q), state
+            return _free(y.omega, y.q, frame, dt, flow)
         _, kicks, frees = SCHEMES[self.scheme]
         kicks, frees = (jnp.asarray(c, dt.dtype) * dt for c in (kicks, frees))
         kick = (lambda t, omega, q, s: omega) if terms.free else functools.partial(_kick, terms)
 
         def stage(i, carry):  # free(b_i) kick(a_i+1): one copy of the free flow in the program
-            t, omega, q = carry
-            omega, q = _free(omega, q, state, frees[i], flow)
+            t, omega, q, fits = carry
+            omega, q, fitted = _free(omega, q, frame, frees[i], flow)
             t = t + frees[i]
-            return t, kick(t, omega, q, kicks[i + 1]), q
+            return t, kick(t, omega, q, kicks[i + 1]), q, fits & fitted
 
-        carry = (t, kick(t, y.omega, y.q, kicks[0]), y.q)
-        _, omega, q = jax.lax.fori_loop(0, len(frees), stage, carry) if len(frees) > 1 else stage(0, carry)
-        return unchecked(QuaternionState, omega=omega, q=q), state
+        carry = (t, kick(t, y.omega, y.q, kicks[0]), y.q, jnp.array(True))
+        _, omega, q, fits = (
+            jax.lax.fori_loop(0, len(frees), stage, carry) if len(frees) > 1 else stage(0, carry)
+        )
+        return omega, q, fits
+
+    def first_try(self, state0, inertia, dt):
+        """This splitting without ``attjax.exact``'s map for steps beyond the series' reach (a
+        program that compiles in 0.4x the time) where every body's first step needs at most
+        half the reach (a margin for the rates that torques add), else ``None``. ``run`` then
+        takes the full program only if a step went beyond the reach after all."""
+        if self.free_flow != "exact" or not float(_doublings_needed(state0.omega, inertia, dt)) < DOUBLINGS:
+            return None
+        return WithinReach(self.scheme, self.free_flow)
+
+
+@dataclasses.dataclass(frozen=True)
+class WithinReach(Splitting):
+    """``Splitting`` whose free flow is the addition-theorem series alone: a step beyond its
+    reach is not computed right, but flagged in the solver's state (see ``failed``)."""
+
+    def init(self, field, t0, y0, args, dt):
+        return super().init(field, t0, y0, args, dt), jnp.array(False)
+
+    def step(self, field, t, y, args, dt, state):
+        frame, beyond = state
+        omega, q, fits = self._step(field, t, y, dt, frame, _series_flow)
+        return unchecked(QuaternionState, omega=omega, q=q), (frame, beyond | ~fits)
+
+    def failed(self, state):
+        return state[1]
+
+
+@jit
+def _doublings_needed(omega, inertia, dt):
+    """The doublings of the free step over ``dt`` that the batch ``omega`` (body frame) needs."""
+    principal, frame = principal_axes(inertia)
+    omega, _ = to_principal(frame, omega, None)
+    omega, moments = jnp.broadcast_arrays(omega, principal.moments)
+    order = jnp.argsort(moments, axis=-1)  # the labels of the sorted moments (signs do not matter)
+    omega, moments = (components(jnp.take_along_axis(x, order, -1).reshape(-1, 3)) for x in (omega, moments))
+    return phase(omega, moments, dt)[0][-1]
 
 
 def _free(omega, q, frame, h, flow):
     """The free flow over ``h`` on component rows (body frame in and out), ``flow`` computing it
-    in the sorted principal frame: ``_elliptic_flow`` or ``_rotation_flow``."""
+    in the sorted principal frame (``_elliptic_flow``, ``_series_flow`` or ``_rotation_flow``);
+    returns ``(omega, q, fits)``."""
     moments, to_principal, to_body = frame
     omega_p, q_p = _rotate(to_principal, omega, q)
-    omega_h, q_h = flow(omega_p, q_p, moments, h)
+    omega_h, q_h, fits = flow(omega_p, q_p, moments, h)
     # back in the body frame, the rates by their change: the round trip's rounding (the same
     # rotation at every step) then scales only the change, which is periodic, and so cannot
     # drift; |q| = 1 is restored after the rotation back
     change, q = _rotate(to_body, tuple(b - a for a, b in zip(omega_p, omega_h, strict=True)), q_h)
-    return tuple(w + d for w, d in zip(omega, change, strict=True)), renormalised(q)
+    return tuple(w + d for w, d in zip(omega, change, strict=True)), renormalised(q), fits
 
 
 def _elliptic_flow(omega, q, moments, h):
     """The exact free flow: the free step of ``attjax._free_step`` where it reaches, else
-    ``attjax.exact``'s map."""
+    ``attjax.exact``'s map (which makes most of the program: measured, the torqued Blanes-Moan
+    loop compiles in 5.9 s with it and 2.3 s without)."""
 
     def exact_map(omega, q):
         stack = lambda x: jnp.stack(x, -1)  # noqa: E731
@@ -190,7 +243,13 @@ def _elliptic_flow(omega, q, moments, h):
 
     coefficients, fits = phase(omega, moments, h)
     flow = lambda w, q: free_step(w, q, moments, h, coefficients)  # noqa: E731
-    return jax.lax.cond(fits, flow, exact_map, omega, q)
+    return *jax.lax.cond(fits, flow, exact_map, omega, q), jnp.array(True)
+
+
+def _series_flow(omega, q, moments, h):
+    """The free step alone, and whether it reached (``WithinReach``)."""
+    coefficients, fits = phase(omega, moments, h)
+    return *free_step(omega, q, moments, h, coefficients), fits
 
 
 # The palindrome R_a(h/2) R_b(h/2) R_c(h) R_b(h/2) R_a(h/2) of the rotation splitting, in the
@@ -208,7 +267,7 @@ def _rotation_flow(omega, q, moments, h):
     a, b, c = ROTATION_ORDER
     for axis, s in ((a, h / 2), (b, h / 2), (c, h), (b, h / 2), (a, h / 2)):
         omega, q = _axis_rotation(omega, q, moments, axis, s)
-    return omega, q
+    return omega, q, jnp.array(True)
 
 
 def _axis_rotation(omega, q, moments, i, s):

@@ -2,8 +2,8 @@
 exactness torque-free, bounded Jacobi integral over long horizons, gyrostats and
 rate-dependent torques, batches, gradients, float32 and bad input.
 
-Each run of the exact flow is a large program (about 8 s to compile here), so the order
-runs share one: ``n_steps = 4N`` saving every ``N`` steps, run at ``h``, ``h/2`` and ``h/4``,
+Each run of the exact flow is a large program (2-6 s to compile here), so the order runs
+share one: ``n_steps = 4N`` saving every ``N`` steps, run at ``h``, ``h/2`` and ``h/4``,
 reaches ``T = N h`` at its first, second and fourth sample.
 """
 
@@ -213,3 +213,47 @@ def test_bad_input_is_refused():
     with pytest.raises(TypeError, match="QuaternionState, got EulerState"):
         aj.propagate(euler, TENSOR, dt=1.0, n_steps=2, solver=aj.Splitting())
     assert (aj.Splitting().order, aj.Splitting("yoshida").order, aj.Splitting("strang").order) == (4, 4, 2)
+
+
+def test_first_try_without_the_exact_map(monkeypatch):
+    """At top level the splitting runs first without ``exact``'s map (``WithinReach``), where the
+    first step is within half the series' reach; a run that goes beyond it after all (here a
+    torque spins the body up over tenfold) is flagged and repeated with the full program, whose
+    result it then returns bit for bit. A run that stays within reach equals the full
+    program's to rounding (the same arithmetic, compiled in another program: measured, equal
+    rates and quaternions 1 ulp apart; the bound is 4 ulp)."""
+    from attjax import _integrate, _splitting
+
+    attempts = []
+    loop = _integrate.LOOP
+
+    def spy(*args, solver, **kwargs):
+        out, failed = loop(*args, solver=solver, **kwargs)
+        attempts.append((type(solver).__name__, None if failed is None else bool(failed)))
+        return out, failed
+
+    monkeypatch.setattr(_integrate, "LOOP", spy)
+    axis = TENSOR.matrix @ np.array([0.3, 0.5, 0.8])  # spins up about all three axes
+
+    def run():
+        runs = {}
+        for name, size in (("weak", 1e-9), ("strong", 1e-4)):
+            torque = aj.ConstantTorque(body=size * axis / np.linalg.norm(axis))
+            runs[name] = aj.propagate(
+                TUMBLE, TENSOR, dt=100.0, n_steps=6, save_every=3, torque=torque, solver=STRANG
+            )[1]
+        return runs
+
+    tried = run()
+    assert attempts == [("WithinReach", False), ("WithinReach", True), ("Splitting", None)]
+    assert np.linalg.norm(tried["strong"].omega[-1]) > 10 * np.linalg.norm(TUMBLE.omega)
+    attempts.clear()
+    monkeypatch.setattr(_splitting.Splitting, "first_try", lambda self, *args: None)
+    full = run()
+    assert attempts == [("Splitting", None), ("Splitting", None)]
+    np.testing.assert_array_equal(tried["strong"].omega, full["strong"].omega)
+    np.testing.assert_array_equal(tried["strong"].q, full["strong"].q)
+    eps = np.finfo(float).eps
+    rate = np.abs(full["weak"].omega).max()
+    np.testing.assert_allclose(tried["weak"].omega, full["weak"].omega, rtol=0, atol=4 * eps * rate)
+    np.testing.assert_allclose(tried["weak"].q, full["weak"].q, rtol=0, atol=4 * eps)
