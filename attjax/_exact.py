@@ -61,7 +61,7 @@ from ._rotations import (
     quaternion_to_matrix,
     zxz_to_matrix,
 )
-from ._state import broadcast_fields, insert_time_axes, unchecked
+from ._state import insert_time_axes, unchecked
 from ._tensor import InertiaTensor, principal_axes, to_body, to_principal
 from ._typing import Times
 from .elliptic import M1_MIN, ellipf, ellipk, ellippi_minus
@@ -132,12 +132,18 @@ def exact(state0, inertia, t: Times):
         return unchecked(QuaternionState, omega=omega, q=jnp.where(q[..., 3:] < 0, -q, q))
     batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
     dtype = jnp.result_type(state0.omega, state0.q, inertia.Ix, inertia.Iy, inertia.Iz, float)
-    t = jnp.asarray(t, dtype)
-    omega0, q0 = (x.reshape(-1, x.shape[-1]) for x in broadcast_fields(state0, batch, dtype))
-    moments = jnp.broadcast_to(inertia.moments.astype(dtype), (*batch, 3)).reshape(-1, 3)
-    omega, q = _padded(_exact, (omega0, q0, moments), t.ravel())
-    shape = (*batch, *t.shape)
-    return unchecked(QuaternionState, omega=omega.reshape(*shape, 3), q=q.reshape(*shape, 4))
+    shape = (*batch, *np.shape(t))
+    # concrete inputs are laid out in numpy: each eager jax operation would compile a program
+    xp = np if at_top_level((state0, inertia, t)) else jnp
+    omega0, q0 = (
+        xp.broadcast_to(xp.asarray(getattr(state0, name), dtype), (*batch, size)).reshape(-1, size)
+        for name, size in (("omega", 3), ("q", 4))
+    )
+    moments = xp.broadcast_arrays(*(xp.asarray(x, dtype) for x in (inertia.Ix, inertia.Iy, inertia.Iz)))
+    moments = xp.broadcast_to(xp.stack(moments, -1), (*batch, 3)).reshape(-1, 3)
+    omega, q = _padded((omega0, q0, moments), xp.asarray(t, dtype).ravel())
+    reshape = lambda x, size: jnp.asarray(x.reshape(*shape, size))  # noqa: E731
+    return unchecked(QuaternionState, omega=reshape(omega, 3), q=reshape(q, 4))
 
 
 MIN_STATES = 4096  # an eager evaluation is padded to at least this many states (under 1 ms)
@@ -149,31 +155,69 @@ MIN_STATES = 4096  # an eager evaluation is padded to at least this many states 
 MAX_PADDED_STATES = 65_536
 
 
-def _padded(evaluate, bodies, t):
-    """``evaluate(*bodies, t)`` for bodies ``(B, ...)`` and times ``(T,)``, padded to buckets at
+def _padded(bodies, t):
+    """``_exact(*bodies, t)`` for bodies ``(B, ...)`` and times ``(T,)``, padded to buckets at
     top level, up to ``MAX_PADDED_STATES`` (``bucket(B)`` bodies, ``bucket(T)`` times and at least
     ``MIN_STATES`` states: the last body and time repeated), so that other counts within the
-    buckets run the same compiled program. Each state is computed alone, so the padding changes
+    buckets run the same compiled programs. Each state is computed alone, so the padding changes
     no value but for XLA compiling each shape on its own (tested: within 2 ulp; measured bit for
     bit at 100 and 200 times)."""
     n_bodies, n_times = len(bodies[0]), len(t)
     if n_bodies * n_times == 0:  # no state to evaluate (the evaluation itself needs one)
-        return tuple(jnp.zeros((n_bodies, n_times, size), t.dtype) for size in (3, 4))
+        return tuple(np.zeros((n_bodies, n_times, size), t.dtype) for size in (3, 4))
     if not at_top_level((bodies, t)):
-        return evaluate(*bodies, t)
+        return _exact(*bodies, t)
     if n_bodies * n_times > MAX_PADDED_STATES:  # XLA's default emitters: 7% faster at B4's size
-        return evaluate.plain(*bodies, t)
+        return _exact_at_top_level(*bodies, t, default_options=True)
     padded_bodies = bucket(n_bodies)
     padded_times = bucket(max(n_times, -(-MIN_STATES // padded_bodies)))
     if (padded_bodies, padded_times) == (n_bodies, n_times):
-        return evaluate(*bodies, t)
+        return _exact_at_top_level(*bodies, t)
     bodies = [np.pad(np.asarray(x), ((0, padded_bodies - n_bodies), (0, 0)), mode="edge") for x in bodies]
     t = np.pad(np.asarray(t), (0, padded_times - n_times), mode="edge")
-    return tuple(jax.lax.slice(x, (0, 0, 0), (n_bodies, n_times, x.shape[-1])) for x in evaluate(*bodies, t))
+    # cut in numpy (at most MAX_PADDED_STATES states: a few MB), where jax would compile a slice
+    return tuple(np.asarray(x)[:n_bodies, :n_times] for x in _exact_at_top_level(*bodies, t))
+
+
+def _exact_at_top_level(omega0, q0, moments, t, default_options=False):
+    """``_exact`` as two programs: the per-body constants, then the states at ``t`` from them by
+    the elementary forms alone where every body allows them (the usual case), else with both
+    forms under ``lax.cond``. Measured: the first call of one body at 100 times takes 1.7 s
+    instead of 2.9 s, as the Carlson forms are not compiled, and 500 bodies x 100 times run at
+    1.1-1.4x the rate. With ``default_options`` (XLA's fusion emitters, for large evaluations) the
+    conditional is kept: those emitters ran the elementary forms alone at 0.53x its rate
+    (10,000 bodies x 1,000 times: 6.4e6 against 1.2e7 states/s)."""
+    constants, evaluate = _constants, _evaluate_times
+    if default_options:
+        constants, evaluate = _constants.plain, _evaluate_times.plain
+    body = constants(omega0, q0, moments)
+    # XLA's default emitters fuse the elementary forms alone badly: 0.53x the rate at B4's size
+    elementary = not default_options and np.all(np.asarray(body["fast"]))
+    return evaluate(body, t, forms="theta" if elementary else "any")
+
+
+def clear_caches():
+    """Drop the compiled programs of ``exact`` (for tests that patch its constants)."""
+    _constants.clear_cache()
+    _evaluate_times.clear_cache()
+
+
+def _exact(omega0, q0, moments, t):
+    """The states ``(B, T, 3)`` and ``(B, T, 4)`` of bodies ``(B, ...)`` at times ``(T,)``."""
+    return _evaluate_times(_constants(omega0, q0, moments), t, forms="any")
+
+
+@functools.partial(jit, static_argnames="forms")
+def _evaluate_times(body, t, forms):
+    """The states at times ``t`` from the per-body constants, by the elementary forms
+    (``forms="theta"``, where every body allows them) or by either, per chunk (``"any"``)."""
+    evaluate = _evaluate_any if forms == "any" else functools.partial(_evaluate, forms=theta_forms)
+    return _in_chunks(evaluate, jax.tree.map(lambda x: x[:, None], body), t)
 
 
 @jit
-def _exact(omega0, q0, moments, t):
+def _constants(omega0, q0, moments):
+    """Everything in the solution that does not depend on time, per body."""
     m0 = moments * omega0
     P, J, ms = _relabel(moments, m0)
     J1, J2, J3 = J[..., 0], J[..., 1], J[..., 2]
@@ -238,7 +282,7 @@ def _exact(omega0, q0, moments, t):
         omega0=components(omega0),
     )
     body["fast"] = uniform | (kp2 >= M1_MIN)
-    return _in_chunks(_evaluate_any, jax.tree.map(lambda x: x[:, None], body), t)
+    return body
 
 
 def free_flow(omega, q, moments, h):

@@ -332,18 +332,19 @@ def _theta_pi_coefficients(n, m, m1, K, Kp):
     # b' = K' - b with sc(b | m1) = sqrt(n / m): F(atan(1 / sqrt n) | m1), and rho = q e^(2y)
     b_prime = carlson_rf(n / (1 + n), (n + m) / (1 + n), 1.0) / jnp.sqrt(1 + n)
     log_rho = -jnp.pi * b_prime / K
-    alpha, beta = [], []
-    i = jnp.arange(THETA_TERMS + 1, dtype=jnp.result_type(K))
-    for j in range(THETA_TERMS):
-        # C_j = sum_{k > j} (-1)^(k-1) q^(k(k-1)) = (-1)^j q^(j(j+1)) S_j
-        S = jnp.sum((-1.0) ** i * jnp.exp(log_q[..., None] * (i * (2 * j + 1 + i))), -1)
-        if j == 0:
-            alpha.append(S)
-            continue
-        up = jnp.exp(j * (j + 1) * log_q - j * log_rho)  # q^(j(j+1)) rho^(-j)
-        down = jnp.exp(j * (j + 1) * log_q + j * log_rho)
-        alpha.append((-1) ** j * S * (up + down))
-        beta.append((-1) ** j * S * (up - down))
+    # the terms j = 0 .. THETA_TERMS - 1 side by side (one array each: a few equations, not
+    # a few per term)
+    dtype = jnp.result_type(K)
+    j = jnp.arange(THETA_TERMS, dtype=dtype)[:, None]
+    i = jnp.arange(THETA_TERMS + 1, dtype=dtype)
+    # C_j = sum_{k > j} (-1)^(k-1) q^(k(k-1)) = (-1)^j q^(j(j+1)) S_j
+    S = jnp.sum((-1.0) ** i * jnp.exp(log_q[..., None, None] * (i * (2 * j + 1 + i))), -1)
+    j = j[:, 0]
+    signed = (1 - 2 * (j % 2)) * S
+    q_part, rho_part = j * (j + 1) * log_q[..., None], j * log_rho[..., None]
+    up, down = jnp.exp(q_part - rho_part), jnp.exp(q_part + rho_part)  # q^(j(j+1)) rho^(-+j)
+    terms = lambda x: list(jnp.moveaxis(x[..., 1:], -1, 0))  # noqa: E731
+    alpha, beta = [S[..., 0], *terms(signed * (up + down))], terms(signed * (up - down))
     return dict(
         scale=jnp.sqrt(n / ((m + n) * (1 + n))),
         rho=jnp.exp(log_rho),
@@ -351,6 +352,9 @@ def _theta_pi_coefficients(n, m, m1, K, Kp):
         alpha=alpha,
         beta=beta,
     )
+
+
+K_HALF = 1.8540746773013719  # K(1/2) = Gamma(1/4)^2 / (4 sqrt(pi)), the placeholders' value
 
 
 def pi_coefficients(n, m, m1, K=None):
@@ -368,8 +372,8 @@ def pi_coefficients(n, m, m1, K=None):
         jnp.where(ok, n, 1.0),
         jnp.where(ok, m, half),
         jnp.where(ok, m1, half),
-        jnp.where(ok, K, ellipk(half, half)),
-        jnp.where(ok, ellipk(m1, m), ellipk(half, half)),
+        jnp.where(ok, K, K_HALF),
+        jnp.where(ok, ellipk(m1, m), K_HALF),
     )
     c["scale"] = jnp.where(ok, c["scale"], 0.0)
     return c

@@ -254,7 +254,7 @@ def test_derivative_rule_equals_automatic_differentiation(rng, exact_module, mon
     out, tangent = jax.jvp(states, args, directions)
     cotangents = jax.vjp(states, *args)[1](cotangent)
     monkeypatch.setattr(exact_module, "_evaluate_any", exact_module._evaluate_any.fun)
-    exact_module._exact.clear_cache()
+    exact_module.clear_caches()
     traced = jax.jvp(states, args, directions)[1]
     # both exact to rounding; derivatives grow like t (phases of 5e2 rad at 2e4 s)
     np.testing.assert_allclose(tangent, traced, rtol=0, atol=1e-11 * np.abs(traced).max())
@@ -286,14 +286,14 @@ def test_derivative_rule_equals_automatic_differentiation(rng, exact_module, mon
 @pytest.fixture
 def exact_module(monkeypatch):
     """The module behind ``exact``, with its compiled code dropped before and after a test
-    that patches its constants (they are read when ``_exact`` is traced)."""
+    that patches its constants (they are read when its programs are traced)."""
     import importlib
 
     module = importlib.import_module("attjax._exact")
-    module._exact.clear_cache()
+    module.clear_caches()
     yield module
     monkeypatch.undo()
-    module._exact.clear_cache()
+    module.clear_caches()
 
 
 def test_elementary_forms_agree_with_carlsons(rng, exact_module, monkeypatch):
@@ -302,7 +302,7 @@ def test_elementary_forms_agree_with_carlsons(rng, exact_module, monkeypatch):
     t = np.linspace(0, 2e4, 41)
     fast = aj.exact(state, inertia, t)
     monkeypatch.setattr(exact_module, "M1_MIN", 2.0)  # no body qualifies: Carlson's everywhere
-    exact_module._exact.clear_cache()
+    exact_module.clear_caches()
     carlson = aj.exact(state, inertia, t)
     # both are exact to rounding; phases up to 5e2 rad at 2e4 s give ~1e-13
     np.testing.assert_allclose(fast.omega, carlson.omega, rtol=0, atol=1e-13 * np.abs(RATES).max())
@@ -390,8 +390,8 @@ def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing_bu
     for n_times in (100, 200, 5):
         t = np.linspace(0, 3e3, n_times)
         padded = aj.exact(state, inertia, t)
-        programs.append(exact_module._exact._cache_size())
-        plain = exact_module._exact(omega0, q0, moments, t)  # this shape exactly
+        programs.append(exact_module._evaluate_times._cache_size())
+        plain = exact_module._exact_at_top_level(omega0, q0, moments, t)  # this shape exactly
         np.testing.assert_allclose(padded.omega, plain[0], rtol=2 * EPS64, atol=0)
         np.testing.assert_allclose(padded.q, plain[1], rtol=0, atol=2 * EPS64)
     # each later padded call compiled nothing: the count grew by the unpadded program before it
