@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_increasing, concrete
-from ._compile import LoopCompiler, at_top_level, carry_layout
+from ._compile import LoopCompiler, at_top_level, bucket, carry_layout
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
@@ -272,6 +272,9 @@ def propagate(
             raise ValueError("with times, dt (the largest step) must be concrete: it lays out the steps")
         t = check_times(times)
         every, starts, ends, index = time_blocks(t, float(dt_value))
+        if at_top_level((state0, dynamics)):  # a bucket of blocks, so that other counts share the program:
+            extra = bucket(len(starts)) - len(starts)  # empty ones at the end, after every sample
+            starts, ends = (np.append(x, np.full(extra, t[-1])) for x in (starts, ends))
         grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
         ys, flags = on_grid(state0, dynamics, grid, every, index, batch, solver, bool(checkpoint))
         t, n_saved = jnp.asarray(t, dtype), len(t)

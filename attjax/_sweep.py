@@ -15,6 +15,7 @@ import numpy as np
 
 from ._checkpoint import Checkpoint, atomic_savez, fingerprint
 from ._checks import broadcast_batch, check_finite, first_bad, where_text
+from ._compile import bucket
 from ._inertia import Inertia
 from ._integrate import LOOP, check_step, float_dtype, positive_int, propagate, run
 from ._observers import SUMMARY_FIELDS, SweepSummaries, finish_on_host
@@ -203,7 +204,10 @@ def sweep(
     # Every device gets at least two bodies: XLA compiles one-element arrays as scalars, whose
     # rounding differs (measured 1e-15 in momentum_drift), so a one-body sweep would not
     # reproduce the same body in a batch bit for bit.
-    padded = max(2, -(-min(chunk_size, n_bodies) // len(devices))) * len(devices)
+    # A sweep of one chunk is padded to a bucket of bodies per device (under 25% more), so that
+    # sweeps of other sizes in the bucket run the same compiled program.
+    per_device = max(2, -(-min(chunk_size, n_bodies) // len(devices)))
+    padded = (bucket(per_device) if n_bodies <= chunk_size else per_device) * len(devices)
     n_chunks = -(-n_bodies // chunk_size)
     run_chunk = _chunk_runner(spec, devices, padded)
     out = {}

@@ -236,6 +236,21 @@ def test_times_on_a_uniform_grid_equal_the_uniform_run(torqued):
     np.testing.assert_array_equal(given.q, uniform.q)
 
 
+def test_counts_of_times_within_a_bucket_share_one_program_and_padding_changes_nothing():
+    """At top level the blocks of given times are padded to a bucket with empty blocks after the
+    last sample: 18 and 20 samples (17 and 19 blocks, both padded to 20) run one compiled
+    program, and give the uniform run's numbers bit for bit."""
+    state, inertia = as_state(np.stack([OMEGA0, -OMEGA0]), Q0), aj.Inertia(1.0, 0.95, 0.26)
+    _, uniform = aj.propagate(state, inertia, dt=1.0, n_steps=114, save_every=6)
+    before = attjax._integrate.LOOP._tuned._cache_size()
+    runs = [aj.propagate(state, inertia, dt=1.0, times=np.arange(n) * 6.0)[1] for n in (18, 20)]
+    assert attjax._integrate.LOOP._tuned._cache_size() == before + 1
+    for run in runs:
+        n = run.q.shape[1]
+        np.testing.assert_array_equal(run.omega, uniform.omega[:, :n])
+        np.testing.assert_array_equal(run.q, uniform.q[:, :n])
+
+
 def test_uneven_times_converge_at_order_four_to_dop853_with_torque_tensor_and_rotor():
     """A tensor gyrostat under gravity gradient sampled with gaps: the sample times enter the
     torque, so a time misplaced by any step would stall the convergence."""

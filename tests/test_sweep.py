@@ -201,6 +201,20 @@ def test_chunks_change_nothing_and_their_size_follows_memory():
         aj.chunk_size_for_memory(10**6, np.float64, 10, devices, memory=(10 * 2**20, None))
 
 
+def test_sweeps_of_counts_within_a_bucket_share_one_program():
+    """A sweep of one chunk is padded to a bucket of bodies: 9 and 10 bodies (both 10)
+    run one compiled program, and each body's summaries are the same bit for bit."""
+    from attjax._integrate import LOOP
+
+    iy = np.linspace(0.8, 0.99, 10)
+    kwargs = dict(dt=1.0, n_steps=300)
+    before = LOOP._tuned._cache_size()
+    nine, ten = (aj.sweep(iy[:n], IZ, OMEGA0[0], **kwargs) for n in (9, 10))
+    assert LOOP._tuned._cache_size() == before + 1
+    for name in aj.SUMMARY_FIELDS:
+        assert np.array_equal(nine.summaries[name], ten.summaries[name][:9], equal_nan=True), name
+
+
 SHARDED = textwrap.dedent(
     """
     import sys, jax
