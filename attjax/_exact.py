@@ -61,7 +61,7 @@ from ._rotations import (
     quaternion_to_matrix,
     zxz_to_matrix,
 )
-from ._state import unchecked
+from ._state import insert_time_axes, unchecked
 from ._tensor import InertiaTensor, principal_axes, to_body, to_principal
 from ._typing import Times
 from .elliptic import M1_MIN, ellipf, ellipk, ellippi_minus
@@ -125,10 +125,11 @@ def exact(state0, inertia, t: Times):
         check_finite("exact's t", times[0])
     if isinstance(inertia, InertiaTensor):
         principal, frame = principal_axes(inertia)
-        omega0, q0 = _to_principal(frame, jnp.asarray(state0.omega), jnp.asarray(state0.q))
+        omega0, q0 = to_principal(frame, jnp.asarray(state0.omega), jnp.asarray(state0.q))
         out = exact(unchecked(QuaternionState, omega=omega0, q=q0), principal, t)
-        omega, q = _from_principal(frame, out.omega, out.q, time_ndim=np.ndim(t))
-        return unchecked(QuaternionState, omega=omega, q=q)
+        frame = insert_time_axes(frame, jnp.asarray(t), event_ndim=1)
+        omega, q = to_body(frame, out.omega, out.q)
+        return unchecked(QuaternionState, omega=omega, q=jnp.where(q[..., 3:] < 0, -q, q))
     batch = broadcast_batch({"state0": state0.batch_shape, "inertia": inertia.batch_shape})
     dtype = jnp.result_type(state0.omega, state0.q, inertia.Ix, inertia.Iy, inertia.Iz, float)
     shape = (*batch, *np.shape(t))
@@ -193,17 +194,6 @@ def _exact_at_top_level(omega0, q0, moments, t, default_options=False):
     # XLA's default emitters fuse the elementary forms alone badly: 0.53x the rate at B4's size
     elementary = not default_options and np.all(np.asarray(body["fast"]))
     return evaluate(body, t, forms="theta" if elementary else "any")
-
-
-_to_principal = jit(to_principal)
-
-
-@functools.partial(jit, static_argnames="time_ndim")
-def _from_principal(frame, omega, q, time_ndim):
-    """The principal frame's states back in the body frame, the quaternion canonical (``q4 >= 0``)."""
-    frame = frame.reshape(frame.shape[:-1] + (1,) * time_ndim + frame.shape[-1:])
-    omega, q = to_body(frame, omega, q)
-    return omega, jnp.where(q[..., 3:] < 0, -q, q)
 
 
 def clear_caches():

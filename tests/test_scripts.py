@@ -307,22 +307,3 @@ def test_fit_inertia_script_names_the_bad_line_or_column(
         fit_script.main([str(data)])
     assert exit_info.value.code == 2 and message in capsys.readouterr().err
 
-
-def test_the_figure_of_a_torque_free_tensor_fit_is_its_exact_solution(spin_history):
-    """The command draws a torque-free tensor fit from ``exact`` (in the tensor's principal
-    frame), which equals a fine RK4 run of the same model to RK4's error."""
-    import jax.numpy as jnp
-
-    import attjax as aj
-    from attjax._cli import fit as command
-
-    t, omega, _ = spin_history
-    fit = aj.fit_inertia(t, omega, tensor=True)
-    rates, q = command.model_measurements(t, fit, None)
-    state0 = aj.QuaternionState(jnp.asarray(fit.omega0), jnp.array([0.0, 0.0, 0.0, 1.0]))
-    _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=0.25, times=t)
-    # RK4's error at 0.25 s steps over 600 s: measured 1.6e-14 rad/s in the rates (of 0.027) and
-    # 1.6e-11 in the attitude matrix
-    np.testing.assert_allclose(rates, np.asarray(traj.omega) + fit.gyro_bias, rtol=0, atol=1.5e-13)
-    A = aj.attitude_matrix(aj.QuaternionState(jnp.asarray(rates), jnp.asarray(q)))
-    np.testing.assert_allclose(A, aj.attitude_matrix(traj), rtol=0, atol=1.5e-10)

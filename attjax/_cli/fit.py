@@ -211,13 +211,9 @@ def model_measurements(t, fit, h, tau=None, torque_model=None):
     """The fitted model's measured rates ``(n, 3)`` and attitudes ``(n, 4)`` at ``t`` (with the
     ``torque_model`` it was fitted with)."""
     state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
-    torque_free = h is None and tau is None and torque_model is None and fit.disturbance_torque is None
-    if fit.tensor is None or torque_free:  # the exact solution (of the tensor, in its principal frame)
-        inertia = fit.inertia if fit.tensor is None else aj.InertiaTensor(fit.tensor)
-        traj = aj.exact(state0, inertia, t - t[0])
-        if fit.tensor is None:
-            return np.asarray(traj.omega), np.asarray(traj.q)
-        return _as_measured(fit, traj)
+    if fit.tensor is None:
+        traj = aj.exact(state0, fit.inertia, t - t[0])
+        return np.asarray(traj.omega), np.asarray(traj.q)
     from attjax._spline import CubicSpline
 
     rotor = None if h is None else CubicSpline(t, h)
@@ -227,11 +223,6 @@ def model_measurements(t, fit, h, tau=None, torque_model=None):
     step = np.diff(t).min() / 4
     _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor,
                            torque=torque or None)  # fmt: skip
-    return _as_measured(fit, traj)
-
-
-def _as_measured(fit, traj):
-    """The rates the gyro reads of ``traj`` (with the fitted bias and scale factors), and its attitudes."""
     bias = 0.0 if fit.gyro_bias is None else fit.gyro_bias
     scale = 0.0 if fit.gyro_scale_factors is None else fit.gyro_scale_factors
     return (1 + scale) * np.asarray(traj.omega) + bias, np.asarray(traj.q)
