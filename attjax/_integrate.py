@@ -100,7 +100,9 @@ def integrate(
 
     def grid_block(carry, interval):
         (state, observed), (start, end) = carry, interval
-        state = steps(start, (end - start) / every, 0, every, state, unroll)
+        # an empty block (padding a grid to its bucket, after the last sample) takes no steps
+        take = lambda s: steps(start, (end - start) / every, 0, every, s, unroll)  # noqa: E731
+        state = jax.lax.cond(end > start, take, lambda s: s, state)
         observed, out = observer.update(observed, end, end - start, unpack(state[0]), state[2], field)
         return (state, observed), out
 
