@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_increasing, concrete
-from ._compile import LoopCompiler, at_top_level, bucket, carry_layout
+from ._compile import LoopCompiler, at_top_level, bucket, carry_layout, jit
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
@@ -38,7 +38,19 @@ class Field:
 
 
 def integrate(
-    field, solver, observer, y0, t0, dt, *, n_steps, monitor=None, unroll=1, checkpoint=False, grid=None
+    field,
+    solver,
+    observer,
+    y0,
+    t0,
+    dt,
+    *,
+    n_steps,
+    monitor=None,
+    unroll=1,
+    checkpoint=False,
+    grid=None,
+    live=None,
 ):
     """Advance ``y0`` by ``n_steps`` steps of ``solver``, sampling every ``observer.every``.
 
@@ -47,6 +59,9 @@ def integrate(
     ``t0 + k h``, ``h = every dt``.
 
     Returns ``(observer.finish(...), solver.failed(final solver state))``.
+
+    ``live``, if given (a traced count), takes the steps of the first ``live`` blocks only: the
+    others (padding the blocks to a bucket, after the last sample) take steps of zero length.
 
     ``grid``, if given, is a pair ``(starts, ends)`` of ``(n_blocks,)`` times in place of the
     uniform blocks (``t0``, ``dt`` and ``n_steps`` are then unused): block ``k`` takes
@@ -94,15 +109,16 @@ def integrate(
 
     def block(carry, k):
         state, observed = carry
-        state = steps(t0, dt, k * every, every, state, unroll)
+        # a block past the live ones takes steps of zero length: it leaves the state as it is,
+        # and the live blocks' arithmetic is the same as without them
+        step = dt if live is None else jnp.where(k < live, dt, jnp.zeros_like(dt))
+        state = steps(t0, step, k * every, every, state, unroll)
         observed, out = observer.update(observed, t0 + (k + 1) * h, h, unpack(state[0]), state[2], field)
         return (state, observed), out
 
     def grid_block(carry, interval):
         (state, observed), (start, end) = carry, interval
-        # an empty block (padding a grid to its bucket, after the last sample) takes no steps
-        take = lambda s: steps(start, (end - start) / every, 0, every, s, unroll)  # noqa: E731
-        state = jax.lax.cond(end > start, take, lambda s: s, state)
+        state = steps(start, (end - start) / every, 0, every, state, unroll)
         observed, out = observer.update(observed, end, end - start, unpack(state[0]), state[2], field)
         return (state, observed), out
 
@@ -130,14 +146,14 @@ def segment_length(count):
     return count if count <= SEGMENT_MIN else math.isqrt(count - 1) + 1
 
 
-def _loop(state0, dynamics, t0, dt, grid, *, rep, solver, observer, n_steps, batch, unroll, checkpoint):
+def _loop(state0, dynamics, t0, dt, grid, live, *, rep, solver, observer, n_steps, batch, unroll, checkpoint):
     """One run on the broadcast batch ``batch``, traced once per static configuration."""
     n = math.prod(batch)
     rows, axes = dynamics.flatten_batch(batch, n)
     field = Field(rep.derivative, rep.prepare(rows, axes, batch, n))
     return integrate(
         field, solver, observer, to_rows(state0, batch, n), t0, dt,
-        n_steps=n_steps, monitor=rep.singular, unroll=unroll, checkpoint=checkpoint, grid=grid,
+        n_steps=n_steps, monitor=rep.singular, unroll=unroll, checkpoint=checkpoint, grid=grid, live=live,
     )  # fmt: skip
 
 
@@ -148,13 +164,16 @@ LOOP = LoopCompiler(
 )
 
 
-def run(state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None, checkpoint=True, grid=None):
+def run(
+    state0, dynamics, t0, dt, *, observer, n_steps, batch, solver=None, checkpoint=True, grid=None, live=None
+):
     """The compiled loop on ``state0`` (any state type) and a ``Dynamics``, cast and laid out
-    (on the blocks ``grid``, if given: see ``integrate``). At top level, the solver's
-    ``first_try`` runs first, if it has one, and the solver itself only if that run failed."""
+    (on the blocks ``grid``, if given, and with steps in the first ``live`` blocks only, if
+    given: see ``integrate``). At top level, the solver's ``first_try`` runs first, if it has one, and
+    the solver itself only if that run failed."""
     rep = representation_of(state0)
     solver = solver or RK4()
-    arguments = (state0, dynamics, t0, dt, grid)
+    arguments = (state0, dynamics, t0, dt, grid, live)
     first = solver.first_try(state0, dynamics.inertia, dt) if at_top_level(arguments) else None
     for attempt in (first, solver):
         if attempt is None:
@@ -263,20 +282,24 @@ def propagate(
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
     if times is None:
         dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
+        n_saved, live = n_steps // save_every + 1, None
+        if _padded_blocks(state0, dynamics, n_saved - 1, save_every, batch) > n_saved - 1:
+            # the blocks after the last sample take steps of zero length; their samples are cut off
+            live, n_steps = np.asarray(n_saved - 1, dtype), bucket(n_saved - 1) * save_every
         ys, flags = _propagate(
             state0, dynamics, t0, dt, None, n_steps=n_steps, every=save_every, batch=batch, solver=solver,
-            checkpoint=bool(checkpoint),
+            checkpoint=bool(checkpoint), live=live,
         )  # fmt: skip
-        n_saved = n_steps // save_every + 1
+        if live is not None:
+            ys, flags = _first_samples((ys, flags), n_saved)
         t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
     else:
         if dt_value is None:
             raise ValueError("with times, dt (the largest step) must be concrete: it lays out the steps")
         t = check_times(times)
         every, starts, ends, index = time_blocks(t, float(dt_value))
-        if at_top_level((state0, dynamics)):  # a bucket of blocks, so that other counts share the program:
-            extra = bucket(len(starts)) - len(starts)  # empty ones at the end, after every sample
-            starts, ends = (np.append(x, np.full(extra, t[-1])) for x in (starts, ends))
+        extra = _padded_blocks(state0, dynamics, len(starts), every, batch) - len(starts)
+        starts, ends = (np.append(x, np.full(extra, t[-1])) for x in (starts, ends))  # empty blocks
         grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
         ys, flags = on_grid(state0, dynamics, grid, every, index, batch, solver, bool(checkpoint))
         t, n_saved = jnp.asarray(t, dtype), len(t)
@@ -291,11 +314,32 @@ def propagate(
     return (t, states, outcome) if status else (t, states)
 
 
-def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver, checkpoint):
+MAX_PADDED_BODY_STEPS = 2**20  # runs of up to this many body-steps are padded (some 10-20 ms)
+
+
+def _padded_blocks(state0, dynamics, n_blocks, every, batch):
+    """The count of blocks a run of ``n_blocks`` blocks of ``every`` steps takes: at top level, for
+    a run of up to ``MAX_PADDED_BODY_STEPS`` body-steps, its bucket, so that other counts in the
+    bucket run the same compiled program. The padding's blocks take steps of zero length after
+    the last sample (up to 25% more steps: a few ms, where compiling again takes a second or
+    more), and change no sample (tested: bit for bit). A larger run is not padded: its work
+    would grow by as much, and its compilation is a smaller part of it."""
+    if not at_top_level((state0, dynamics)) or math.prod(batch) * n_blocks * every > MAX_PADDED_BODY_STEPS:
+        return n_blocks
+    return bucket(n_blocks)
+
+
+def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver, checkpoint, live=None):
     return run(
         state0, dynamics, t0, dt, observer=SaveEvery(every), n_steps=n_steps, batch=batch,
-        solver=solver, checkpoint=checkpoint, grid=grid,
+        solver=solver, checkpoint=checkpoint, grid=grid, live=live,
     )  # fmt: skip
+
+
+@functools.partial(jit, static_argnames="n")
+def _first_samples(tree, n):
+    """The first ``n`` samples (along the leading axis) of every leaf of ``tree``."""
+    return jax.tree_util.tree_map(lambda x: x[:n], tree)
 
 
 def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint=True):

@@ -488,8 +488,8 @@ def _probe_bytes(spec):
     dtype = spec.iy_ix.dtype
     scalar = jnp.zeros((), dtype)
     compiled = LOOP.plain.lower(
-        state0, dynamics, scalar, scalar + 1, None, rep=representation_of(QuaternionState), solver=RK4(),
-        observer=SweepSummaries(spec.summary_every), n_steps=2 * spec.summary_every + 1,
+        state0, dynamics, scalar, scalar + 1, None, None, rep=representation_of(QuaternionState),
+        solver=RK4(), observer=SweepSummaries(spec.summary_every), n_steps=2 * spec.summary_every + 1,
         batch=(PROBE_BODIES,), unroll=1, checkpoint=False,
     ).compile()  # fmt: skip
     stats = compiled.memory_analysis()

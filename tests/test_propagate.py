@@ -236,19 +236,23 @@ def test_times_on_a_uniform_grid_equal_the_uniform_run(torqued):
     np.testing.assert_array_equal(given.q, uniform.q)
 
 
-def test_counts_of_times_within_a_bucket_share_one_program_and_padding_changes_nothing():
-    """At top level the blocks of given times are padded to a bucket with empty blocks after the
-    last sample: 18 and 20 samples (17 and 19 blocks, both padded to 20) run one compiled
-    program, and give the uniform run's numbers bit for bit."""
+def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing():
+    """At top level the blocks of steps between samples are padded to a bucket with blocks
+    after the last sample that take no steps, and their samples are cut off: 18 and 20 samples
+    (17 and 19 blocks, both padded to 20) run one compiled program, given as times or as
+    ``n_steps``, and give the unpadded run's numbers bit for bit."""
     state, inertia = as_state(np.stack([OMEGA0, -OMEGA0]), Q0), aj.Inertia(1.0, 0.95, 0.26)
-    _, uniform = aj.propagate(state, inertia, dt=1.0, n_steps=114, save_every=6)
-    before = attjax._integrate.LOOP._tuned._cache_size()
-    runs = [aj.propagate(state, inertia, dt=1.0, times=np.arange(n) * 6.0)[1] for n in (18, 20)]
-    assert attjax._integrate.LOOP._tuned._cache_size() == before + 1
-    for run in runs:
-        n = run.q.shape[1]
-        np.testing.assert_array_equal(run.omega, uniform.omega[:, :n])
-        np.testing.assert_array_equal(run.q, uniform.q[:, :n])
+    _, unpadded = aj.propagate(state, inertia, dt=1.0, n_steps=120, save_every=6)  # 20 blocks
+    loop = attjax._integrate.LOOP._tuned
+    for given in ("times", "n_steps"):
+        before = loop._cache_size()
+        for n in (18, 20):
+            kw = dict(times=np.arange(n) * 6.0) if given == "times" else dict(n_steps=6 * (n - 1), save_every=6)
+            t, run = aj.propagate(state, inertia, dt=1.0, **kw)
+            np.testing.assert_array_equal(t, np.arange(n) * 6.0)
+            np.testing.assert_array_equal(run.omega, unpadded.omega[:, :n])
+            np.testing.assert_array_equal(run.q, unpadded.q[:, :n])
+        assert loop._cache_size() == before + 1, given
 
 
 def test_uneven_times_converge_at_order_four_to_dop853_with_torque_tensor_and_rotor():
