@@ -247,7 +247,8 @@ def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing():
     for given in ("times", "n_steps"):
         before = loop._cache_size()
         for n in (18, 20):
-            kw = dict(times=np.arange(n) * 6.0) if given == "times" else dict(n_steps=6 * (n - 1), save_every=6)
+            uniform = dict(n_steps=6 * (n - 1), save_every=6)
+            kw = dict(times=np.arange(n) * 6.0) if given == "times" else uniform
             t, run = aj.propagate(state, inertia, dt=1.0, **kw)
             np.testing.assert_array_equal(t, np.arange(n) * 6.0)
             np.testing.assert_array_equal(run.omega, unpadded.omega[:, :n])
