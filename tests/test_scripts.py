@@ -306,4 +306,3 @@ def test_fit_inertia_script_names_the_bad_line_or_column(
     with pytest.raises(SystemExit) as exit_info:
         fit_script.main([str(data)])
     assert exit_info.value.code == 2 and message in capsys.readouterr().err
-
