@@ -4,8 +4,8 @@
     python scripts/first_call.py --baseline a665850   # and an older commit, side by side
 
 Each row is what a user does once in a new process: a tensor fit of one body, the ``attjax fit``
-command, a first ``exact`` call, ``exact`` again at another count of times, and a first torqued
-``propagate`` with the splitting solver. Each runs twice in fresh subprocesses: cold, with an
+command, a first ``exact`` call, ``exact`` again at another count of times, ``propagate`` again
+at another count of steps, and a first torqued ``propagate`` with the splitting solver. Each runs twice in fresh subprocesses: cold, with an
 empty ``JAX_COMPILATION_CACHE_DIR``, and warm, with that folder again. A row reports the call's
 wall time (the whole process's for a command), and from ``jax.monitoring``'s duration events the
 number of programs compiled (or loaded from the cache) and the seconds spent tracing, lowering
@@ -87,6 +87,16 @@ aj.exact(s0, inertia, np.linspace(0.0, 1e4, 100)).q.block_until_ready()
 """,
         call="""
 aj.exact(s0, inertia, np.linspace(0.0, 1e4, 200)).q.block_until_ready()
+""",
+    ),
+    "propagate again at 1,100 steps instead of 1,000": dict(
+        setup="""
+s0 = aj.QuaternionState(np.array([0.0246, 0.01, 0.003]), np.array([0.0, 0.0, 0.0, 1.0]))
+inertia = aj.Inertia(0.39499, 0.95 * 0.39499, 0.10307)
+aj.propagate(s0, inertia, dt=1.0, n_steps=1000, save_every=10)[1].q.block_until_ready()
+""",
+        call="""
+aj.propagate(s0, inertia, dt=1.0, n_steps=1100, save_every=10)[1].q.block_until_ready()
 """,
     ),
     "first propagate(Splitting(), GravityGradient)": dict(
