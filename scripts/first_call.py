@@ -5,8 +5,9 @@
 
 Each row is what a user does once in a new process: a tensor fit of one body, the ``attjax fit``
 command, a first ``exact`` call, ``exact`` again at another count of times, ``propagate`` again
-at another count of steps, and a first torqued ``propagate`` with the splitting solver. Each runs twice in fresh subprocesses: cold, with an
-empty ``JAX_COMPILATION_CACHE_DIR``, and warm, with that folder again. A row reports the call's
+at another count of steps, and a first torqued ``propagate`` with the splitting solver. Each runs
+twice in fresh subprocesses: cold, with an empty ``JAX_COMPILATION_CACHE_DIR``, and warm, with
+that folder again. A row reports the call's
 wall time (the whole process's for a command), and from ``jax.monitoring``'s duration events the
 number of programs compiled (or loaded from the cache) and the seconds spent tracing, lowering
 and compiling. The peer row is what a user with one satellite would otherwise run: scipy
