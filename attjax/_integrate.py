@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_increasing, concrete
-from ._compile import LoopCompiler, at_top_level, bucket, carry_layout, jit
+from ._compile import LoopCompiler, at_top_level, bucket, carry_layout
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
@@ -282,17 +282,19 @@ def propagate(
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
     if times is None:
         dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
-        n_saved, live = n_steps // save_every + 1, None
+        n_saved, live, keep = n_steps // save_every + 1, None, None
         if _padded_blocks(state0, dynamics, n_saved - 1, save_every, batch) > n_saved - 1:
             # the blocks after the last sample take steps of zero length; their samples are cut off
             live, n_steps = np.asarray(n_saved - 1, dtype), bucket(n_saved - 1) * save_every
+            keep = np.arange(n_saved)
         ys, flags = _propagate(
             state0, dynamics, t0, dt, None, n_steps=n_steps, every=save_every, batch=batch, solver=solver,
             checkpoint=bool(checkpoint), live=live,
         )  # fmt: skip
-        if live is not None:
-            ys, flags = _first_samples((ys, flags), n_saved)
-        t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
+        if keep is None:
+            t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
+        else:  # the same arithmetic in numpy, which compiles nothing for a new count
+            t = jnp.asarray(np.asarray(t0) + np.arange(n_saved, dtype=dtype) * (save_every * np.asarray(dt)))
     else:
         if dt_value is None:
             raise ValueError("with times, dt (the largest step) must be concrete: it lays out the steps")
@@ -301,11 +303,18 @@ def propagate(
         extra = _padded_blocks(state0, dynamics, len(starts), every, batch) - len(starts)
         starts, ends = (np.append(x, np.full(extra, t[-1])) for x in (starts, ends))  # empty blocks
         grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
-        ys, flags = on_grid(state0, dynamics, grid, every, index, batch, solver, bool(checkpoint))
+        keep = None if extra == 0 else np.asarray(index)
+        ys, flags = on_grid(
+            state0, dynamics, grid, every, np.arange(len(starts) + 1) if extra else index, batch, solver,
+            bool(checkpoint),
+        )  # fmt: skip
         t, n_saved = jnp.asarray(t, dtype), len(t)
     states = from_rows(ys, batch, time_axis=True)
     if flags is not None:
-        flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, n_saved)
+        flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, -1)
+    if keep is not None:  # a padded run's samples, taken in numpy: no program compiles per count
+        take = lambda x: jnp.asarray(np.take(np.asarray(x), keep, axis=len(batch)))  # noqa: E731
+        states, flags = jax.tree_util.tree_map(take, (states, flags))
     outcome = trajectory_status(states, flags, len(batch))
     warned = flags is not None and check == "warn" and concrete(flags) is not None
     if warned:
@@ -334,12 +343,6 @@ def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver,
         state0, dynamics, t0, dt, observer=SaveEvery(every), n_steps=n_steps, batch=batch,
         solver=solver, checkpoint=checkpoint, grid=grid, live=live,
     )  # fmt: skip
-
-
-@functools.partial(jit, static_argnames="n")
-def _first_samples(tree, n):
-    """The first ``n`` samples (along the leading axis) of every leaf of ``tree``."""
-    return jax.tree_util.tree_map(lambda x: x[:n], tree)
 
 
 def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint=True):
