@@ -305,9 +305,8 @@ def propagate(
         grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
         keep = None if extra == 0 else np.asarray(index)
         ys, flags = on_grid(
-            state0, dynamics, grid, every, np.arange(len(starts) + 1) if extra else index, batch, solver,
-            bool(checkpoint),
-        )  # fmt: skip
+            state0, dynamics, grid, every, index if keep is None else False, batch, solver, bool(checkpoint)
+        )
         t, n_saved = jnp.asarray(t, dtype), len(t)
     states = from_rows(ys, batch, time_axis=True)
     if flags is not None:
@@ -347,13 +346,16 @@ def _propagate(state0, dynamics, t0, dt, grid, *, n_steps, every, batch, solver,
 
 def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint=True):
     """``(ys, flags)`` of ``propagate``'s loop on the blocks ``grid = (starts, ends)`` (traced or
-    not) of ``every`` steps, at the block ends ``index`` (see ``time_blocks``), for inputs
-    already validated, cast and broadcast to ``batch``."""
+    not) of ``every`` steps, at the block ends ``index`` (see ``time_blocks``; every sample, the
+    start and each block's end, if ``index`` is ``False``), for inputs already validated, cast
+    and broadcast to ``batch``."""
     starts, ends = grid
     ys, flags = _propagate(
         state0, dynamics, starts[0], ends[0] - starts[0], grid, n_steps=every * len(starts), every=every,
         batch=batch, solver=solver, checkpoint=checkpoint,
     )  # fmt: skip
+    if index is False:
+        return ys, flags
     index = np.asarray(index)
     return jax.tree_util.tree_map(lambda x: x[index], ys), None if flags is None else flags[index]
 
