@@ -24,6 +24,8 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from . import _program_store
+
 _CPU_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
 FAST_COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
@@ -71,9 +73,16 @@ class Program:
         return jax.jit(self._fn, **self._jit_options, compiler_options=options) if options else self.plain
 
     def __call__(self, *args, **kwargs):
-        """The fast-compiling program at top level, the plain one inside a transformation
-        (where XLA takes no options: the caller's program is compiled as a whole)."""
-        return (self._fast if at_top_level((args, kwargs)) else self.plain)(*args, **kwargs)
+        """The fast-compiling program at top level (from the program store when it is on, see
+        ``_program_store``), the plain one inside a transformation (where XLA takes no options:
+        the caller's program is compiled as a whole)."""
+        if not at_top_level((args, kwargs)):
+            return self.plain(*args, **kwargs)
+        if _program_store.folder() is not None:
+            out = _program_store.call(self, args, kwargs, fast_compile_options())
+            if out is not NotImplemented:
+                return out
+        return self._fast(*args, **kwargs)
 
     def __getattr__(self, name):
         if name.startswith("__"):
@@ -133,6 +142,7 @@ class LoopCompiler:
     def __init__(self, fn, static_argnames, untraced=None):
         self.fn, self.static_argnames, self.untraced = fn, static_argnames, untraced or {}
         self.plain = jax.jit(fn, static_argnames=static_argnames)
+        self._fn, self._jit_options = fn, {"static_argnames": static_argnames}  # for the store
 
     @functools.cached_property
     def _tuned(self):
@@ -146,7 +156,12 @@ class LoopCompiler:
         most)``) at top level, plain and not unrolled inside the caller's transformations."""
         if not at_top_level(args):
             return self.plain(*args, unroll=1, **static)
-        return self._tuned(*args, unroll=unroll_for(every, most), **{**static, **self.untraced})
+        static = {**static, **self.untraced, "unroll": unroll_for(every, most)}
+        if _program_store.folder() is not None:
+            out = _program_store.call(self, args, static, cpu_compiler_options())
+            if out is not NotImplemented:
+                return out
+        return self._tuned(*args, **static)
 
 
 def carry_layout(y):

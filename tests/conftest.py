@@ -49,6 +49,16 @@ def z_band(n, about_mean=False, tail=1e-3):
     return tuple(float(np.sqrt(chi2.ppf(p, dof) / n)) for p in (tail, 1 - tail))
 
 
+@pytest.fixture(autouse=True)
+def _program_store_off():
+    """Each test starts with attjax's program store off, as a process does: a test that runs a
+    command in this process (which turns the store on) leaves it on for no other test."""
+    yield
+    from attjax import _program_store
+
+    _program_store.use_folder(None)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20041024)

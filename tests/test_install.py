@@ -30,7 +30,8 @@ def test_the_wheel_installs_the_library_and_its_command(tmp_path):
     assert {"attjax/__init__.py", "attjax/__main__.py", *commands} <= set(names)
     assert not any(n.startswith(("tests/", "scripts/", "notebooks/")) for n in names)
     required = set(re.findall(r"^Requires-Dist: ([a-z]+)[^;\n]*$", metadata, re.M))
-    assert required == {"jax", "numpy", "optax", "matplotlib", "tqdm", "jaxtyping", "platformdirs"}, required
+    expected = {"jax", "numpy", "optax", "matplotlib", "tqdm", "jaxtyping", "platformdirs", "flatbuffers"}
+    assert required == expected, required
     assert "attjax = attjax._cli:main" in entry_points
 
     # A fresh environment: the wheel installed into it, its dependencies those of this one (a
