@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_finite, check_increasing, first_bad, where_text
-from ._compile import jit
+from ._compile import bucket, jit
 from ._exact import exact
 from ._fit_result import RATE_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._inertia import Inertia
@@ -49,7 +49,7 @@ from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._state import from_rows
-from ._telemetry import fit_tensor, local_polynomial
+from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial
 from ._torques import as_torque
 from ._typing import Samples3, Samples4, SampleTimes
 from ._vector_field import unchecked_dynamics
@@ -671,6 +671,19 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
         None if inputs[name] is None else _input_samples(name, inputs[name], n_bodies)
         for name in ("rotor_momentum", "torque")
     )
+    # the bodies padded to a bucket (each fit is its body's own), so that other counts in the
+    # bucket share the compiled programs; the padding bodies are the last one again, cut below
+    n_padded = bucket(n_bodies) if bucket(n_bodies) * len(t) <= MAX_PADDED_SAMPLES else n_bodies
+
+    def padded(x, per_body_ndim):
+        if x is None or np.ndim(x) != per_body_ndim or n_padded == n_bodies:
+            return x
+        return np.concatenate([x, np.repeat(x[-1:], n_padded - n_bodies, axis=0)])
+
+    omega, q, sigma, sigma_attitude = (
+        padded(x, k) for x, k in ((omega, 3), (q, 3), (sigma, 1), (sigma_attitude, 1))
+    )
+    rotor, torque = (None if x is None else (x[0], padded(x[1], 3)) for x in (rotor, torque))
     fields = fit_tensor(
         t, omega, sigma=sigma, rotor_momentum=rotor,
         gyro_bias=rates if gyro_bias is None else bool(gyro_bias),
@@ -678,7 +691,7 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
         disturbance=inputs["disturbance"], huber=inputs["huber"], scale_factors=inputs["scale_factors"],
         q_obs=q, sigma_attitude=sigma_attitude, torque_model=torque_model,
     )  # fmt: skip
-    pick = (lambda x: x[0]) if single else (lambda x: x)
+    pick = (lambda x: x[0]) if single else (lambda x: x[:n_bodies])
     shared = ("parameters", "scale_observable")
     fields = {k: v if k in shared or v is None else pick(v) for k, v in fields.items()}
     return InertiaFit(**(dict(q0=None, sigma_attitude=None, attitude_rms=None) | fields))

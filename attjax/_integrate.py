@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import broadcast_batch, check_finite, check_increasing, concrete
-from ._compile import LoopCompiler, at_top_level, bucket, carry_layout
+from ._compile import LoopCompiler, at_top_level, bucket, carry_layout, is_traced
 from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
@@ -348,7 +348,7 @@ def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint
     """``(ys, flags)`` of ``propagate``'s loop on the blocks ``grid = (starts, ends)`` (traced or
     not) of ``every`` steps, at the block ends ``index`` (see ``time_blocks``; every sample, the
     start and each block's end, if ``index`` is ``False``), for inputs already validated, cast
-    and broadcast to ``batch``."""
+    and broadcast to ``batch``. ``index`` may be traced."""
     starts, ends = grid
     ys, flags = _propagate(
         state0, dynamics, starts[0], ends[0] - starts[0], grid, n_steps=every * len(starts), every=every,
@@ -356,7 +356,7 @@ def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint
     )  # fmt: skip
     if index is False:
         return ys, flags
-    index = np.asarray(index)
+    index = index if is_traced(index) else np.asarray(index)  # data (a fit's) or a layout
     return jax.tree_util.tree_map(lambda x: x[index], ys), None if flags is None else flags[index]
 
 

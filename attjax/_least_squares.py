@@ -164,9 +164,10 @@ def explained_cost(model, n_window, noise):
     return 0.5 * m * (EXPLAINED * np.asarray(noise)) ** 2
 
 
-def explains_history(model, theta, data, noise):
-    """Per body: the residuals' rms over the whole history within ``EXPLAINED`` noises."""
-    whole = np.full(theta.shape[0], model.n_t)
+def explains_history(model, theta, data, noise, n_t):
+    """Per body: the residuals' rms over the whole history of ``n_t`` samples within
+    ``EXPLAINED`` noises."""
+    whole = np.full(theta.shape[0], n_t)
     return np.asarray(total_cost(model, theta, data, whole)) <= explained_cost(model, whole, noise)
 
 
@@ -197,19 +198,22 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     With ``whole_first`` (and ``noise``) a good start is first fitted to the whole history, in
     at most ``WHOLE_FIRST_ITERATIONS``: the bodies that converge there and explain it are done,
     the others alone take the growing horizon from their start (``data.take(rows)`` gives
-    their data)."""
+    their data).
+
+    The last horizon is the whole history: ``windows[-1]`` its count of samples, which the
+    model's ``n_t`` may exceed (samples padded to a bucket, with zero weights)."""
     data = jax.tree_util.tree_map(jnp.asarray, data)
     theta = jnp.asarray(theta)
     scale = jnp.asarray(scale)
-    B, n_t = theta.shape[0], model.n_t
+    windows = np.array(windows)
+    B, n_t = theta.shape[0], int(windows[-1].max())
     iterations = np.zeros(B, int)
     converged = np.zeros(B, bool)
-    windows = np.array(windows)
     if whole_first and noise is not None and method == "lm" and len(windows) > 1:
         limit = min(max_iterations, WHOLE_FIRST_ITERATIONS)
         trial, iterations, converged = solve(method, model, theta, scale, data, windows[-1:], limit, 0, 0)
         trial, noise = np.array(trial), np.asarray(noise)
-        done = converged & explains_history(model, jnp.asarray(trial), data, noise)
+        done = converged & explains_history(model, jnp.asarray(trial), data, noise, n_t)
         if not done.all():
             rows = np.flatnonzero(~done)
             trial[rows], more, converged[rows] = solve(
@@ -222,7 +226,7 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     for stage in range(len(windows)):
         last = stage == len(windows) - 1
         if noise is not None and not last:
-            windows[stage:, explains_history(model, theta, data, noise)] = n_t
+            windows[stage:, explains_history(model, theta, data, noise, n_t)] = n_t
         if not last and (windows[stage] == n_t).all():
             continue  # every body is on the whole history: only the last pass is needed
         n_window = jnp.asarray(windows[stage])

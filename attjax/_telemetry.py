@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._compile import jit
+from ._compile import bucket, jit
 from ._fit_result import RATE_NAMES, explain_degeneracy
 from ._integrate import on_grid, time_blocks
 from ._least_squares import (
@@ -257,6 +257,39 @@ def tensor_components(J):
 
 
 # --- the model --------------------------------------------------------------------
+# Fits of up to this many body-samples are padded to buckets (``padded_layout``, and the bodies
+# in ``fit_inertia``): there a new count would cost a compile of seconds, and padding adds
+# under 25% to a run of well under a second. Larger fits run longer than they compile, and
+# padding would slow them (measured: 100 bodies x 2,000 samples, 0.7-0.85x).
+MAX_PADDED_SAMPLES = 2**15
+
+
+def padded_layout(t, step, pad=True):
+    """``(every, grid, index)``: ``time_blocks(t, step)`` with (if ``pad``) the blocks padded
+    to ``bucket(n_blocks)`` by empty ones at the last time and the sample positions ``index``
+    to ``bucket(n_t)`` by the last block's (see ``TensorData``).
+
+    >>> every, (starts, ends), index = padded_layout(np.linspace(0.0, 9.0, 10), 1.0)
+    >>> every, len(ends), ends[-3:].tolist(), index.tolist()
+    (1, 10, [8.0, 9.0, 9.0], [0, 1, 2, 3, 4, 5, 6, 7, 8, 9])
+    """
+    every, starts, ends, index = time_blocks(t, step)
+    if not pad:
+        return every, (starts, ends), index
+    pad_blocks = bucket(len(starts)) - len(starts)
+    starts, ends = (np.append(x, np.full(pad_blocks, t[-1])) for x in (starts, ends))
+    return every, (starts, ends), padded_samples(index[None], bucket(len(t)))[0]
+
+
+def padded_samples(x, n, fill=None):
+    """Per-sample data ``x`` ``(B, n_t, ...)`` padded to ``n`` samples: with ``fill`` (the
+    weights' zero), or by repeating the last sample (data whose misfits stay finite)."""
+    if x is None or x.shape[1] == n:
+        return x
+    pad = x[:, -1:] if fill is None else np.full_like(x[:, -1:], fill)
+    return np.concatenate([x, np.repeat(pad, n - x.shape[1], axis=1)], 1)
+
+
 class TensorData(typing.NamedTuple):
     """What a tensor fit's residuals take besides the parameters (a pytree: what varies between
     fits of one layout). ``omega`` the measured rates ``(B, n_t, 3)`` and ``weights`` theirs
@@ -268,7 +301,12 @@ class TensorData(typing.NamedTuple):
     gradient on its orbit), or ``None``; ``components`` a boolean array ``()``: the parameters'
     tensor is in ``components_to_tensor``'s coordinates (the uncertainty's), not the fit's: as
     data, not a static flag, so that the uncertainty's information runs the fit's compiled
-    programs."""
+    programs; ``index`` ``(n_t,)`` the block after which each sample falls (``time_blocks``).
+
+    With ``padded_layout``, the samples and the blocks are padded to buckets: the padding
+    samples repeat the last one, with zero weights, and fall after the padding blocks, which
+    are empty (zero-length steps at the last time). So histories whose counts share a bucket
+    share the fit's compiled programs, and the padding adds nothing to any residual."""
 
     omega: object
     weights: object
@@ -280,6 +318,7 @@ class TensorData(typing.NamedTuple):
     q_weights: object = None
     torque_model: object = None
     components: object = np.array(False)
+    index: object = None
 
     def take(self, rows):
         """The data of the bodies ``rows`` (an index array): the fields per body sliced, the
@@ -302,9 +341,9 @@ VECTORS = ("delta", "bias", "scale", "torque")  # the tensor fit's optional 3-ve
 
 @dataclasses.dataclass(frozen=True)
 class TensorModel:
-    """The forward model of a tensor fit: its static layout (``n_t`` samples, blocks of
-    ``every`` steps ending at the samples ``index``, see ``propagate``'s ``times``), and what
-    is measured (``rates``, ``attitude``) and fitted.
+    """The forward model of a tensor fit: its static layout (``n_t`` samples, padded to a
+    bucket, on blocks of ``every`` steps: ``TensorData.grid`` and ``index``, see
+    ``padded_layout``), and what is measured (``rates``, ``attitude``) and fitted.
 
     ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0``, then the 3-vectors
     of ``extras``: with attitudes ``delta`` (``q0 = small_rotation(delta) * q_ref``), with
@@ -316,7 +355,6 @@ class TensorModel:
     n_tensor: int
     bias: bool
     every: int
-    index: tuple
     disturbance: bool = False
     scale_factors: bool = False
     rates: bool = True
@@ -361,7 +399,7 @@ class TensorModel:
         if self.attitude:
             q0 = quaternion_multiply(small_rotation(v["delta"]), data.q_ref)
         state0 = unchecked(QuaternionState, omega=omega0, q=q0)
-        ys, _ = on_grid(state0, self.dynamics(J, v, data), data.grid, self.every, self.index, (len(theta),))
+        ys, _ = on_grid(state0, self.dynamics(J, v, data), data.grid, self.every, data.index, (len(theta),))
         return from_rows(ys, (len(theta),), time_axis=True), v
 
     def dynamics(self, J, vectors, data):
@@ -478,22 +516,26 @@ class TensorSegments:
         return jnp.ones((len(n_window), 3 * groups * (K * L + K - 1)))
 
 
-def recover(model, theta, scale, data, jump_weights, first_window, max_iterations):
+def recover(model, theta, scale, data, jump_weights, first_window, max_iterations, n_t):
     """Multiple shooting (``TensorSegments``, ``segment_length``) from the fitted ``theta`` ``(B,
-    P)`` of the one-shot ``model`` (parameter scales ``scale``) on its weighted ``data``, then
-    the whole history in one shot from its result: ``(theta, iterations, converged,
-    n_segments)``. Each segment starts from the one-shot fit's own state at its first sample."""
-    B, n_t, n = len(theta), model.n_t, model.n_tensor
+    P)`` of the one-shot ``model`` (parameter scales ``scale``) on its weighted ``data`` of
+    ``n_t`` samples (before their padding), then the whole history in one shot from its result:
+    ``(theta, iterations, converged, n_segments)``. Each segment starts from the one-shot fit's
+    own state at its first sample. The segments are laid out on the samples themselves, not
+    padded to buckets."""
+    B, n = len(theta), model.n_tensor
     length = segment_length(first_window, n_t)
-    blocks = (model.every, *(np.asarray(x) for x in data.grid), np.asarray(model.index))
-    every, grid, positions = segment_blocks(blocks, length)
+    index = np.asarray(data.index)[:n_t]
+    starts, ends = (np.asarray(x)[: index[-1]] for x in data.grid)
+    every, grid, positions = segment_blocks((model.every, starts, ends, index), length)
     segments = TensorSegments(model, positions.shape[0], length, every)
     first = np.arange(0, n_t, length)
     states = _states(model, jnp.asarray(theta), data)
     q_ref = None if data.q_obs is None else np.asarray(data.q_obs)[:, first]  # each segment's first
-    laid_out = data._replace(grid=grid, q_ref=q_ref, **{name: None if getattr(data, name) is None else
-                             segmented(np.asarray(getattr(data, name)), length)
-                             for name in ("omega", "weights", "q_obs", "q_weights")})  # fmt: skip
+    per_sample = {name: getattr(data, name) for name in ("omega", "weights", "q_obs", "q_weights")}
+    per_sample = {name: None if x is None else segmented(np.asarray(x)[:, :n_t], length)
+                  for name, x in per_sample.items()}  # fmt: skip
+    laid_out = data._replace(grid=grid, q_ref=q_ref, index=None, **per_sample)
     at = {name: n + 3 * (k + 1) for k, name in enumerate(model.extras)}
     shared = np.concatenate([np.arange(n)] + [np.arange(at[name], at[name] + 3) for name in segments.shared])
     starts = [states.omega[:, first].reshape(B, -1)]
@@ -509,7 +551,8 @@ def recover(model, theta, scale, data, jump_weights, first_window, max_iteration
     iterations = np.zeros(B, int)
     for weight in CONTINUITY_WEIGHTS:
         shots = Shots(laid_out, positions, jump_weights, weight)
-        x, more, _ = solve("lm", segments, x, x_scale, shots, [np.full(B, n_t)], max_iterations, 0, 0)
+        whole = [np.full(B, segments.n_t)]
+        x, more, _ = solve("lm", segments, x, x_scale, shots, whole, max_iterations, 0, 0)
         iterations += more
     one_shot = theta.copy()
     one_shot[:, shared] = x[:, : len(shared)]
@@ -623,7 +666,7 @@ def linear_start(layout, t, omega, known, robust=False):
     >>> truth = aj.InertiaTensor(jnp.array([[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 4.0]]))
     >>> state = aj.QuaternionState(jnp.array([0.05, 0.02, 0.03]), jnp.array([0.0, 0, 0, 1]))
     >>> omega = np.asarray(aj.exact(state, truth, t).omega)
-    >>> theta, *_ = linear_start(TensorModel(400, 5, False, 1, ()), t, omega, {})
+    >>> theta, *_ = linear_start(TensorModel(400, 5, False, 1), t, omega, {})
     >>> J = np.asarray(theta_to_tensor(jnp.asarray(theta[None, :5])))[0]  # the shape: unit trace
     >>> bool(np.abs(9 * J - truth.matrix).max() < 1e-4)  # the local fits' own error: 3e-5
     True
@@ -690,7 +733,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     scaled_torque = model_tau is not None and bool(np.any(model_tau != 0))
     scale_observable = rotor_momentum is not None or torque is not None or scaled_torque
     n_tensor = 6 if scale_observable else 5
-    layout = TensorModel(n_t, n_tensor, bool(gyro_bias), 1, (), disturbance, scale_factors, rates, attitude)
+    layout = TensorModel(n_t, n_tensor, bool(gyro_bias), 1, disturbance, scale_factors, rates, attitude)
     starts = []
     for b in range(B):
         known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
@@ -736,6 +779,8 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     iterations, step = 0, np.inf
 
     def weighted(data, weights):
+        """``data`` with the groups' ``weights`` ``(G, B, n_t, 3)`` (zero on the padding)."""
+        weights = [padded_samples(w, model.n_t, fill=0.0) for w in weights]
         return data._replace(
             weights=weights[0] if rates else None, q_weights=weights[-1] if attitude else None
         )
@@ -744,7 +789,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         theta, more, converged = solve(
             "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True
         )
-        r = _misfits(model, jnp.asarray(theta), data)
+        r = _misfits(model, jnp.asarray(theta), data, n_t)
         return theta, more, converged, r
 
     def residual_rms(r):
@@ -758,10 +803,11 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         step, previous = min(model_step(seen, span, accuracy), span), step
         if refine and step >= previous:
             break
-        every, block_starts, block_ends, index = time_blocks(t, float(step))
-        model = dataclasses.replace(layout, every=every, index=tuple(int(i) for i in index))
-        data = TensorData(omega, None, (block_starts, block_ends), spline, torque_spline,
-                          q_obs[:, 0] if attitude else None, q_obs, torque_model=torque_model)  # fmt: skip
+        every, grid, index = padded_layout(t, float(step), pad=B * n_t <= MAX_PADDED_SAMPLES)
+        model = dataclasses.replace(layout, n_t=len(index), every=every)
+        data = TensorData(padded_samples(omega, model.n_t), None, grid, spline, torque_spline,
+                          q_obs[:, 0] if attitude else None, padded_samples(q_obs, model.n_t),
+                          torque_model=torque_model, index=index)  # fmt: skip
         data = weighted(data, robust / sigmas[..., None, None])
         theta, more, converged, r = refit(model, theta, data, windows)
         iterations = iterations + more
@@ -794,11 +840,12 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         at = np.flatnonzero(suspect)
         some = weighted(data, robust / first_sigmas[..., None, None]).take(at)
         retry, more, retry_converged, n_segments = recover(
-            model, theta[at], scale[at], some, 1 / first_sigmas[:, at], windows[0][at].max(), max_iterations
-        )
+            model, theta[at], scale[at], some, 1 / first_sigmas[:, at], windows[0][at].max(), max_iterations,
+            n_t,
+        )  # fmt: skip
         iterations = iterations + np.bincount(at, more, B).astype(int)
-        r_retry = _misfits(model, jnp.asarray(retry), some)
-        weights = np.stack([w for w in (some.weights, some.q_weights) if w is not None])
+        r_retry = _misfits(model, jnp.asarray(retry), some, n_t)
+        weights = np.stack([w for w in (some.weights, some.q_weights) if w is not None])[:, :, :n_t]
         before, after = (np.sum((x * weights) ** 2, axis=(0, 2, 3)) for x in (r[:, at], r_retry))
         better = after < before
         theta, converged = np.array(theta), np.array(converged)
@@ -844,13 +891,14 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     return fit
 
 
-def _misfits(model, theta, data):
-    """``TensorModel.misfits`` as one numpy array ``(G, B, n_t, 3)``: the residuals at unit
-    weights, from the fit's compiled ``residuals`` (not a program of their own)."""
+def _misfits(model, theta, data, n_t):
+    """``TensorModel.misfits`` of the first ``n_t`` samples (the padding cut off) as one numpy
+    array ``(G, B, n_t, 3)``: the residuals at unit weights, from the fit's compiled
+    ``residuals`` (not a program of their own)."""
     unit = {name: None if w is None else np.ones(w.shape) for name, w in
             (("weights", data.weights), ("q_weights", data.q_weights))}  # fmt: skip
     r = residuals(model, theta, data._replace(**unit))
-    return np.moveaxis(np.array(r).reshape(len(theta), -1, model.n_t, 3), 1, 0)
+    return np.moveaxis(np.array(r).reshape(len(theta), -1, model.n_t, 3), 1, 0)[:, :, :n_t]
 
 
 @jit(static_argnums=0)

@@ -514,7 +514,7 @@ def b5b_problem(n, n_samples, seed=55):
 
 def b5b_peer_model(t, omega):
     """attjax's tensor model of the batch (its RK4 blocks, shape only, gyro bias), for a peer
-    that fits one body at a time: ``(model, grid)``."""
+    that fits one body at a time: ``(model, blocks)``, ``blocks = (grid, index)``."""
     from attjax._integrate import time_blocks
     from attjax._least_squares import model_step
     from attjax._telemetry import TensorModel
@@ -522,17 +522,18 @@ def b5b_peer_model(t, omega):
     n, n_t = omega.shape[:2]
     step = min(model_step(omega, t[-1] - t[0], np.full(n, B5B_SIGMA)), t[-1] - t[0])
     every, starts, ends, index = time_blocks(t, float(step))
-    return TensorModel(n_t, 5, True, every, tuple(int(i) for i in index)), (starts, ends)
+    return TensorModel(n_t, 5, True, every), ((starts, ends), index)
 
 
-def scipy_tensor_fit(omega, theta0, model, grid, residual, jac):
+def scipy_tensor_fit(omega, theta0, model, blocks, residual, jac):
     """scipy ``least_squares`` (Levenberg-Marquardt) on attjax's own jitted residuals and
     forward-mode Jacobian of one body, from attjax's start."""
     from scipy.optimize import least_squares
 
     from attjax._telemetry import TensorData
 
-    data = TensorData(jnp.asarray(omega[None]), jnp.full((1, *omega.shape), 1 / B5B_SIGMA), grid)
+    grid, index = blocks
+    data = TensorData(jnp.asarray(omega[None]), jnp.full((1, *omega.shape), 1 / B5B_SIGMA), grid, index=index)
     return least_squares(lambda x: np.asarray(residual(model, jnp.asarray(x), data)), theta0,
                          jac=lambda x: np.asarray(jac(model, jnp.asarray(x), data)), method="lm", x_scale="jac")  # fmt: skip
 
@@ -589,8 +590,8 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
             median_bias_error=float(np.median(np.abs(fit.gyro_bias - bias))),
         )
     }  # fmt: skip
-    model, grid = b5b_peer_model(t, omega)
-    layout = TensorModel(len(t), 5, True, 1, ())
+    model, blocks = b5b_peer_model(t, omega)
+    layout = TensorModel(len(t), 5, True, 1)
 
     @functools.partial(jax.jit, static_argnums=0)
     def residual(model, x, data):
@@ -599,10 +600,10 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
     jac = jax.jit(jax.jacfwd(residual, argnums=1), static_argnums=0)
     pick = np.linspace(0, n - 1, n_scipy).astype(int)
     starts = {i: linear_start(layout, t, omega[i], {})[0] for i in pick}
-    scipy_tensor_fit(omega[0], starts[pick[0]], model, grid, residual, jac)  # compiled: not timed
+    scipy_tensor_fit(omega[0], starts[pick[0]], model, blocks, residual, jac)  # compiled: not timed
     peers = {
         "scipy least_squares on attjax's jitted model": (
-            pick, lambda i: scipy_tensor_fit(omega[i], starts[i], model, grid, residual, jac)),
+            pick, lambda i: scipy_tensor_fit(omega[i], starts[i], model, blocks, residual, jac)),
         "scipy least_squares + solve_ivp (2-point Jacobian)": (
             pick[:n_ivp], lambda i: scipy_ivp_tensor_fit(t, omega[i], starts[i])),
     }  # fmt: skip

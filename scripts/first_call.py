@@ -149,7 +149,7 @@ def scipy_tensor_fit(csv_path):
 
     data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     t, omega = data[:, 0], data[:, 1:4]
-    theta0 = linear_start(TensorModel(len(t), 5, True, 1, ()), t, omega, {})[0]
+    theta0 = linear_start(TensorModel(len(t), 5, True, 1), t, omega, {})[0]
     return bench.scipy_ivp_tensor_fit(t, omega, theta0)
 
 

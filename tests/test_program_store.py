@@ -73,7 +73,7 @@ def test_the_key_tells_shapes_dtypes_static_arguments_and_precision_apart(store)
     theta_to_tensor(np.vstack([THETA, THETA]))  # another shape
     theta_to_tensor(THETA.astype(np.float32))  # another dtype
     theta_to_tensor(np.concatenate([[[0.5]], THETA], 1))  # (B, 6): the scale too
-    layout = dict(n_t=4, n_tensor=5, bias=False, every=1, index=(0, 1, 2, 3))
+    layout = dict(n_t=4, n_tensor=5, bias=False, every=1)
     n_window = np.array([2])
     for model in (TensorModel(**layout), TensorModel(**layout, attitude=True), TensorModel(**layout)):
         same_as_traced(_mask, model, n_window)

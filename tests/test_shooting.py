@@ -56,17 +56,17 @@ def test_tensor_segments_jacobian_from_few_passes_equals_the_dense_one(monkeypat
     state0 = as_state(np.array([[0.02, 0.03, 0.01], [-0.01, 0.02, 0.03]]), random_unit_quaternions(rng, B))
     _, truth = aj.propagate(state0, aj.InertiaTensor(J_BODY), dt=0.5, times=t)
     every, starts, ends, index = time_blocks(t, 0.5)
-    model = telemetry.TensorModel(len(t), 5, True, every, tuple(int(i) for i in index), attitude=True)
+    model = telemetry.TensorModel(len(t), 5, True, every, attitude=True)
     omega, q = np.asarray(truth.omega), np.asarray(truth.q)
     weights = np.ones((B, len(t), 3))
     data = telemetry.TensorData(
-        omega, 1e5 * weights, (starts, ends), q_ref=q[:, 0], q_obs=q, q_weights=1e4 * weights
+        omega, 1e5 * weights, (starts, ends), q_ref=q[:, 0], q_obs=q, q_weights=1e4 * weights, index=index
     )
     theta = np.concatenate([telemetry.tensor_to_theta(J_BODY, False), [0.02, 0.03, 0.01], np.zeros(6)])
     theta = np.tile(theta, (B, 1)) + 1e-3 * rng.normal(size=(B, 14))
 
     def run():
-        telemetry.recover(model, theta, np.ones((B, 14)), data, np.ones((2, B)), 16, 10)
+        telemetry.recover(model, theta, np.ones((B, 14)), data, np.ones((2, B)), 16, 10, len(t))
 
     segments, x, shots = captured_segments(monkeypatch, telemetry, run)
     assert segments.n_segments == 6

@@ -11,6 +11,8 @@ from attjax import _telemetry as telemetry
 from attjax._spline import CubicSpline
 from conftest import as_state, dop853_reference, random_unit_quaternions, z_band
 
+EPS = float(np.finfo(float).eps)
+
 
 def turned(moments, axis, angle):
     """``R^T diag(moments) R`` for the rotation ``R`` by ``angle`` about ``axis``."""
@@ -83,7 +85,7 @@ def test_the_uncertaintys_coordinates_are_data_that_select_the_tensor_in_one_pro
     """Whether the parameters are the fit's or the uncertainty's (``components_to_tensor``'s) is
     a boolean of the data, selected at run time: each gives its own tensor and derivatives, and
     both run one compiled program (so a fit's information runs its normal equations' program)."""
-    model = telemetry.TensorModel(n_t=2, n_tensor=6, bias=True, every=1, index=(1, 2))
+    model = telemetry.TensorModel(n_t=2, n_tensor=6, bias=True, every=1)
     theta = jnp.asarray(np.random.default_rng(4).normal(size=(3, 12)))
 
     def tensor(theta, components):
@@ -160,6 +162,49 @@ def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no
     assert (
         np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))).max() < 5e-13
     )
+
+
+def test_sample_and_body_counts_within_a_bucket_share_the_fits_programs_and_padding_changes_nothing(
+    monkeypatch,
+):
+    """A history of 378 samples is padded to 384 (zero weights, after empty blocks), and 9
+    bodies to 10 (the last again): with a fit of 384 samples and 10 bodies first, neither
+    compiles a new program of the fit's model. Unpadded, the same fits agree to rounding: the
+    padding's zeros change the sums' blocking, measured 2 ulp in the estimates (of their own size;
+    the bias of the rates') and 1e-12 in the standard errors (through the information's inverse)."""
+    from attjax import _least_squares as least_squares
+
+    t = uneven_times(5, 400)  # 384 samples outside the gap
+    clean = aj.exact(as_state(np.tile(OMEGA0, (10, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), t)
+    noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(9).normal(size=clean.omega.shape)
+    programs = (
+        least_squares.residuals,
+        least_squares._normal_equations,
+        least_squares._mask,
+        telemetry._linearised,
+    )
+
+    def compiled():
+        return [p._fast._cache_size() for p in programs]
+
+    aj.fit_inertia(t, noisy, tensor=True)
+    before = compiled()
+    fits = {"padded": aj.fit_inertia(t[:378], noisy[:9, :378], tensor=True)}
+    assert compiled() == before and len(t) == 384
+    monkeypatch.setattr(telemetry, "bucket", lambda n: n)
+    monkeypatch.setattr(aj._identify, "bucket", lambda n: n)
+    fits["unpadded"] = aj.fit_inertia(t[:378], noisy[:9, :378], tensor=True)
+    padded, unpadded = fits.values()
+    np.testing.assert_array_equal(padded.iterations, unpadded.iterations)
+    rates = np.abs(noisy).max()  # the bias is an offset of the rates: rounding of their size
+    for name, size in (("tensor", 0.5), ("omega0", rates), ("gyro_bias", rates), ("principal_moments", 0.5)):
+        a, b = getattr(padded, name), getattr(unpadded, name)
+        assert a.shape == b.shape and a.shape[0] == 9, name
+        np.testing.assert_allclose(a, b, rtol=0, atol=16 * EPS * size, err_msg=name)
+    for name in ("sigma", "ratio_errors", "principal_axis_errors", "gyro_bias_errors"):
+        np.testing.assert_allclose(
+            getattr(padded, name), getattr(unpadded, name), rtol=1e-11, atol=0, err_msg=name
+        )
 
 
 Q0 = np.array([0.3, -0.2, 0.1, 0.9]) / np.linalg.norm([0.3, -0.2, 0.1, 0.9])
