@@ -160,7 +160,7 @@ EXPLAINED = 1.5  # a fit explains its data when its residuals' rms is within thi
 def explained_cost(model, n_window, noise):
     """Per body: the cost of residuals whose rms is ``EXPLAINED`` noises, over its first
     ``n_window`` samples."""
-    m = np.asarray(_mask(model, jnp.asarray(n_window))).sum(axis=1)
+    m = np.asarray(_mask(model, n_window)).sum(axis=1)
     return 0.5 * m * (EXPLAINED * np.asarray(noise)) ** 2
 
 
@@ -202,9 +202,9 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
 
     The last horizon is the whole history: ``windows[-1]`` its count of samples, which the
     model's ``n_t`` may exceed (samples padded to a bucket, with zero weights)."""
-    data = jax.tree_util.tree_map(jnp.asarray, data)
-    theta = jnp.asarray(theta)
-    scale = jnp.asarray(scale)
+    # on the device once (device_put compiles nothing, where jnp.asarray compiles a program per
+    # shape); the bookkeeping between the programs' calls is numpy's
+    data, theta, scale = jax.device_put((data, theta, scale))
     windows = np.array(windows)
     B, n_t = theta.shape[0], int(windows[-1].max())
     iterations = np.zeros(B, int)
@@ -213,7 +213,7 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         limit = min(max_iterations, WHOLE_FIRST_ITERATIONS)
         trial, iterations, converged = solve(method, model, theta, scale, data, windows[-1:], limit, 0, 0)
         trial, noise = np.array(trial), np.asarray(noise)
-        done = converged & explains_history(model, jnp.asarray(trial), data, noise, n_t)
+        done = converged & explains_history(model, trial, data, noise, n_t)
         if not done.all():
             rows = np.flatnonzero(~done)
             trial[rows], more, converged[rows] = solve(
@@ -222,14 +222,14 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
             )  # fmt: skip
             iterations[rows] += more
         return trial, iterations, converged
-    lam = jnp.full(B, 1e-3, theta.dtype)  # strongly typed, as the other calls of the step
+    lam = np.full(B, 1e-3, theta.dtype)  # strongly typed, as the other calls of the step
     for stage in range(len(windows)):
         last = stage == len(windows) - 1
         if noise is not None and not last:
             windows[stage:, explains_history(model, theta, data, noise, n_t)] = n_t
         if not last and (windows[stage] == n_t).all():
             continue  # every body is on the whole history: only the last pass is needed
-        n_window = jnp.asarray(windows[stage])
+        n_window = windows[stage]
         # a partial horizon only has to bring the fit near the next one's basin
         gain_tolerance = 1e-13 if last else 1e-4
         if method == "adam":
@@ -238,8 +238,8 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
             converged[:] = settled
             continue
         cost = total_cost(model, theta, data, n_window)
-        lam = jnp.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
-        active, stuck = jnp.ones(B, bool), np.zeros(B, bool)
+        lam = np.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
+        active, stuck = np.ones(B, bool), np.zeros(B, bool)
         normal, mask = _normal_equations(model, theta, data, n_window), _mask(model, n_window)
         if noise is not None:
             explained, costs = explained_cost(model, n_window, noise), [np.asarray(cost)]
@@ -247,26 +247,25 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
             theta, lam, cost, done, accept = _lm_step(
                 model, theta, lam, cost, active, scale, data, mask, gain_tolerance, *normal
             )
-            iterations += np.asarray(active)
-            active = active & ~done
+            iterations += active
+            active = active & ~np.asarray(done)
             if noise is not None:
                 costs = [*costs[-STALL_WINDOW:], np.asarray(cost)]
                 if len(costs) > STALL_WINDOW:
-                    stop = np.asarray(active) & stalled(costs, explained, max_iterations - 1 - k)
+                    stop = active & stalled(costs, explained, max_iterations - 1 - k)
                     stuck, active = stuck | stop, active & ~stop
             if not active.any():
                 break
             if np.asarray(accept).any():  # after steps all rejected, the Jacobian is the same
                 normal = _normal_equations(model, theta, data, n_window)
-        converged = ~np.asarray(active) & ~stuck
+        converged = ~active & ~stuck
     return np.asarray(theta), iterations, converged
 
 
 def gauss_newton_information(model, theta, data):
     """``J^T J`` ``(B, P, P)`` of the model's residuals at ``theta`` over the whole history: the
     Fisher information in units of the residuals' weights (the compiled normal equations)."""
-    data = jax.tree_util.tree_map(jnp.asarray, data)
-    H, _ = _normal_equations(model, jnp.asarray(theta), data, np.full(theta.shape[0], model.n_t))
+    H, _ = _normal_equations(model, theta, data, np.full(theta.shape[0], model.n_t))
     return np.asarray(H)
 
 

@@ -245,7 +245,7 @@ def components_to_tensor(phi):
 
 def theta_to_components(theta):
     """``theta``'s tensor parameters ``(B, 5 or 6)`` in ``components_to_tensor``'s coordinates."""
-    J = np.asarray(theta_to_tensor(jnp.asarray(theta)))
+    J = np.asarray(theta_to_tensor(theta))
     unit = J / np.trace(J, axis1=1, axis2=2)[:, None, None]
     shape = unit[:, [0, 1, 0, 0, 1], [0, 1, 1, 2, 2]]
     return np.concatenate([theta[:, :1], shape], 1) if theta.shape[1] == 6 else shape
@@ -573,7 +573,7 @@ def _model_states(model, theta, data):
 
 def _states(model, theta, data):
     """The one-shot model's states at the samples, fields ``(B, n_t, ...)``, as numpy arrays."""
-    states = _model_states(model, theta, jax.tree_util.tree_map(jnp.asarray, data))
+    states = _model_states(model, theta, data)
     return unchecked(QuaternionState, omega=np.asarray(states.omega), q=np.asarray(states.q))
 
 
@@ -757,7 +757,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     scale = np.ones(theta.shape)
     scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
     scale[:, n_tensor : n_tensor + 3] = rate_scale[:, None]
-    trace = np.trace(np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor]))), axis1=1, axis2=2)
+    trace = np.trace(np.asarray(theta_to_tensor(theta[:, :n_tensor])), axis1=1, axis2=2)
     unit = dict(delta=1.0, bias=rate_scale[:, None], scale=1.0, torque=(trace * rate_scale**2)[:, None])
     for k, name in enumerate(layout.extras):
         scale[:, n_tensor + 3 * (k + 1) : n_tensor + 3 * (k + 2)] = unit[name]
@@ -789,7 +789,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         theta, more, converged = solve(
             "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True
         )
-        r = _misfits(model, jnp.asarray(theta), data, n_t)
+        r = _misfits(model, theta, data, n_t)
         return theta, more, converged, r
 
     def residual_rms(r):
@@ -844,7 +844,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
             n_t,
         )  # fmt: skip
         iterations = iterations + np.bincount(at, more, B).astype(int)
-        r_retry = _misfits(model, jnp.asarray(retry), some, n_t)
+        r_retry = _misfits(model, retry, some, n_t)
         weights = np.stack([w for w in (some.weights, some.q_weights) if w is not None])[:, :, :n_t]
         before, after = (np.sum((x * weights) ** 2, axis=(0, 2, 3)) for x in (r[:, at], r_retry))
         better = after < before
@@ -938,13 +938,13 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
     body, how the fit does not explain the data (``""`` when it does). The information is taken
     in the tensor's own components (``components_to_tensor``), regular on a flat body too."""
     n_tensor = model.n_tensor
-    tensor = np.asarray(theta_to_tensor(jnp.asarray(theta[:, :n_tensor])))
+    tensor = np.asarray(theta_to_tensor(theta[:, :n_tensor]))
     data = data._replace(components=np.array(True))
     theta = np.concatenate([theta_to_components(theta[:, :n_tensor]), theta[:, n_tensor:]], 1)
     scale = scale.copy()
     scale[:, n_tensor - 5 : n_tensor] = 1.0  # the unit-trace shape's components
     F = gauss_newton_information(model, theta, data)
-    natural, q_axes, G = (np.asarray(x) for x in _linearised(model, jnp.asarray(theta)))
+    natural, q_axes, G = (np.asarray(x) for x in _linearised(model, theta))
     C = covariance_from_information(F, scale)  # in the parameters' scales: rank by their units
     full = propagated_covariance(G, C, scale)
     errors = np.sqrt(np.abs(np.diagonal(full, axis1=1, axis2=2)))
