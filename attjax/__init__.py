@@ -15,8 +15,8 @@ propagated by ``propagate`` and converted into one another by ``to_quaternion``,
 Conventions: scalar-last quaternions ``(q1, q2, q3, q4)``; the attitude matrix ``A``
 maps inertial to body components; Euler angles are ZXZ ``(phi, theta, psi)`` with
 ``A = R3(psi) R1(theta) R3(phi)``. float64 needs ``jax.config.update("jax_enable_x64", True)``;
-attjax never changes that setting itself. ``enable_compile_cache()`` keeps compiled programs
-on disk, so that a new process's first call loads them instead of compiling them.
+attjax never changes that setting itself. ``enable_compile_cache()`` keeps compiled and traced
+programs on disk, so that a new process's first call loads them instead of compiling them.
 """
 
 from . import elliptic as elliptic

@@ -185,3 +185,14 @@ def test_a_later_process_loads_exact_without_tracing_it(tmp_path):
         np.testing.assert_array_equal(np.load(tmp_path / "0.npy"), np.load(tmp_path / f"{k}.npy"))
     assert not any(record.get("unstorable") for record in records(tmp_path / "cache" / "programs").values())
     assert any((tmp_path / "jax-only").iterdir()) and not (tmp_path / "jax-only" / "programs").exists()
+
+
+def test_enable_compile_cache_turns_the_store_on_in_its_folder_unless_told_not_to(tmp_path):
+    before = jax.config.jax_compilation_cache_dir
+    try:
+        assert aj.enable_compile_cache(tmp_path / "a") == tmp_path / "a"
+        assert _program_store.folder() == tmp_path / "a" / "programs" and _program_store.folder().is_dir()
+        aj.enable_compile_cache(tmp_path / "b", programs=False)
+        assert _program_store.folder() is None and not (tmp_path / "b" / "programs").exists()
+    finally:
+        aj.enable_compile_cache(before, programs=False)
