@@ -78,6 +78,60 @@ class SweepResult:
         """Half the range of the nutation angle, rad."""
         return 0.5 * (self.nutation_max - self.nutation_min)
 
+    def to_xarray(self):
+        """The summaries as an ``xarray.Dataset`` with labelled coordinates and units.
+
+        Each summary of ``SUMMARY_FIELDS`` is a variable on the dimensions ``(iy_ix, iz_ix,
+        initial_condition)``, with its unit (``units``) and meaning (``description``) as
+        attributes. The coordinates are the grid's ratios ``iy_ix`` and ``iz_ix``, the
+        initial conditions' index, and on it their rates ``omega0`` ``(initial_condition,
+        axis)``, quaternions ``q0`` ``(initial_condition, component)`` (scalar last) and
+        ``rate_ratio``; the step, the horizon and the conventions are the dataset's attributes.
+        The recorded trajectories, the torque and the rotor momentum are not included. Needs
+        ``xarray`` (``pip install attjax[xarray]``, which also brings ``h5netcdf`` and ``h5py``
+        for ``Dataset.to_netcdf(path, engine="h5netcdf")``).
+
+        Returns:
+            An ``xarray.Dataset``.
+
+        >>> import attjax as aj
+        >>> result = aj.SweepResult(np.array([0.9, 1.0]), np.array([0.3]), np.array([[0.0, 0.01, 0.1]]),
+        ...     np.array([[0.0, 0.0, 0.0, 1.0]]), 1.0, 10, 1,
+        ...     {k: np.zeros((2, 1, 1)) for k in aj.SUMMARY_FIELDS})
+        >>> ds = result.to_xarray()
+        >>> ds.nutation_max.dims, ds.nutation_max.attrs["units"], ds.iy_ix.values.tolist()
+        (('iy_ix', 'iz_ix', 'initial_condition'), 'rad', [0.9, 1.0])
+        """
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError("SweepResult.to_xarray needs xarray: pip install attjax[xarray]") from None
+        from . import __version__
+
+        grid = ("iy_ix", "iz_ix", "initial_condition")
+        data = {name: (grid, np.asarray(self.summaries[name]), {"units": unit, "description": text})
+                for name, (unit, text) in SUMMARY_FIELDS.items() if name in self.summaries}  # fmt: skip
+        coords = {
+            "iy_ix": ("iy_ix", np.asarray(self.iy_ix), {"units": "1", "long_name": "Iy / Ix"}),
+            "iz_ix": ("iz_ix", np.asarray(self.iz_ix), {"units": "1", "long_name": "Iz / Ix"}),
+            "initial_condition": ("initial_condition", np.arange(len(self.omega0))),
+            "axis": ("axis", ["x", "y", "z"]),
+            "component": ("component", ["q1", "q2", "q3", "q4"]),
+            "omega0": (("initial_condition", "axis"), np.asarray(self.omega0),
+                       {"units": "rad/s", "long_name": "initial body rates (p, q, r)"}),
+            "q0": (("initial_condition", "component"), np.asarray(self.q0),
+                   {"units": "1", "long_name": "initial quaternion, scalar last (inertial to body)"}),
+            "rate_ratio": ("initial_condition", self.rate_ratio,
+                           {"units": "1", "long_name": "r0 / sqrt(p0^2 + q0^2)"}),
+        }  # fmt: skip
+        attrs = {
+            "dt": float(self.dt), "dt_units": "s", "n_steps": int(self.n_steps),
+            "summary_every": int(self.summary_every), "horizon": float(self.horizon), "horizon_units": "s",
+            "conventions": "scalar-last quaternions; the attitude matrix maps inertial to body",
+            "source": f"attjax {__version__} sweep",
+        }  # fmt: skip
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
     def save(self, path):
         """Write the result to one ``.npz`` (atomically): arrays plus a JSON ``metadata`` entry."""
         atomic_savez(path, **_result_arrays(self))

@@ -123,6 +123,31 @@ def test_regimes_flips_and_periods_of_known_cases():
     assert np.all(res.energy_drift < 1e-8) and np.all(res.momentum_drift < 1e-7)
 
 
+def test_to_xarray_labels_every_summary_and_round_trips_through_netcdf(tmp_path):
+    """The dataset holds the result's own numbers on labelled axes, with each summary's unit,
+    selects by ratio, and is written to netCDF (h5netcdf) and read back unchanged."""
+    import xarray as xr
+
+    res = aj.sweep(IY, IZ, OMEGA0, dt=1.0, n_steps=200)
+    ds = res.to_xarray()
+    sizes = {"iy_ix": len(IY), "iz_ix": 1, "initial_condition": len(OMEGA0), "axis": 3, "component": 4}
+    assert set(ds.data_vars) == set(aj.SUMMARY_FIELDS) and ds.sizes == sizes
+    for name, (unit, description) in aj.SUMMARY_FIELDS.items():
+        np.testing.assert_array_equal(ds[name].values, getattr(res, name))
+        assert ds[name].dims == ("iy_ix", "iz_ix", "initial_condition")
+        assert ds[name].attrs == {"units": unit, "description": description}
+    np.testing.assert_array_equal(ds.iy_ix, IY)
+    np.testing.assert_array_equal(ds.omega0, res.omega0)
+    np.testing.assert_array_equal(ds.q0.sel(component="q4"), res.q0[:, 3])
+    np.testing.assert_array_equal(ds.rate_ratio, res.rate_ratio)
+    picked = ds.nutation_max.sel(iy_ix=IY[1], iz_ix=IZ)
+    np.testing.assert_array_equal(picked, res.nutation_max[1, 0])
+    assert ds.attrs["dt"] == 1.0 and ds.attrs["n_steps"] == 200 and ds.attrs["horizon"] == 200.0
+    ds.to_netcdf(tmp_path / "sweep.nc", engine="h5netcdf")
+    with xr.open_dataset(tmp_path / "sweep.nc", engine="h5netcdf") as back:
+        xr.testing.assert_identical(back.load(), ds)
+
+
 def test_degenerate_bodies():
     iy = [1.0, 0.95]
     omega0 = [[0.0246, 0.01, 0.02], [0.02, 0.0, 0.0], [0.0, 0.02, 0.0]]
