@@ -20,6 +20,10 @@ programs on disk, so that a new process's first call loads them instead of compi
 """
 
 from . import elliptic as elliptic
+from ._aem import AemSegment as AemSegment
+from ._aem import AttitudeEphemeris as AttitudeEphemeris
+from ._aem import read_aem as read_aem
+from ._aem import write_aem as write_aem
 from ._andoyer import AndoyerState as AndoyerState
 from ._andoyer import andoyer_hamiltonian as andoyer_hamiltonian
 from ._andoyer import andoyer_rhs as andoyer_rhs
@@ -90,6 +94,8 @@ from ._vector_field import vector_field as vector_field
 __version__ = "0.1.0"
 
 __all__ = [
+    "AemSegment",
+    "AttitudeEphemeris",
     "AbstractSolver",
     "AndoyerState",
     "CircularOrbit",
@@ -148,6 +154,7 @@ __all__ = [
     "quaternion_to_zxz",
     "random_initial_conditions",
     "rate_ratio_grid",
+    "read_aem",
     "rk4_step",
     "separatrix_margin",
     "sweep",
@@ -155,6 +162,7 @@ __all__ = [
     "to_euler",
     "to_quaternion",
     "vector_field",
+    "write_aem",
     "zxz_to_matrix",
     "zxz_to_quaternion",
 ]
