@@ -53,6 +53,7 @@ from ._observers import SUMMARY_FIELDS as SUMMARY_FIELDS
 from ._progress import ProgressBar as ProgressBar
 from ._quaternion import QuaternionState as QuaternionState
 from ._quaternion import quaternion_rhs as quaternion_rhs
+from ._rotations import attitude_error as attitude_error
 from ._rotations import matrix_to_quaternion as matrix_to_quaternion
 from ._rotations import matrix_to_zxz as matrix_to_zxz
 from ._rotations import quaternion_multiply as quaternion_multiply
@@ -63,6 +64,7 @@ from ._rotations import zxz_to_quaternion as zxz_to_quaternion
 from ._solvers import RK4 as RK4
 from ._solvers import AbstractSolver as AbstractSolver
 from ._solvers import rk4_step as rk4_step
+from ._spline import CubicSpline as CubicSpline
 from ._splitting import Splitting as Splitting
 from ._state import attitude_matrix as attitude_matrix
 from ._state import body_rates as body_rates
@@ -100,6 +102,7 @@ __all__ = [
     "AndoyerState",
     "CircularOrbit",
     "ConstantTorque",
+    "CubicSpline",
     "Dynamics",
     "EARTH_MU",
     "EARTH_RADIUS",
@@ -129,6 +132,7 @@ __all__ = [
     "andoyer_rhs",
     "angular_momentum_body",
     "angular_momentum_inertial",
+    "attitude_error",
     "attitude_matrix",
     "axisymmetric_andoyer",
     "axisymmetric_euler",

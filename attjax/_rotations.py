@@ -193,7 +193,25 @@ def small_rotation(delta):
 
 
 def attitude_error(q_model, q_obs):
-    """Small-angle rotation (rad, body frame) from ``q_obs`` to ``q_model``, ``(..., 3)``."""
+    """The rotation from the attitude ``q_obs`` to ``q_model``, as a small-angle vector in the
+    body frame: twice the vector part of ``q_model q_obs^*``, signed so that its scalar part is
+    non-negative (the same rotation for ``q`` and ``-q``): ``2 sin(angle / 2)`` along the
+    axis, the rotation vector (rad) to third order in the angle. A fit's attitude residuals
+    are these.
+
+    Arguments:
+        q_model: ``(..., 4)`` unit quaternions, scalar last (inertial to body).
+        q_obs: ``(..., 4)`` unit quaternions, broadcastable against ``q_model``.
+
+    Returns:
+        ``(..., 3)``, rad.
+
+    >>> import numpy as np, jax.numpy as jnp
+    >>> half = 0.5 * 1e-3  # a turn of 1 mrad about body z
+    >>> q = jnp.array([0.0, 0.0, np.sin(half), np.cos(half)])
+    >>> [round(float(x), 9) for x in attitude_error(q, jnp.array([0.0, 0.0, 0.0, 1.0]))]
+    [0.0, 0.0, 0.001]
+    """
     conj = q_obs * jnp.array([-1.0, -1.0, -1.0, 1.0], q_obs.dtype)
     e = quaternion_multiply(q_model, conj)
     return 2 * e[..., :3] * jnp.where(e[..., 3:] < 0, -1, 1)

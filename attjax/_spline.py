@@ -10,7 +10,13 @@ class CubicSpline:
     function ``h(t) -> (..., 3)``, twice continuously differentiable (so RK4 keeps its
     order), exact for cubics, with an ``O(dt^4)`` error everywhere; its derivative comes by
     autodiff, and the end values are held outside the samples. ``M``, the second derivatives
-    at the knots, is computed from concrete samples when not given.
+    at the knots, is computed from concrete samples when not given. It is what a sampled
+    wheel momentum becomes (``propagate(..., rotor_momentum=CubicSpline(t_k, h_k))``).
+
+    Arguments:
+        t: ``(n,)`` increasing knot times.
+        y: ``(..., n, 3)`` samples at the knots.
+        M: ``(..., n, 3)`` second derivatives at the knots, or ``None`` to compute them.
 
     >>> t = np.array([0.0, 1.0, 3.0, 4.0])
     >>> h = CubicSpline(t, np.stack([t**3] * 3, -1))

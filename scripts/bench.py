@@ -578,7 +578,7 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
     seconds = time.perf_counter() - t0
     moments, frame = aj.principal_axes(aj.InertiaTensor(jnp.asarray(J)))  # the fit's labelling
     truth = np.asarray(moments.moments[:, 1:] / moments.moments[:, :1])
-    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    angles = np.asarray(aj.attitude_error(jnp.asarray(fit.principal_axes), frame))
     z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
     z = z[~fit.degenerate]  # the confident fits' z-scores
     rows = {

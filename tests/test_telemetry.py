@@ -159,9 +159,7 @@ def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no
     np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=5e-12, atol=0)
     moments, frame = aj.principal_axes(aj.InertiaTensor(shape))
     np.testing.assert_allclose(fit.principal_moments, moments.moments, rtol=3e-12, atol=0)
-    assert (
-        np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))).max() < 5e-13
-    )
+    assert np.abs(np.asarray(aj.attitude_error(jnp.asarray(fit.principal_axes), frame))).max() < 5e-13
 
 
 def test_sample_and_body_counts_within_a_bucket_share_the_fits_programs_and_padding_changes_nothing(
@@ -224,7 +222,7 @@ def test_noise_free_tensor_shape_from_attitudes_alone_needs_no_guess():
     shape = J_TRUE / np.trace(J_TRUE)
     assert np.abs(fit.tensor - shape).max() < 2e-12 * np.abs(shape).max()
     np.testing.assert_allclose(fit.omega0, OMEGA0, rtol=7e-12, atol=0)
-    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 3e-12
+    assert np.abs(np.asarray(aj.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 3e-12
     assert fit.gyro_bias is None and fit.sigma is None and fit.residual_rms is None
     assert fit.parameters[11:] == ("delta_x", "delta_y", "delta_z")
 
@@ -346,7 +344,7 @@ def test_noise_free_tensor_shape_under_gravity_gradient_from_rates_and_attitudes
     shape = J_TRUE / np.trace(J_TRUE)
     assert np.abs(fit.tensor - shape).max() < 2e-12 * np.abs(shape).max()
     np.testing.assert_allclose(fit.gyro_bias, BIAS, rtol=0, atol=2e-12 * np.abs(omega).max())
-    assert np.abs(np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 9e-12
+    assert np.abs(np.asarray(aj.attitude_error(jnp.asarray(fit.q0), Q0))).max() < 9e-12
 
 
 def test_noise_free_tensor_under_gravity_gradient_with_a_wheel_from_attitudes_alone_is_absolute():
@@ -377,7 +375,7 @@ def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
     fit = aj.fit_inertia(t, rates, attitudes, tensor=True, torque_model=GRAVITY)
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
-    axes = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    axes = np.asarray(aj.attitude_error(jnp.asarray(fit.principal_axes), frame))
     z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, axes / fit.principal_axis_errors,
                         (fit.gyro_bias - BIAS) / fit.gyro_bias_errors], 1)  # fmt: skip
     assert fit.converged.all()
@@ -451,7 +449,7 @@ def test_tensor_uncertainty_is_calibrated_over_100_noisy_trials(noisy_trials):
     _, _, fit, _ = noisy_trials
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
-    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    angles = np.asarray(aj.attitude_error(jnp.asarray(fit.principal_axes), frame))
     z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
     assert np.mean(np.abs(z) < 3) >= 0.95  # measured 99.8%
     low, high = z_band(len(z), about_mean=True)  # (0.78, 1.22): errors 1.3x too small or large fail it
@@ -493,7 +491,7 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
     robust = aj.fit_inertia(t, spiked, tensor=True, loss="huber")
-    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(robust.principal_axes), frame))
+    angles = np.asarray(aj.attitude_error(jnp.asarray(robust.principal_axes), frame))
     z = np.concatenate(
         [(robust.ratios - truth) / robust.ratio_errors, angles / robust.principal_axis_errors], 1
     )
@@ -539,8 +537,8 @@ def _attitude_z_scores(fit):
     """z-scores of the principal-moment ratios, the principal axes' angles and ``q0``'s."""
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
-    angles = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.principal_axes), frame))
-    turned = np.asarray(aj._rotations.attitude_error(jnp.asarray(fit.q0), Q0))
+    angles = np.asarray(aj.attitude_error(jnp.asarray(fit.principal_axes), frame))
+    turned = np.asarray(aj.attitude_error(jnp.asarray(fit.q0), Q0))
     at = fit.parameters.index("delta_x")
     errors = (fit.ratio_errors, fit.principal_axis_errors, fit.standard_errors[:, at : at + 3])
     return np.concatenate(

@@ -30,9 +30,10 @@ def enable_x64():
 
 def add_cache_option(parser):
     """The command's ``--no-cache`` flag."""
-    from attjax._compile_cache import CACHE_ENV, default_cache_dir
+    import attjax
 
-    where = f"${CACHE_ENV}" if os.environ.get(CACHE_ENV) else default_cache_dir()
+    variable = "JAX_COMPILATION_CACHE_DIR"
+    where = f"${variable}" if os.environ.get(variable) else attjax.default_cache_dir()
     parser.add_argument(
         "--no-cache", action="store_true",
         help=f"compile every program afresh: neither read nor write the compile cache ({where}; "
@@ -48,9 +49,9 @@ def use_cache(args):
 
         jax.config.update("jax_enable_compilation_cache", False)
     else:
-        from attjax._compile_cache import enable_compile_cache
+        import attjax
 
-        enable_compile_cache()
+        attjax.enable_compile_cache()
 
 
 def main(argv=None):

@@ -30,7 +30,6 @@ import numpy as np
 
 import attjax as aj
 from attjax._cli import add_cache_option, enable_x64, use_cache
-from attjax._rotations import attitude_error
 
 RATE_COLUMNS = ("t", "p", "q", "r")
 QUATERNION_COLUMNS = ("q1", "q2", "q3", "q4")
@@ -214,9 +213,7 @@ def model_measurements(t, fit, h, tau=None, torque_model=None):
     if fit.tensor is None:
         traj = aj.exact(state0, fit.inertia, t - t[0])
         return np.asarray(traj.omega), np.asarray(traj.q)
-    from attjax._spline import CubicSpline
-
-    rotor = None if h is None else CubicSpline(t, h)
+    rotor = None if h is None else aj.CubicSpline(t, h)
     torque = [] if tau is None else [aj.TorqueHistory(t, tau)]
     torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
     torque += [] if torque_model is None else [torque_model]
@@ -274,7 +271,7 @@ def plot(t, omega, fit, path, h=None, tau=None, q=None, torque_model=None):
         ax["rates"].legend(fontsize=7, ncol=3)
         ax["rate residuals"].set_ylabel("residual [rad/s]")
     if q is not None:
-        error = np.asarray(attitude_error(jnp.asarray(q_model), jnp.asarray(q)))
+        error = np.asarray(aj.attitude_error(jnp.asarray(q_model), jnp.asarray(q)))
         for i, (name, color) in enumerate(zip("xyz", colors, strict=True)):
             ax["attitude"].plot(t, error[:, i], ".", ms=2, color=color, label=f"about body {name}")
         ax["attitude"].set_ylabel("attitude residual [rad]")
