@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 
 from ._inertia import Inertia
+from ._invariants import polhode_period
 from ._typing import FitFlags, FitMatrices, FitVectors, PerFit, SampleFlags
 
 RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
@@ -92,8 +93,6 @@ class InertiaFit:
 
 def fitted_period(ratios, omega0, fallback):
     """The exact period of the fitted body's rates (``fallback`` where it is not defined)."""
-    from .paper import polhode_period
-
     with np.errstate(all="ignore"):
         try:
             period = polhode_period(Inertia(1.0, *ratios), omega0)

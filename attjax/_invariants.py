@@ -7,6 +7,7 @@ gyrostat), the conserved momentum is the total one, ``J omega + h``.
 """
 
 import jax.numpy as jnp
+import numpy as np
 
 from ._state import attitude_matrix, body_rates
 from ._typing import BatchScalarOut, Vector3, Vector3Out
@@ -60,3 +61,35 @@ def separatrix_margin(inertia, omega: Vector3) -> BatchScalarOut:
     mid = jnp.maximum(jnp.minimum(Ix, Iy), jnp.minimum(jnp.maximum(Ix, Iy), Iz))  # the median, exactly
     twoT = Ix * p * p + Iy * q * q + Iz * r * r
     return (Ix * (Ix - mid) * p * p + Iy * (Iy - mid) * q * q + Iz * (Iz - mid) * r * r) / (twoT * mid)
+
+
+def polhode_period(inertia, omega0):
+    """The exact period of the torque-free rates ``omega(t)`` of an asymmetric body:
+    ``4 K(k^2) / |lambda|``, with the relabelling of the exact solution (axis 3 carries
+    ``dn``) and ``K`` by the arithmetic-geometric mean. Not defined at the separatrix.
+
+    Arguments:
+        inertia: an ``Inertia`` of one body (concrete).
+        omega0: ``(3,)`` its body rates, rad/s.
+
+    Returns:
+        The period, s (a float).
+
+    >>> from attjax import Inertia
+    >>> round(polhode_period(Inertia(1.0, 0.9, 0.3), [0.01, 0.02, 0.001]), 6)
+    844.992773
+    """
+    moments = np.array([inertia.Ix, inertia.Iy, inertia.Iz], float)
+    m = moments * np.asarray(omega0, float)
+    G2, twoE = m @ m, m @ np.asarray(omega0, float)
+    order = np.argsort(moments)
+    if G2 <= twoE * moments[order[1]]:  # circulation about the minor axis
+        order = order[::-1]
+    J, ms = moments[order], m[order]
+    D = [sum(ms[i] ** 2 * (J[i] - J[j]) / J[i] for i in range(3) if i != j) for j in range(3)]
+    k2 = (J[1] - J[0]) * (-D[2]) / ((J[2] - J[1]) * D[0])
+    lam = np.sqrt((J[2] - J[1]) * D[0] / (J[0] * J[1] * J[2]))
+    a, b = 1.0, np.sqrt(1 - k2)
+    for _ in range(40):
+        a, b = 0.5 * (a + b), np.sqrt(a * b)
+    return float(4 * (np.pi / (2 * a)) / lam)

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._inertia import Inertia
+from ._invariants import polhode_period as polhode_period  # the seed's exact period, kept here too
 from ._quaternion import QuaternionState
 
 SEED_IX = 0.39499  # kg km^2
@@ -50,25 +51,3 @@ def linear_plus_periodic(t, x, period):
     span = np.floor((t[-1] - t[0]) / period) * period
     rate = (np.interp(t[0] + span, t, x) - x[0]) / span
     return rate, period_and_amplitude(t, x - x[0] - rate * (t - t[0]))
-
-
-def polhode_period(inertia, omega0):
-    """Exact period of ``omega(t)`` for an asymmetric body: ``4 K(k^2) / |lambda|``.
-
-    Uses the relabelling of the exact solution (axis 3 carries ``dn``) and the AGM for
-    ``K``; an independent check of the RK4 runs. Not defined at the separatrix.
-    """
-    moments = np.array([inertia.Ix, inertia.Iy, inertia.Iz], float)
-    m = moments * np.asarray(omega0, float)
-    G2, twoE = m @ m, m @ np.asarray(omega0, float)
-    order = np.argsort(moments)
-    if G2 <= twoE * moments[order[1]]:  # circulation about the minor axis
-        order = order[::-1]
-    J, ms = moments[order], m[order]
-    D = [sum(ms[i] ** 2 * (J[i] - J[j]) / J[i] for i in range(3) if i != j) for j in range(3)]
-    k2 = (J[1] - J[0]) * (-D[2]) / ((J[2] - J[1]) * D[0])
-    lam = np.sqrt((J[2] - J[1]) * D[0] / (J[0] * J[1] * J[2]))
-    a, b = 1.0, np.sqrt(1 - k2)
-    for _ in range(40):
-        a, b = 0.5 * (a + b), np.sqrt(a * b)
-    return 4 * (np.pi / (2 * a)) / lam
