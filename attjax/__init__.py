@@ -53,6 +53,7 @@ from ._observers import SUMMARY_FIELDS as SUMMARY_FIELDS
 from ._progress import ProgressBar as ProgressBar
 from ._quaternion import QuaternionState as QuaternionState
 from ._quaternion import quaternion_rhs as quaternion_rhs
+from ._rhs import vector_field as vector_field
 from ._rotations import attitude_error as attitude_error
 from ._rotations import matrix_to_quaternion as matrix_to_quaternion
 from ._rotations import matrix_to_zxz as matrix_to_zxz
@@ -91,7 +92,6 @@ from ._torques import TorqueHistory as TorqueHistory
 from ._torques import TorqueSum as TorqueSum
 from ._torques import jacobi_integral as jacobi_integral
 from ._vector_field import Dynamics as Dynamics
-from ._vector_field import vector_field as vector_field
 
 __version__ = "0.1.0"
 

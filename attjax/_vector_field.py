@@ -278,24 +278,9 @@ def sum_potentials(terms, t, state, dynamics, axes):
     return sum(v for _, v in _per_body("potential", terms, t, state, dynamics, axes))
 
 
-def vector_field(representation=None):
-    """The right-hand side ``f(t, y, args)`` of a representation, ready for ``diffrax.ODETerm``.
-
-    ``representation`` is a state type (``QuaternionState`` by default, ``EulerState`` or
-    ``AndoyerState``); ``y`` a state of that type (any batch shape) and ``args`` a
-    ``Dynamics`` or just an inertia. Returns ``dy/dt`` as a state of the same type. The same
-    function ``propagate`` integrates, so adaptive solvers, dense output and events come
-    from diffrax.
-
-    >>> import jax.numpy as jnp, attjax as aj
-    >>> f = aj.vector_field(aj.QuaternionState)
-    >>> y = aj.QuaternionState(jnp.array([0.0, 0.0, 1.0]), jnp.array([0.0, 0.0, 0.6, 0.8]))
-    >>> f(0.0, y, aj.Inertia(1.0, 2.0, 2.5)).q.tolist()
-    [0.0, 0.0, 0.4, -0.3]
-    """
-    from ._quaternion import QuaternionState
-
-    rep = representation_of(unchecked_type(representation or QuaternionState))
+def field_function(representation):
+    """``vector_field``'s right-hand side ``f(t, y, args)`` of a state type (see ``_rhs``)."""
+    rep = representation_of(unchecked_type(representation))
 
     def field(t, y, args):
         dynamics = as_dynamics(args)
@@ -318,4 +303,4 @@ def unchecked_type(cls):
 
 def evaluate_rhs(state, args, t=0.0):
     """``dy/dt`` of ``state`` (any batch shape) as a state of the same type."""
-    return vector_field(type(state))(t, state, args)
+    return field_function(type(state))(t, state, args)
