@@ -258,10 +258,11 @@ def tensor_components(J):
 
 # --- the model --------------------------------------------------------------------
 # Fits of up to this many body-samples are padded to buckets (``padded_layout``, and the bodies
-# in ``fit_inertia``): there a new count would cost a compile of seconds, and padding adds
-# under 25% to a run of well under a second. Larger fits run longer than they compile, and
-# padding would slow them (measured: 100 bodies x 2,000 samples, 0.7-0.85x).
-MAX_PADDED_SAMPLES = 2**15
+# in ``fit_inertia``): a single satellite's history, where a new count would cost a compile of
+# seconds and padding adds under 25% to a run of under a second. Larger fits are batches, run
+# as they are: padded, 100 bodies x 2,000 samples ran at 0.70-0.84x, and 100 x 285 in 0.7-0.8 s
+# against 0.4-0.6 s.
+MAX_PADDED_SAMPLES = 2**13
 
 
 def padded_layout(t, step, pad=True):
