@@ -20,6 +20,8 @@ import re
 import numpy as np
 
 from ._checkpoint import atomic_write_text
+from ._checks import check_finite, check_increasing
+from ._quaternion import check_unit_quaternions
 
 VERSION = "2.0"
 _EPOCH = re.compile(r"^(\d{4})-(?:(\d{2})-(\d{2})|(\d{3}))T(\d{2}):(\d{2}):(\d{2})(\.\d+)?Z?$")
@@ -276,15 +278,10 @@ def write_aem(path, t, q, *, epoch, object_name, object_id, center_name="EARTH",
     t, q = np.asarray(t, float), np.asarray(q, float)
     if t.ndim != 1 or len(t) < 1 or q.shape != (len(t), 4):
         raise ValueError(f"write_aem takes t (n,) and q (n, 4), got shapes {t.shape} and {q.shape}")
-    if not (np.isfinite(t).all() and np.isfinite(q).all()):
-        raise ValueError("write_aem's t and q must be finite")
-    if (np.diff(t) <= 0).any():
-        i = int(np.argmax(np.diff(t) <= 0)) + 1
-        raise ValueError(f"write_aem's t must increase: t[{i}] = {t[i]} follows {t[i - 1]}")
-    norm = np.linalg.norm(q, axis=1)
-    if (np.abs(norm - 1) > 1e-6).any():
-        i = int(np.argmax(np.abs(norm - 1) > 1e-6))
-        raise ValueError(f"write_aem's q must be unit quaternions, got |q[{i}]| = {norm[i]}")
+    check_finite("write_aem's t", t)
+    check_finite("write_aem's q", q)
+    check_increasing("write_aem's t", "t", t)
+    check_unit_quaternions("write_aem's q", q)
     if isinstance(epoch, str):
         whole, fraction = parse_epoch(epoch)
         t, epoch = t + fraction, whole

@@ -26,7 +26,9 @@ CHUNKS = "chunks"
 TEMP_MARK = ".tmp-"
 
 
-def _atomic_write(path, write):
+def atomic_write(path, write):
+    """Write ``path`` through ``write(file)`` atomically: readers see the old file or the whole
+    new one (a temporary file, synced, renamed over it)."""
     path = pathlib.Path(path)
     tmp = path.with_name(f".{path.name}{TEMP_MARK}{os.getpid()}")
     try:
@@ -49,11 +51,11 @@ def _atomic_write(path, write):
 
 def atomic_savez(path, **arrays):
     """``np.savez`` to ``path`` atomically: readers see the old file or the whole new one."""
-    _atomic_write(path, lambda f: np.savez(f, **arrays))
+    atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def atomic_write_text(path, text):
-    _atomic_write(path, lambda f: f.write(text.encode()))
+    atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def fingerprint(array):

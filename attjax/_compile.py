@@ -78,11 +78,8 @@ class Program:
         the caller's program is compiled as a whole)."""
         if not at_top_level((args, kwargs)):
             return self.plain(*args, **kwargs)
-        if _program_store.folder() is not None:
-            out = _program_store.call(self, args, kwargs, fast_compile_options())
-            if out is not NotImplemented:
-                return out
-        return self._fast(*args, **kwargs)
+        out = _program_store.call(self, args, kwargs, fast_compile_options())
+        return self._fast(*args, **kwargs) if out is NotImplemented else out
 
     def __getattr__(self, name):
         if name.startswith("__"):
@@ -157,11 +154,8 @@ class LoopCompiler:
         if not at_top_level(args):
             return self.plain(*args, unroll=1, **static)
         static = {**static, **self.untraced, "unroll": unroll_for(every, most)}
-        if _program_store.folder() is not None:
-            out = _program_store.call(self, args, static, cpu_compiler_options())
-            if out is not NotImplemented:
-                return out
-        return self._tuned(*args, **static)
+        out = _program_store.call(self, args, static, cpu_compiler_options())
+        return self._tuned(*args, **static) if out is NotImplemented else out
 
 
 def carry_layout(y):

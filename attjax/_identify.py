@@ -49,7 +49,7 @@ from ._quaternion import QuaternionState, check_unit_quaternions
 from ._rotations import attitude_error, quaternion_multiply, small_rotation
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._state import from_rows
-from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial
+from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial, padded_samples
 from ._torques import as_torque
 from ._typing import Samples3, Samples4, SampleTimes
 from ._vector_field import unchecked_dynamics
@@ -675,10 +675,8 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
     # bucket share the compiled programs; the padding bodies are the last one again, cut below
     n_padded = bucket(n_bodies) if bucket(n_bodies) * len(t) <= MAX_PADDED_SAMPLES else n_bodies
 
-    def padded(x, per_body_ndim):
-        if x is None or np.ndim(x) != per_body_ndim or n_padded == n_bodies:
-            return x
-        return np.concatenate([x, np.repeat(x[-1:], n_padded - n_bodies, axis=0)])
+    def padded(x, per_body_ndim):  # only what has one entry per body (sigma may be a scalar)
+        return x if np.ndim(x) != per_body_ndim else padded_samples(np.asarray(x, float), n_padded, axis=0)
 
     omega, q, sigma, sigma_attitude = (
         padded(x, k) for x, k in ((omega, 3), (q, 3), (sigma, 1), (sigma_attitude, 1))

@@ -29,14 +29,14 @@ import enum
 import functools
 import hashlib
 import inspect
-import os
 import pathlib
 import pickle
 import sys
-import tempfile
 
 import jax
 import numpy as np
+
+from ._checkpoint import atomic_write
 
 FORMAT = 1  # the records' layout; a new layout gets a new number, so old records are not read
 SUFFIX = ".jaxprogram"
@@ -155,7 +155,7 @@ def _function(program):
 
 @functools.cache
 def _signature(program):
-    """``(parameter names, static names)`` of a program, or ``None`` if calls cannot be keyed
+    """``(signature, static parameter names)`` of a program, or ``None`` if calls cannot be keyed
     (``*args``, positional-only parameters, a closure or a function not attjax's)."""
     fn = _function(program)
     if not (inspect.isfunction(fn) and _ours(fn)) or fn.__code__.co_freevars:
@@ -224,18 +224,19 @@ def _load_or_export(program, key, static, treedef, leaves, compiler_options):
     text = _key_text(program, key)
     name = f"{_function(program).__qualname__}-{hashlib.sha256(text.encode()).hexdigest()[:32]}{SUFFIX}"
     path = _folder / name
-    record = _read(path, text)
+    record, exported = _read(path, text), None
     fresh = record is None
     if fresh:
-        record = _export(program, text, static, treedef, leaves)
+        record, exported = _export(program, text, static, treedef, leaves)
         _write(path, record)
     if record.get("unstorable"):
         counts["unstorable"] += 1
         return None
     counts["exported" if fresh else "loaded"] += 1
-    from jax import export
+    if exported is None:  # read back: deserialized (a fresh export is used as it is)
+        from jax import export
 
-    exported = export.deserialize(bytearray(record["exported"]))
+        exported = export.deserialize(bytearray(record["exported"]))
     # every argument placed on the default device, committed or not: one compiled program
     run = jax.jit(exported.call, in_shardings=_default_sharding(), compiler_options=compiler_options)
     return run, record["out_tree"]
@@ -247,7 +248,8 @@ def _default_sharding():
 
 
 def _export(program, text, static, treedef, leaves):
-    """A new record: the program exported at these arguments, or marked unstorable."""
+    """``(record, exported)``: the program exported at these arguments and its new record, or
+    ``None`` and a record that marks it unstorable."""
     from jax import export
 
     out = {}
@@ -260,10 +262,10 @@ def _export(program, text, static, treedef, leaves):
     try:
         exported = export.export(jax.jit(flat))(*leaves)
         _tree_text(out["tree"])  # the outputs' classes must be attjax's own too
-        return {"key": text, "exported": bytes(exported.serialize()), "out_tree": out["tree"]}
+        return {"key": text, "exported": bytes(exported.serialize()), "out_tree": out["tree"]}, exported
     except Exception as error:  # noqa: BLE001 - any failure to export means: trace it as usual
         # (an error in the call itself is raised again by the usual trace, which the caller runs)
-        return {"key": text, "unstorable": f"{type(error).__name__}: {error}"[:500]}
+        return {"key": text, "unstorable": f"{type(error).__name__}: {error}"[:500]}, None
 
 
 def _read(path, text):
@@ -279,9 +281,6 @@ def _read(path, text):
 def _write(path, record):
     """Write ``record`` atomically (a temporary file renamed over ``path``)."""
     try:
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
-        with os.fdopen(handle, "wb") as file:
-            pickle.dump(record, file)
-        os.replace(temporary, path)
+        atomic_write(path, lambda file: pickle.dump(record, file))
     except OSError:  # a read-only or full folder: the program still runs, it is only not kept
         pass

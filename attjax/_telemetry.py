@@ -282,13 +282,15 @@ def padded_layout(t, step, pad=True):
     return every, (starts, ends), padded_samples(index[None], bucket(len(t)))[0]
 
 
-def padded_samples(x, n, fill=None):
-    """Per-sample data ``x`` ``(B, n_t, ...)`` padded to ``n`` samples: with ``fill`` (the
-    weights' zero), or by repeating the last sample (data whose misfits stay finite)."""
-    if x is None or x.shape[1] == n:
+def padded_samples(x, n, fill=None, axis=1):
+    """Per-sample data ``x`` ``(B, n_t, ...)`` padded to ``n`` samples (along ``axis``; 0 pads
+    the bodies): with ``fill`` (the weights' zero), or by repeating the last one (data whose
+    misfits stay finite)."""
+    if x is None or x.shape[axis] == n:
         return x
-    pad = x[:, -1:] if fill is None else np.full_like(x[:, -1:], fill)
-    return np.concatenate([x, np.repeat(pad, n - x.shape[1], axis=1)], 1)
+    last = np.take(x, [-1], axis=axis)
+    pad = last if fill is None else np.full_like(last, fill)
+    return np.concatenate([x, np.repeat(pad, n - x.shape[axis], axis=axis)], axis)
 
 
 class TensorData(typing.NamedTuple):

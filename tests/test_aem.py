@@ -132,8 +132,8 @@ def test_bad_attitudes_are_refused_before_writing(tmp_path):
     path, q = tmp_path / "x.aem", np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
     kw = dict(epoch="2024-01-01T00:00:00", object_name="A", object_id="B")
     for t, quaternions, message in [
-        (np.array([0.0, 2.0, 1.0]), q, r"t must increase: t\[2\] = 1.0 follows 2.0"),
-        (np.arange(3.0), 1.01 * q, r"unit quaternions, got \|q\[0\]\| = 1.01"),
+        (np.array([0.0, 2.0, 1.0]), q, r"t must increase, but t\[2\] = 1.0 follows t\[1\] = 2.0"),
+        (np.arange(3.0), 1.01 * q, r"q must be a unit quaternion .*, got \|q\| = 1.01"),
         (np.arange(3.0), q[:2], r"t \(n,\) and q \(n, 4\)"),
         (np.array([0.0, np.nan, 2.0]), q, "finite"),
     ]:
