@@ -50,7 +50,9 @@ from ._invariants import kinetic_energy as kinetic_energy
 from ._invariants import quaternion_norm as quaternion_norm
 from ._invariants import separatrix_margin as separatrix_margin
 from ._observers import SUMMARY_FIELDS as SUMMARY_FIELDS
+from ._observers import AbstractObserver as AbstractObserver
 from ._progress import ProgressBar as ProgressBar
+from ._pytree import pytree_dataclass as pytree_dataclass
 from ._quaternion import QuaternionState as QuaternionState
 from ._quaternion import quaternion_rhs as quaternion_rhs
 from ._rhs import vector_field as vector_field
@@ -83,8 +85,12 @@ from ._sweep import rate_ratio_grid as rate_ratio_grid
 from ._sweep import sweep as sweep
 from ._tensor import InertiaTensor as InertiaTensor
 from ._tensor import principal_axes as principal_axes
+from ._terms import FreeRigidBody as FreeRigidBody
+from ._terms import Kick as Kick
+from ._terms import VectorField as VectorField
 from ._torques import EARTH_MU as EARTH_MU
 from ._torques import EARTH_RADIUS as EARTH_RADIUS
+from ._torques import AbstractTorque as AbstractTorque
 from ._torques import CircularOrbit as CircularOrbit
 from ._torques import ConstantTorque as ConstantTorque
 from ._torques import GravityGradient as GravityGradient
@@ -98,12 +104,16 @@ __version__ = "0.1.0"
 __all__ = [
     "AemSegment",
     "AttitudeEphemeris",
+    "AbstractObserver",
     "AbstractSolver",
+    "AbstractTorque",
     "AndoyerState",
     "CircularOrbit",
     "ConstantTorque",
     "CubicSpline",
     "Dynamics",
+    "FreeRigidBody",
+    "Kick",
     "EARTH_MU",
     "EARTH_RADIUS",
     "EulerSingularityWarning",
@@ -126,6 +136,7 @@ __all__ = [
     "SweepResult",
     "TorqueHistory",
     "TorqueSum",
+    "VectorField",
     "andoyer_hamiltonian",
     "elliptic",
     "enable_compile_cache",
@@ -147,6 +158,7 @@ __all__ = [
     "fit_inertia",
     "jacobi_integral",
     "kinetic_energy",
+    "pytree_dataclass",
     "matrix_to_quaternion",
     "matrix_to_zxz",
     "principal_axes",

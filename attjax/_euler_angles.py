@@ -110,7 +110,9 @@ def _singular(before, after, dt):
 
 def _check(state, dt):
     validate_fields(state)
-    omega, angles = (np.moveaxis(np.asarray(x, dtype=float), -1, 0) for x in (state.omega, state.angles))
+    omega, angles = (np.asarray(x, dtype=float) for x in (state.omega, state.angles))
+    batch = np.broadcast_shapes(omega.shape[:-1], angles.shape[:-1])
+    omega, angles = (np.moveaxis(np.broadcast_to(x, (*batch, 3)), -1, 0) for x in (omega, angles))
     with np.errstate(divide="ignore", invalid="ignore"):
         bad = _singular_step(omega, angles, dt, xp=np)
         step = np.abs(_precession_rate(omega, angles, xp=np)) * dt

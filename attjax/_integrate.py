@@ -23,18 +23,9 @@ from ._observers import SaveEvery
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
 from ._status import CHECKS, check_step_size, report, trajectory_status
+from ._terms import VectorField, terms_for
 from ._typing import Scalar, Times
 from ._vector_field import as_dynamics, unchecked_dynamics, unroll_cap
-
-
-class Field:
-    """The right-hand side of one run, ``field(t, y)``, with its prepared ``terms``."""
-
-    def __init__(self, derivative, terms):
-        self.derivative, self.terms = derivative, terms
-
-    def __call__(self, t, y, args=None):
-        return self.derivative(t, y, self.terms)
 
 
 def integrate(
@@ -79,16 +70,17 @@ def integrate(
     n_blocks, rest = divmod(n_steps, every)
     rest = rest if observer.partial_block else 0
     h = every * dt
-    state0 = solver.init(field, t0, y0, None, dt)
+    terms = terms_for(solver.term_structure, field)
+    state0 = solver.init(terms, t0, y0, dt)
     flag0 = None if monitor is None else jnp.zeros(jnp.shape(jax.tree_util.tree_leaves(y0)[0]), bool)
-    carry0 = observer.init(t0, y0, field, field.terms)
+    carry0 = observer.init(t0, y0, field)
     pack, unpack = carry_layout(y0)
 
     def steps(start, dt, first, count, state, unroll):
         def one(i, state):
             packed, solver_state, flag = state
             y = unpack(packed)
-            y_next, solver_state = solver.step(field, start + (first + i) * dt, y, None, dt, solver_state)
+            y_next, solver_state = solver.step(terms, start + (first + i) * dt, y, dt, solver_state)
             if flag is not None:
                 flag = flag | monitor(y, y_next, dt)
             return pack(y_next), solver_state, flag
@@ -107,18 +99,21 @@ def integrate(
         state = jax.lax.fori_loop(0, n_segments, segment, state)
         return jax.lax.fori_loop(n_segments * size, count, one, state)
 
+    def materialized(state):
+        return jax.lax.optimization_barrier(state) if observer.materialize else state
+
     def block(carry, k):
         state, observed = carry
         # a block past the live ones takes steps of zero length: it leaves the state as it is,
         # and the live blocks' arithmetic is the same as without them
         step = dt if live is None else jnp.where(k < live, dt, jnp.zeros_like(dt))
-        state = steps(t0, step, k * every, every, state, unroll)
+        state = materialized(steps(t0, step, k * every, every, state, unroll))
         observed, out = observer.update(observed, t0 + (k + 1) * h, h, unpack(state[0]), state[2], field)
         return (state, observed), out
 
     def grid_block(carry, interval):
         (state, observed), (start, end) = carry, interval
-        state = steps(start, (end - start) / every, 0, every, state, unroll)
+        state = materialized(steps(start, (end - start) / every, 0, every, state, unroll))
         observed, out = observer.update(observed, end, end - start, unpack(state[0]), state[2], field)
         return (state, observed), out
 
@@ -131,7 +126,7 @@ def integrate(
         observed, _ = observer.update(
             observed, t0 + n_steps * dt, rest * dt, unpack(state[0]), state[2], field
         )
-    finished = observer.finish(observed, outputs, y0, unpack(state[0]), state[2], field.terms)
+    finished = observer.finish(observed, outputs, y0, unpack(state[0]), state[2], field)
     return finished, solver.failed(state[1])
 
 
@@ -150,7 +145,7 @@ def _loop(state0, dynamics, t0, dt, grid, live, *, rep, solver, observer, n_step
     """One run on the broadcast batch ``batch``, traced once per static configuration."""
     n = math.prod(batch)
     rows, axes = dynamics.flatten_batch(batch, n)
-    field = Field(rep.derivative, rep.prepare(rows, axes, batch, n))
+    field = VectorField(rep.derivative, rep.prepare(rows, axes, batch, n))
     return integrate(
         field, solver, observer, to_rows(state0, batch, n), t0, dt,
         n_steps=n_steps, monitor=rep.singular, unroll=unroll, checkpoint=checkpoint, grid=grid, live=live,
@@ -276,8 +271,9 @@ def propagate(
     if rep.check is not None:
         rep.check(state0, dt_value if dt_value is not None else np.nan)
     batch = broadcast_batch({"state0": state0.batch_shape, **dynamics.batch_shapes})
-    if dt_value is not None and (solver is None or isinstance(solver, RK4)):
-        check_step_size(state0, dynamics.inertia, dt_value)
+    limit = (solver or RK4()).max_step_angle
+    if dt_value is not None and limit is not None:
+        check_step_size(state0, dynamics.inertia, dt_value, limit, type(solver or RK4()).__name__)
     dtype = float_dtype(state0, dynamics)
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
     if times is None:

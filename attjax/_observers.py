@@ -1,14 +1,9 @@
 """What a run keeps: observers of the one integration loop.
 
-An observer is a frozen (hashable) dataclass. The loop samples the state every ``every``
-steps and calls ``update(carry, t, h, y, flag, field)`` there (``h`` the time since the
-previous sample, ``field(t, y)`` the right-hand side with ``field.terms`` its prepared
-terms, ``flag`` the representation's per-body singularity flag or ``None``);
-``init(t0, y0, field, terms)`` starts the carry,
-``finish(carry, outputs, y0, y, flag, terms)`` turns it (and the stacked outputs of
-``update``) into the result. With ``partial_block`` the steps after the last full block
-are taken too, and sampled at the end. ``max_unroll`` bounds the steps the compiled loop
-unrolls between samples (measured per observer, see ``_compile``).
+An observer (``AbstractObserver``) is a frozen (hashable) dataclass, part of the compiled
+program's static configuration. The loop samples the state every ``every`` steps and folds
+each sample into the observer's carry; ``finish`` turns the carry and the stacked per-sample
+outputs into the run's result.
 
 - ``SaveEvery(k)``: every ``k``-th state, ``t0`` included (``propagate``).
 - ``SweepSummaries(k)``: per-body summaries accumulated on the fly (``sweep``), below.
@@ -25,11 +20,16 @@ rotor momentum ``|G|`` changes, so the nutation comes from the actual total mome
 ``M = J omega + h``: ``theta = arccos(M_z / |M|)``, with ``theta'`` from ``M' = J omega' + h'``,
 and its extremes from the same Hermite rule applied to ``theta`` itself.
 
-Updating every step costs 3.3x the bare propagation (measured on 2 cores, float64, 10,000
-bodies); sampling every 10 steps, with the 10 steps unrolled, costs 1.25x (1.31x in B3).
+The loop stores each sampled state before the summaries read it (``materialize``): otherwise
+XLA's CPU backend fuses every accumulator's update with the steps before it and recomputes
+those steps once per accumulator. Measured on 20,000 bodies x 500 steps: 1.32-1.37x the bare
+propagation with it, 2.15-2.21x without; and with it, 5 unrolled steps per sample (1.23-1.26x)
+beat 10 (1.39-1.44x).
 """
 
+import abc
 import dataclasses
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -40,24 +40,80 @@ from ._numerics import safe_div, safe_sqrt
 from ._pytree import unchecked
 
 
+class AbstractObserver(abc.ABC):
+    """What a run keeps: the state sampled every ``every`` steps, folded into a carry.
+
+    A subclass is a frozen dataclass (hashable: it is static configuration of the compiled
+    loop) with an ``every: int`` field and three methods, all traced inside the loop. Their
+    states ``y`` are component rows: the state's type (``QuaternionState``, ...) with each
+    field a tuple of ``(n,)`` arrays, one per component, for the ``n`` bodies of the run.
+    ``field`` is the run's ``VectorField``: ``field(t, y)`` is ``dy/dt`` in the same layout,
+    and ``field.dynamics`` the bodies' ``Dynamics`` laid out on the rows.
+
+    - ``init(t0, y0, field) -> carry``: the carry before the first sample.
+    - ``update(carry, t, h, y, flag, field) -> (carry, out)``: fold the sample ``y`` at ``t``
+      (``h`` after the previous one) in. ``flag`` is ``None``, or per body whether a step since
+      the last sample was singular (ZXZ angles). The ``out`` of every sample are stacked along
+      a leading axis (``None`` keeps nothing).
+    - ``finish(carry, outputs, y0, y, flag, field) -> result``: the run's result, from the
+      last carry, the stacked outputs, the initial and final states and the final flag.
+
+    Class attributes a subclass may set: ``partial_block`` (take the steps after the last
+    full block too, and sample at the end; default ``False``: they are not taken),
+    ``max_unroll`` (the most steps the compiled loop unrolls between two samples) and
+    ``materialize`` (store each sampled state before ``update`` reads it: worth it when many
+    outputs derive from the state, each of which XLA would otherwise recompute it for).
+
+    >>> import dataclasses, jax.numpy as jnp, attjax as aj
+    >>> @dataclasses.dataclass(frozen=True)
+    ... class LargestRate(aj.AbstractObserver):
+    ...     every: int = 1
+    ...     def init(self, t0, y0, field):
+    ...         return jnp.zeros_like(y0.omega[0])
+    ...     def update(self, carry, t, h, y, flag, field):
+    ...         return jnp.maximum(carry, jnp.sqrt(sum(w * w for w in y.omega))), None
+    ...     def finish(self, carry, outputs, y0, y, flag, field):
+    ...         return carry
+    >>> s0 = aj.QuaternionState(jnp.array([0.1, 0.0, 0.2]), jnp.array([0.0, 0, 0, 1]))
+    >>> float(aj.observe(s0, aj.Inertia(1.0, 2.0, 2.5), LargestRate(), dt=0.1, n_steps=50)[0]) > 0.2
+    True
+    """
+
+    every: int
+    partial_block: ClassVar[bool] = False
+    max_unroll: ClassVar[int] = 10
+    materialize: ClassVar[bool] = False
+
+    @abc.abstractmethod
+    def init(self, t0, y0, field):
+        """The carry before the first sample."""
+
+    @abc.abstractmethod
+    def update(self, carry, t, h, y, flag, field):
+        """``(carry, out)`` after the sample ``y`` at ``t``."""
+
+    @abc.abstractmethod
+    def finish(self, carry, outputs, y0, y, flag, field):
+        """The run's result."""
+
+
 @dataclasses.dataclass(frozen=True)
-class SaveEvery:
+class SaveEvery(AbstractObserver):
     """Keep every ``every``-th state; steps after the last saved sample are not taken.
 
     ``finish`` gives ``(ys, flags)``: component rows ``(n_saved, n)`` (NaN from the first
     flagged sample of a body on) and the flags ``(n_saved, n)`` (or ``None``)."""
 
     every: int
-    partial_block = False
-    max_unroll = 5  # measured on B1/B2: 5 as fast as 10, at half the compile time; 8 gains nothing
+    max_unroll: ClassVar[int] = 5  # measured on B1/B2: 5 as fast as 10, at half the compile time
 
-    def init(self, t0, y0, field, terms):
+    def init(self, t0, y0, field):
         return ()
 
     def update(self, carry, t, h, y, flag, field):
         return carry, (y, flag)
 
-    def finish(self, carry, outputs, y0, y, flag, terms):
+    def finish(self, carry, outputs, y0, y, flag, field):
         ys, flags = outputs
         ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
         if flags is not None:
@@ -141,15 +197,16 @@ def _rotate_to_inertial(q, v):
 
 
 @dataclasses.dataclass(frozen=True)
-class SweepSummaries:
+class SweepSummaries(AbstractObserver):
     """The sweep's per-body summaries (``SUMMARY_FIELDS``), sampled every ``every`` steps, of a
     ``QuaternionState`` run with principal moments (see the module notes). ``finish`` gives a
     dict of ``(n,)`` arrays, with ``nutation_integral`` in place of the mean and
     ``momentum_change``, ``momentum_scale`` in place of the drift (see ``finish_on_host``)."""
 
     every: int
-    partial_block = True
-    max_unroll = 10  # measured on B3: 10 unrolled steps per sample cost 1.25x the bare run, 5 cost 1.48x
+    partial_block: ClassVar[bool] = True
+    max_unroll: ClassVar[int] = 5  # see the module notes
+    materialize: ClassVar[bool] = True
 
     def _nutation(self, terms, omega, rates, t):
         """``(theta, theta')`` from the total momentum ``M = J omega + h`` and ``M'``."""
@@ -166,7 +223,8 @@ class SweepSummaries:
         cos_rate = (dM[2] - cos * sum(a * b for a, b in zip(M, dM, strict=True)) / size) / size
         return jnp.arccos(cos), -safe_div(cos_rate, safe_sqrt(1 - cos * cos))
 
-    def init(self, t0, y0, field, terms):
+    def init(self, t0, y0, field):
+        terms = field.terms
         I = terms.dynamics.inertia
         p, q, r = y0.omega
         f = field(t0, y0).omega
@@ -235,7 +293,8 @@ class SweepSummaries:
         )
         return out, None
 
-    def finish(self, acc, outputs, y0, y, flag, terms):
+    def finish(self, acc, outputs, y0, y, flag, field):
+        terms = field.terms
         I = terms.dynamics.inertia
         Ix, Iy, Iz = I.Ix, I.Iy, I.Iz
         omega0, q0 = y0.omega, y0.q

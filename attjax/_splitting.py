@@ -42,21 +42,19 @@ orders with it; Blanes-Moan's coefficients assume the exact flow and refuse it.
 """
 
 import dataclasses
-import functools
 from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 
 from ._compile import jit
-from ._exact import free_flow
-from ._free_step import DOUBLINGS, free_step, phase, renormalised
+from ._free_step import DOUBLINGS, phase
 from ._pytree import unchecked
 from ._quaternion import QuaternionState
-from ._rotations import components, matrix_to_quaternion, multiply_components, quaternion_to_matrix
-from ._solvers import AbstractSolver, rk4_step
+from ._rotations import components
+from ._solvers import AbstractSolver
 from ._tensor import principal_axes, to_principal
-from .elliptic import reduce_half_turns, sincos_reduced
+from ._terms import FreeRigidBody, Kick
 
 
 def _yoshida():
@@ -74,6 +72,8 @@ def _blanes_moan():
 
 # scheme: (order, kicks, free flows), the step being kick(a_0) [free(b_i) kick(a_i+1)] for
 # i = 0 .. m-1; each scheme is symmetric, and both rows of coefficients sum to 1
+FREE_FLOWS = ("exact", "rotations")  # FreeRigidBody.flow's methods a Splitting may choose
+
 SCHEMES = {
     "strang": (2, (0.5, 0.5), (1.0,)),
     "yoshida": _yoshida(),
@@ -102,6 +102,7 @@ class Splitting(AbstractSolver):
     scheme: str = "blanes-moan"
     free_flow: str = "exact"
     max_unroll: ClassVar[int] = 1  # one step is already a large program
+    term_structure: ClassVar = (FreeRigidBody, Kick)
 
     def __post_init__(self):
         if self.scheme not in SCHEMES:
@@ -127,53 +128,26 @@ class Splitting(AbstractSolver):
                 "convert it with attjax.to_quaternion"
             )
 
-    def init(self, field, t0, y0, args, dt):
-        """The principal moments in ascending order ``(3 x (n,))``, and the rotation from the body
-        frame to the frame of those axes and back: quaternions ``(4 x (n,))`` and matrices' rows.
-
-        Back is the numerical inverse of forth, not the transpose or conjugate: rounded, those
-        are not exact inverses, and the error of their round trip, the same at every step,
-        would make energy and ``|G|`` drift (measured: 4e-16 per step, linearly)."""
-        terms = field.terms
-        n = terms.n
-        principal, frame = principal_axes(terms.dynamics.inertia)
-        moments = jnp.broadcast_to(principal.moments, (n, 3))
-        frame = jnp.broadcast_to(frame, (n, 4))
-        # relabel the principal axes in ascending order (negating the middle one if that
-        # would be a reflection): the free step's labels assume J1 <= J2 <= J3
-        order = jnp.argsort(moments, axis=-1)
-        P = jnp.eye(3, dtype=moments.dtype)[order]
-        P = P.at[:, 1, :].multiply(jnp.where(jnp.linalg.det(P) < 0, -1.0, 1.0)[:, None])
-        R = P @ quaternion_to_matrix(frame)
-        rotation = matrix_to_quaternion(R)
-        conjugate = rotation * jnp.array([-1.0, -1.0, -1.0, 1.0], rotation.dtype)
-        inverse = conjugate / jnp.sum(rotation * rotation, -1, keepdims=True)
-        rows = lambda M: tuple(components(M[:, i, :]) for i in range(3))  # noqa: E731
-        to_principal = (components(rotation), rows(R))
-        to_body = (components(inverse), rows(jnp.linalg.inv(R)))
-        return components(jnp.take_along_axis(moments, order, -1)), to_principal, to_body
-
-    def step(self, field, t, y, args, dt, state):
-        omega, q, _ = self._step(field, t, y, dt, state, FREE_FLOWS[self.free_flow])
+    def step(self, terms, t, y, dt, state):
+        omega, q, _ = self._step(terms, t, y, dt, self.free_flow)
         return unchecked(QuaternionState, omega=omega, q=q), state
 
-    def _step(self, field, t, y, dt, frame, flow):
+    def _step(self, terms, t, y, dt, method):
         """``(omega, q, fits)`` after one step, ``fits`` whether each free flow's phase was within
         the series' reach (``attjax._free_step``)."""
-        terms = field.terms
-        if terms.free and self.free_flow == "exact":  # the kicks are the identity: one exact flow
-            return _free(y.omega, y.q, frame, dt, flow)
+        free, kick = terms
+        if kick.zero and self.free_flow == "exact":  # the kicks are the identity: one exact flow
+            return free.flow(y.omega, y.q, dt, method)
         _, kicks, frees = SCHEMES[self.scheme]
         kicks, frees = (jnp.asarray(c, dt.dtype) * dt for c in (kicks, frees))
-        kick = (lambda t, omega, q, s: omega) if terms.free else functools.partial(_kick, terms)
 
         def stage(i, carry):  # free(b_i) kick(a_i+1): one copy of the free flow in the program
             t, omega, q, fits = carry
-            omega, q, fitted = _free(omega, q, frame, frees[i], flow)
+            omega, q, fitted = free.flow(omega, q, frees[i], method)
             t = t + frees[i]
-            return t, kick(t, omega, q, kicks[i + 1]), q, fits & fitted
+            return t, kick.apply(t, omega, q, kicks[i + 1]), q, fits & fitted
 
-        carry = (t, kick(t, y.omega, y.q, kicks[0]), y.q, jnp.array(True))
+        carry = (t, kick.apply(t, y.omega, y.q, kicks[0]), y.q, jnp.array(True))
         _, omega, q, fits = (
             jax.lax.fori_loop(0, len(frees), stage, carry) if len(frees) > 1 else stage(0, carry)
         )
@@ -194,16 +168,15 @@ class WithinReach(Splitting):
     """``Splitting`` whose free flow is the addition-theorem series alone: a step beyond its
     reach is not computed right, but flagged in the solver's state (see ``failed``)."""
 
-    def init(self, field, t0, y0, args, dt):
-        return super().init(field, t0, y0, args, dt), jnp.array(False)
+    def init(self, terms, t0, y0, dt):
+        return jnp.array(False)
 
-    def step(self, field, t, y, args, dt, state):
-        frame, beyond = state
-        omega, q, fits = self._step(field, t, y, dt, frame, _series_flow)
-        return unchecked(QuaternionState, omega=omega, q=q), (frame, beyond | ~fits)
+    def step(self, terms, t, y, dt, state):
+        omega, q, fits = self._step(terms, t, y, dt, "series")
+        return unchecked(QuaternionState, omega=omega, q=q), state | ~fits
 
     def failed(self, state):
-        return state[1]
+        return state
 
 
 @jit
@@ -215,102 +188,3 @@ def _doublings_needed(omega, inertia, dt):
     order = jnp.argsort(moments, axis=-1)  # the labels of the sorted moments (signs do not matter)
     omega, moments = (components(jnp.take_along_axis(x, order, -1).reshape(-1, 3)) for x in (omega, moments))
     return phase(omega, moments, dt)[0][-1]
-
-
-def _free(omega, q, frame, h, flow):
-    """The free flow over ``h`` on component rows (body frame in and out), ``flow`` computing it
-    in the sorted principal frame (``_elliptic_flow``, ``_series_flow`` or ``_rotation_flow``);
-    returns ``(omega, q, fits)``."""
-    moments, to_principal, to_body = frame
-    omega_p, q_p = _rotate(to_principal, omega, q)
-    omega_h, q_h, fits = flow(omega_p, q_p, moments, h)
-    # back in the body frame, the rates by their change: the round trip's rounding (the same
-    # rotation at every step) then scales only the change, which is periodic, and so cannot
-    # drift; |q| = 1 is restored after the rotation back
-    change, q = _rotate(to_body, tuple(b - a for a, b in zip(omega_p, omega_h, strict=True)), q_h)
-    return tuple(w + d for w, d in zip(omega, change, strict=True)), renormalised(q), fits
-
-
-def _elliptic_flow(omega, q, moments, h):
-    """The exact free flow: the free step of ``attjax._free_step`` where it reaches, else
-    ``attjax.exact``'s map (which makes most of the program: measured, the torqued Blanes-Moan
-    loop compiles in 5.9 s with it and 2.3 s without)."""
-
-    def exact_map(omega, q):
-        stack = lambda x: jnp.stack(x, -1)  # noqa: E731
-        omega, q = free_flow(stack(omega), stack(q), stack(moments), h)
-        return components(omega), components(q)
-
-    coefficients, fits = phase(omega, moments, h)
-    flow = lambda w, q: free_step(w, q, moments, h, coefficients)  # noqa: E731
-    return *jax.lax.cond(fits, flow, exact_map, omega, q), jnp.array(True)
-
-
-def _series_flow(omega, q, moments, h):
-    """The free step alone, and whether it reached (``WithinReach``)."""
-    coefficients, fits = phase(omega, moments, h)
-    return *free_step(omega, q, moments, h, coefficients), fits
-
-
-# The palindrome R_a(h/2) R_b(h/2) R_c(h) R_b(h/2) R_a(h/2) of the rotation splitting, in the
-# labels of the sorted moments (J_0 <= J_1 <= J_2). Its error depends on the order (Fassò,
-# J. Comput. Phys. 189, 2003). Measured torque-free over 400 steps, as the attitude error
-# relative to the best of the six orders: 1.0 on B8's tumbler and 2.1 on its libration body
-# for (1, 2, 0); the best on the libration body, (0, 1, 2), is 6.4 times worse on the tumbler.
-ROTATION_ORDER = (1, 2, 0)
-
-
-def _rotation_flow(omega, q, moments, h):
-    """The free flow approximated by rotations about the principal axes (McLachlan 1993, Touma
-    and Wisdom 1994): ``H = sum_i m_i^2 / (2 J_i)``, each term's flow exact, composed
-    symmetrically (order 2)."""
-    a, b, c = ROTATION_ORDER
-    for axis, s in ((a, h / 2), (b, h / 2), (c, h), (b, h / 2), (a, h / 2)):
-        omega, q = _axis_rotation(omega, q, moments, axis, s)
-    return omega, q, jnp.array(True)
-
-
-def _axis_rotation(omega, q, moments, i, s):
-    """The flow of ``m_i^2 / (2 J_i)`` over ``s``: the body turns about its axis ``i`` at the
-    constant rate ``omega_i``, so ``m`` turns by ``-omega_i s`` in the body frame and
-    ``q -> (sin(a/2) e_i, cos(a/2)) * q``, ``a = omega_i s``."""
-    j, k = (i + 1) % 3, (i + 2) % 3
-    half = 0.5 * s * omega[i]
-    reduced, sign = reduce_half_turns(half)
-    sh, ch = (sign * x for x in sincos_reduced(reduced))
-    cos, sin = 1 - 2 * sh * sh, 2 * sh * ch
-    m_j, m_k = moments[j] * omega[j], moments[k] * omega[k]
-    out = list(omega)
-    out[j] = (cos * m_j + sin * m_k) / moments[j]
-    out[k] = (cos * m_k - sin * m_j) / moments[k]
-    rotated = [None] * 4
-    rotated[i] = ch * q[i] + sh * q[3]
-    rotated[j] = ch * q[j] + sh * q[k]
-    rotated[k] = ch * q[k] - sh * q[j]
-    rotated[3] = ch * q[3] - sh * q[i]
-    return tuple(out), tuple(rotated)
-
-
-def _rotate(rotation, omega, q):
-    """``(R omega, r * q)`` for a rotation given as ``(r, rows of R)``."""
-    r, rows = rotation
-    omega = tuple(sum(a * w for a, w in zip(row, omega, strict=True)) for row in rows)
-    return omega, multiply_components(r, q)
-
-
-def _kick(terms, t, omega, q, s):
-    """``omega`` after the kick over ``s`` at fixed attitude ``q`` and time ``t``: exact when its
-    rate does not depend on ``omega``, else one RK4 step."""
-
-    def rate(_, w, __):
-        def body_state():
-            return unchecked(QuaternionState, omega=jnp.stack(w, -1), q=jnp.stack(q, -1))
-
-        return terms.kick_rate(t, w, lambda: q, body_state)
-
-    if terms.kick_uses_rates:
-        return rk4_step(rate, t, omega, s, None)
-    return tuple(w + s * k for w, k in zip(omega, rate(t, omega, None), strict=True))
-
-
-FREE_FLOWS = {"exact": _elliptic_flow, "rotations": _rotation_flow}

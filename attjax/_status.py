@@ -140,24 +140,30 @@ def fastest_rate(state, inertia):
     return None if values is None else np.abs(values[0]) / values[1].min(axis=-1)
 
 
-def check_step_size(state, inertia, dt):
-    """Warn (``StepSizeWarning``) where ``dt |omega|`` of a concrete ``state`` is above
-    ``RK4_MAX_STEP_ANGLE``, naming the first such body (nothing to check when traced)."""
+def check_step_size(state, inertia, dt, limit=RK4_MAX_STEP_ANGLE, solver="RK4"):
+    """Warn (``StepSizeWarning``) where ``dt |omega|`` of a concrete ``state`` is above the
+    ``solver``'s ``limit`` (rad per step), naming the first such body (nothing to check when
+    traced)."""
     rate = fastest_rate(state, inertia)
     if rate is None:
         return
     angle = np.abs(dt) * rate
-    too_long = angle > RK4_MAX_STEP_ANGLE
+    too_long = angle > limit
     if not too_long.any():
         return
     i = first_bad(too_long)
-    state = "unstable" if angle[i] > RK4_STABILITY_ANGLE else "inaccurate"
+    if solver == "RK4":
+        state = "unstable" if angle[i] > RK4_STABILITY_ANGLE else "inaccurate"
+        why = (
+            f"RK4 is {state} there (it follows about {limit:g} rad per step, with a phase error of about "
+            f"(dt |omega|)^5 / 3840 rad per step, and is unstable above {RK4_STABILITY_ANGLE:.2f})"
+        )
+    else:
+        why = f"{solver} follows about {limit:g} rad per step"
     warnings.warn(
         f"dt * |omega| = {angle[i]:.3g} rad per step (first body{where_text(i)}, |omega| = "
-        f"{rate[i]:.3g} rad/s, dt = {dt}): RK4 is {state} there (it follows about "
-        f"{RK4_MAX_STEP_ANGLE:g} rad per step, with a phase error of about (dt |omega|)^5 / 3840 rad "
-        f"per step, and is unstable above {RK4_STABILITY_ANGLE:.2f}): take dt below "
-        f"{RK4_MAX_STEP_ANGLE / angle[i] * abs(dt):.3g} s, or the Splitting solver, exact in the free motion",
+        f"{rate[i]:.3g} rad/s, dt = {dt}): {why}: take dt below "
+        f"{limit / angle[i] * abs(dt):.3g} s, or the Splitting solver, exact in the free motion",
         StepSizeWarning,
         stacklevel=3,
     )

@@ -15,13 +15,13 @@ whatever representation is integrated, ``t`` the time (s) and ``args`` the body'
   its Hamiltonian. Others enter Andoyer's equations through the momentum (see
   ``AndoyerState``).
 
-Speed: the built-ins also offer ``rows(inertia)``, their formula on the component rows
-the propagator keeps (each component its own ``(n,)`` array), which XLA compiles into
-the step's loops. A function of your own is ``vmap``-ed instead: measured on B6, about
-ten times slower per step and several seconds longer to compile, so the loop around it
-is not unrolled. A model of your own may offer ``rows`` too: ``rows(inertia)`` returns
-``f(t, omega, q) -> (tau_x, tau_y, tau_z)`` on component tuples, with ``inertia`` offering
-``times(v)`` (``J v``) and ``cross_times(v)`` (``v x J v``) on component tuples.
+Speed: a torque model derives from ``AbstractTorque``. Its optional ``rows(inertia)`` gives
+its formula on the component rows the propagator keeps (each component its own ``(n,)``
+array), which XLA compiles into the step's loops; the built-ins all have one. A torque
+without it (a plain function, or a model that does not offer ``rows``) is ``vmap``-ed
+instead: measured, about ten times slower per step and several seconds longer to compile,
+so the loop around it is not unrolled. ``reads_rates`` declares whether the torque depends
+on ``omega``: the splittings' kick is exact (and symplectic) only for torques that do not.
 
 A measured torque (thrusters, magnetorquers) given as samples is a ``TorqueHistory``.
 Torques add: ``GravityGradient(orbit) + ConstantTorque(body=...) + my_function``, or a
@@ -29,6 +29,7 @@ list. Only circular orbits are built in; a Keplerian orbit (or any other) is a t
 your own whose ``t`` gives the position.
 """
 
+import abc
 from typing import ClassVar
 
 import jax
@@ -55,8 +56,45 @@ EARTH_RADIUS = 6.378137e6  # m, WGS 84's equatorial radius: the least radius of 
 """The Earth's gravitational parameter, m^3/s^2 (the default of ``CircularOrbit``)."""
 
 
-class TorqueModel:
-    """Base of the built-in torques: adding torques makes a ``TorqueSum``."""
+class AbstractTorque(abc.ABC):
+    """Base of torque models: ``torque(t, state, args) -> (3,)`` for one body.
+
+    ``state`` is the body's ``QuaternionState`` (``omega`` ``(3,)``, ``q`` ``(4,)``) whatever
+    representation is integrated, ``t`` the time (s) and ``args`` the body's ``Dynamics``
+    (``args.inertia`` and so on); the torque is in body components, N m. Adding torques makes
+    a ``TorqueSum``. A model that is a pytree (``attjax.pytree_dataclass``) has its arrays
+    traced, batched and differentiated; one that is not is part of the compiled program.
+
+    Declared by a subclass:
+
+    - ``reads_rates`` (class attribute, default ``True``): whether the torque depends on
+      ``omega``. ``False`` lets a splitting kick it exactly.
+    - ``rows(inertia)`` (optional): the fast path, ``f(t, omega, q) -> (tau_x, tau_y, tau_z)``
+      on component tuples of ``(n,)`` rows (``q`` unit, ``inertia`` offering ``times(v)``,
+      ``J v``, and ``cross_times(v)``, ``v x J v``, on component tuples). Without it the
+      torque is ``vmap``-ed over the bodies.
+    - ``potential(t, state, args) -> ()`` (optional): for a conservative torque, ``V`` with
+      ``tau = -dV/dtheta``, which the Andoyer representation adds to its Hamiltonian.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> class Damper(aj.AbstractTorque):
+    ...     def __call__(self, t, state, args):
+    ...         return -1e-3 * state.omega
+    >>> s0 = aj.QuaternionState(jnp.array([0.1, 0.0, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> _, traj = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=1.0, n_steps=100, torque=Damper())
+    >>> round(float(traj.omega[-1, 0]), 6)  # exp(-0.1) of the rate
+    0.090484
+    """
+
+    reads_rates: ClassVar[bool] = True
+
+    @abc.abstractmethod
+    def __call__(self, t, state, args):
+        """The torque on one body at ``t``, ``(3,)`` body components."""
+
+    def rows(self, inertia):
+        """The torque on component rows, or ``None`` (the default: ``vmap``-ed)."""
+        return None
 
     def __add__(self, other):
         return TorqueSum((self, other))
@@ -69,7 +107,7 @@ def _name(term):
     return getattr(term, "__name__", None) or type(term).__name__
 
 
-class TorqueSum(TorqueModel):
+class TorqueSum(AbstractTorque):
     """The sum of several torques (models or plain functions), itself a torque.
 
     >>> total = ConstantTorque(body=[0.0, 0.0, 1e-6]) + ConstantTorque(body=[1e-6, 0.0, 0.0])
@@ -87,6 +125,10 @@ class TorqueSum(TorqueModel):
                     raise TypeError(f"a torque must be callable as torque(t, state, args), got {term!r}")
                 flat.append(term)
         self.terms = tuple(flat)
+
+    @property
+    def reads_rates(self):
+        return any(reads_rates(term) for term in self.terms)
 
     def __call__(self, t, state, args):
         return sum(term(t, state, args) for term in self.terms)
@@ -119,6 +161,16 @@ def _unflatten_sum(static, dynamic):
 
 
 jax.tree_util.register_pytree_node(TorqueSum, _flatten_sum, _unflatten_sum)
+
+
+def reads_rates(term):
+    """Whether a torque may depend on ``omega``: as declared by a model, always for a function."""
+    return not isinstance(term, AbstractTorque) or term.reads_rates
+
+
+def has_rows(term):
+    """Whether a torque offers the fast path on component rows (overrides ``rows``)."""
+    return isinstance(term, AbstractTorque) and type(term).rows is not AbstractTorque.rows
 
 
 def as_torque(torque):
@@ -260,7 +312,7 @@ class _GravityGradientRows:
 
 
 @pytree_dataclass
-class GravityGradient(TorqueModel):
+class GravityGradient(AbstractTorque):
     """Gravity-gradient torque of a point-mass Earth on a circular orbit:
     ``tau = 3 n^2 c x (J c)``, ``c = A r_hat`` (body components of the direction from the
     Earth's centre), ``J`` the body's inertia from ``args``. Conservative: its potential is
@@ -276,6 +328,7 @@ class GravityGradient(TorqueModel):
 
     orbit: CircularOrbit
     event_ndim: ClassVar = {"orbit": None}
+    reads_rates: ClassVar[bool] = False
 
     def __post_init__(self):
         if not isinstance(self.orbit, CircularOrbit):
@@ -312,7 +365,7 @@ class _ConstantTorqueRows:
 
 
 @pytree_dataclass
-class ConstantTorque(TorqueModel):
+class ConstantTorque(AbstractTorque):
     """A constant torque given in body components (``body``), in inertial components
     (``inertial``, rotated into the body at each instant), or both (they add); each ``(..., 3)``
     in N m, with leading axes the ensemble's batch.
@@ -326,6 +379,7 @@ class ConstantTorque(TorqueModel):
     body: object = None
     inertial: object = None
     event_ndim: ClassVar = {"body": 1, "inertial": 1}
+    reads_rates: ClassVar[bool] = False
 
     def __post_init__(self):
         if self.body is None and self.inertial is None:
@@ -360,7 +414,7 @@ class _TorqueHistoryRows:
 
 
 @pytree_dataclass
-class TorqueHistory(TorqueModel):
+class TorqueHistory(AbstractTorque):
     """A body torque known as samples: ``values`` ``(..., n, 3)`` N m in body components at the
     increasing times ``t`` ``(n,)``, interpolated by the not-a-knot cubic spline (twice
     continuously differentiable, so RK4 keeps its order; exact for cubics; held at the end
@@ -378,6 +432,7 @@ class TorqueHistory(TorqueModel):
     values: object
     second_derivatives: object = None
     event_ndim: ClassVar = {"t": None, "values": 2, "second_derivatives": 2}
+    reads_rates: ClassVar[bool] = False
 
     def __post_init__(self):
         t, values = concrete(self.t), concrete(self.values)

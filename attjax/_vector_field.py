@@ -21,7 +21,7 @@ from ._pytree import flatten_batch
 from ._rotations import components, cross_components
 from ._state import from_rows, representation_of, to_rows
 from ._tensor import InertiaTerms
-from ._torques import as_torque, check_torque_output
+from ._torques import as_torque, check_torque_output, has_rows
 
 
 class Dynamics:
@@ -162,9 +162,11 @@ class EulerTerms:
 
     @property
     def kick_uses_rates(self):
-        """Whether ``kick_rate`` depends on ``omega``: a rotor's ``omega x h`` does, and so may a
-        torque of one's own; the built-in torques depend on the attitude and time only."""
-        return self.dynamics.rotor_momentum is not None or bool(self.torques and self.torques.vmapped)
+        """Whether ``kick_rate`` depends on ``omega``: a rotor's ``omega x h`` does, and so does a
+        torque that declares ``reads_rates`` (a function of one's own may); the built-in torques
+        depend on the attitude and time only."""
+        torque = self.dynamics.torque
+        return self.dynamics.rotor_momentum is not None or (torque is not None and torque.reads_rates)
 
     def kick_rate(self, t, omega, quaternion, body_state):
         """``J^-1 (tau - omega x h - h')``: ``omega'`` from all but the free rigid body (the
@@ -202,8 +204,8 @@ class TorqueTerms:
     the others ``vmap``-ed over the bodies with each body's own ``Dynamics`` as ``args``."""
 
     def __init__(self, pairs, inertia, dynamics, axes, n):
-        self.fast = [term.rows(inertia) for term, _ in pairs if hasattr(term, "rows")]
-        self.vmapped = [(term, a) for term, a in pairs if not hasattr(term, "rows")]
+        self.fast = [term.rows(inertia) for term, _ in pairs if has_rows(term)]
+        self.vmapped = [(term, a) for term, a in pairs if not has_rows(term)]
         self.dynamics, self.axes, self.n = dynamics, axes, n
 
     @classmethod
@@ -241,7 +243,7 @@ def unroll_cap(dynamics, representation):
     1% more and 10 takes minutes to compile); 1 with a ``vmap``-ed torque."""
     if dynamics.torque is None and dynamics.rotor_momentum is None and isinstance(dynamics.inertia, Inertia):
         return None
-    if dynamics.torque is not None and not all(hasattr(term, "rows") for term in dynamics.torque.terms):
+    if dynamics.torque is not None and not all(has_rows(term) for term in dynamics.torque.terms):
         return 1
     return representation.driven_unroll
 

@@ -127,3 +127,10 @@ def test_singular_initial_angles_raise():
         aj.propagate(
             aj.EulerState([0.3, 0.0, 0.05], [0.0, 0.0, 0.0]), aj.Inertia(1.0, 0.8, 0.5), dt=0.5, n_steps=10
         )
+
+
+def test_singular_angles_of_a_batch_of_rates_raise_naming_the_body():
+    """One set of angles shared by a batch of rates (broadcast): the error names the first body."""
+    omega = [[0.3, 0.0, 0.05], [0.2, 0.1, 0.0]]
+    with pytest.raises(ValueError, match=r"ZXZ singularity: theta=0\.0 .* at index \(0,\)"):
+        aj.propagate(aj.EulerState(omega, [0.0, 0.0, 0.0]), aj.Inertia(1.0, 0.8, 0.5), dt=0.5, n_steps=10)
