@@ -59,6 +59,7 @@ nav:
       - Long horizons: splitting.md
       - Identification: identification.md
       - Sweeps: sweeps.md
+  - Extending attjax: extending.md
   - First call and compile time: first_call.md
   - Benchmarks: benchmarks.md
   - Notebooks:

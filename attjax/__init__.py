@@ -64,6 +64,8 @@ from ._rotations import quaternion_to_matrix as quaternion_to_matrix
 from ._rotations import quaternion_to_zxz as quaternion_to_zxz
 from ._rotations import zxz_to_matrix as zxz_to_matrix
 from ._rotations import zxz_to_quaternion as zxz_to_quaternion
+from ._solution import SaveAt as SaveAt
+from ._solution import Solution as Solution
 from ._solvers import RK4 as RK4
 from ._solvers import AbstractSolver as AbstractSolver
 from ._solvers import rk4_step as rk4_step
@@ -130,6 +132,8 @@ __all__ = [
     "RK4_MAX_STEP_ANGLE",
     "SINGULAR_AMPLIFICATION",
     "SUMMARY_FIELDS",
+    "SaveAt",
+    "Solution",
     "Splitting",
     "Status",
     "StepSizeWarning",

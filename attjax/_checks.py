@@ -4,6 +4,8 @@ Every check raises ``ValueError`` naming the field, the offending value and, for
 batched inputs, the index of the first offending element.
 """
 
+import operator
+
 import numpy as np
 from jax.core import Tracer
 
@@ -69,3 +71,28 @@ def check_increasing(label, name, t):
         i = int(np.flatnonzero(bad)[0]) + 1
         previous = f"{name}[{i - 1}] = {t[i - 1]}"
         raise ValueError(f"{label} must increase, but {name}[{i}] = {t[i]} follows {previous}")
+
+
+def check_times(times):
+    """Concrete sample times as a float64 numpy array, or ``ValueError`` naming the bad value:
+    1-D, at least two, finite and strictly increasing."""
+    values = concrete(times)
+    if values is None:
+        raise ValueError("times must be concrete (the steps are laid out from them), not traced")
+    t = np.asarray(values[0], float)
+    if t.ndim != 1 or len(t) < 2:
+        raise ValueError(f"times must be a 1-D array of at least 2 times, got shape {t.shape}")
+    check_finite("times", t)
+    check_increasing("times", "times", t)
+    return t
+
+
+def positive_int(name, value):
+    """``value`` as an ``int``, or ``ValueError`` naming it unless it is an integer of at least 1."""
+    try:
+        value = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name} must be an integer, got {value!r}") from None
+    if value < 1:
+        raise ValueError(f"{name} must be at least 1, got {name}={value}")
+    return value

@@ -9,17 +9,19 @@ it. Right-hand sides are ``field(t, y, args)``; the loop-invariant terms
 (inertia coefficients, the laid-out torques) are prepared once, before the loop.
 """
 
+import dataclasses
 import functools
 import math
-import operator
+import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import broadcast_batch, check_finite, check_increasing, concrete
+from ._checks import broadcast_batch, check_finite, concrete, positive_int
 from ._compile import LoopCompiler, at_top_level, bucket, carry_layout, is_traced
-from ._observers import SaveEvery
+from ._observers import AbstractObserver, SaveEvery
+from ._solution import SaveAt, Solution
 from ._solvers import RK4, AbstractSolver
 from ._state import from_rows, representation_of, to_rows
 from ._status import CHECKS, check_step_size, report, trajectory_status
@@ -188,78 +190,172 @@ def propagate(
     inertia,
     *,
     dt: Scalar,
-    n_steps=None,
-    save_every=None,
+    n_steps: int | None = None,
     t0: Scalar | None = None,
-    times: Times | None = None,
+    saveat=None,
     torque=None,
     rotor_momentum=None,
     solver=None,
     checkpoint=True,
-    status=False,
     check="warn",
+    save_every=None,
+    times: Times | None = None,
+    status=None,
 ):
-    """Propagate the rotation of a rigid body (or gyrostat) with a fixed-step solver (RK4).
+    """Propagate the rotation of a rigid body (or gyrostat) with a fixed-step solver.
 
-    ``state0`` is a ``QuaternionState``, ``EulerState`` or ``AndoyerState`` (the
-    representation that is integrated); ``inertia`` an ``Inertia`` (principal moments) or an
-    ``InertiaTensor``. ``torque``: ``None``, one torque ``torque(t, state, args) -> (3,)``
-    (``GravityGradient``, ``ConstantTorque`` or a function of your own) or a list of them;
-    ``rotor_momentum``: ``None``, the wheels' momentum ``h`` in body axes ``(..., 3)`` or a
-    function ``h(t)``. Euler's equations are ``J omega' = tau - omega x (J omega + h) - h'``.
-    Batch shapes of ``state0``, ``inertia``, the torques' fields and ``rotor_momentum``
-    broadcast, so an ``Inertia`` whose ``Iy`` is an array sweeps ``Iy/Ix``.
+    Euler's equations are ``J omega' = tau - omega x (J omega + h) - h'``, with the kinematics
+    of the representation that ``state0`` is. Batch shapes of ``state0``, ``inertia``, the
+    torques' fields and ``rotor_momentum`` broadcast, so an ``Inertia`` whose ``Iy`` is an
+    array sweeps ``Iy/Ix``. Differentiable with ``jax.grad`` and ``jax.jacfwd`` in every array
+    input (``SaveAt.times`` excepted), and usable under ``jit`` and ``vmap``; concrete inputs
+    are validated eagerly. The float dtype is that of the inputs (float64 needs
+    ``jax_enable_x64``).
 
-    Steps run from ``t0`` (default 0); every ``save_every``-th state (default 1) is saved,
-    ``t0`` included: ``n_saved = n_steps // save_every + 1`` (steps after the last saved
-    sample are not taken). ``save_every=n_steps`` keeps the final state only. Or give
-    ``times`` instead of ``n_steps``, ``save_every`` and ``t0``: the states at these times
-    (increasing, at any spacing and with gaps, ``times[0]`` the start), each interval taken
-    in equal steps of at most ``dt`` (see ``time_blocks``). ``solver`` is ``RK4()`` (the
-    default) or ``Splitting(scheme)``, the exact free flow composed with torque kicks, for
-    long horizons. ``checkpoint`` (reverse mode only): recompute the steps between stored
-    checkpoints in the reverse pass, ``O(sqrt(n_steps))`` memory for about one extra forward
-    pass; ``False`` stores every step's intermediates (faster while they fit in memory).
+    Arguments:
+        state0: the initial state: a ``QuaternionState``, ``EulerState`` or ``AndoyerState``
+            (the representation that is integrated).
+        inertia: an ``Inertia`` (principal moments) or an ``InertiaTensor``, or a ``Dynamics``
+            (then without ``torque`` and ``rotor_momentum``).
+        dt: the step (s), a positive scalar; with ``SaveAt(times=...)``, the largest step.
+        n_steps: the number of steps (not with ``SaveAt(times=...)``).
+        t0: the start time (default 0; not with ``SaveAt(times=...)``).
+        saveat: which states to keep, a ``SaveAt`` (default ``SaveAt(every=1)``), or an
+            ``AbstractObserver`` of one's own, whose result becomes ``Solution.ys``.
+        torque: ``None``, a torque (``GravityGradient``, ``ConstantTorque``, an
+            ``AbstractTorque`` or a function ``torque(t, state, args) -> (3,)``) or a list.
+        rotor_momentum: ``None``, the wheels' momentum ``h`` in body axes ``(..., 3)``, or a
+            function ``h(t)`` (its ``h'`` is taken by autodiff).
+        solver: ``RK4()`` (the default), ``Splitting(scheme)`` (the exact free flow composed
+            with torque kicks, for long horizons) or an ``AbstractSolver`` of one's own.
+        checkpoint: reverse mode only: recompute the steps between stored checkpoints in the
+            reverse pass, ``O(sqrt(n_steps))`` memory for about one extra forward pass;
+            ``False`` stores every step's intermediates (faster while they fit in memory).
+        check: ``"warn"`` (the default) warns when an eager call's states are not finite
+            (``NonFiniteWarning``), ``"raise"`` raises instead, also from inside ``jit`` (a
+            ``JaxRuntimeError`` carrying the message), ``None`` does neither.
+        save_every, times, status: deprecated (``saveat=SaveAt(every=k)``,
+            ``SaveAt(times=ts)`` and ``Solution.status``): they return the former tuple
+            ``(t, states)`` or ``(t, states, status)``, with a ``DeprecationWarning``.
 
-    Returns ``(t, states)``: ``t`` of shape ``(n_saved,)`` and a state of the same type
-    with fields of shape ``(*batch, n_saved, ...)``; with ``status=True``, ``(t, states,
-    status)``, the ``Status`` of each body (which ones became non-finite or singular, and
-    where), under ``jit`` and ``vmap`` too. ``check``: ``"warn"`` (the default) warns when an
-    eager call's states are not finite (``NonFiniteWarning``), ``"raise"`` raises instead,
-    also from inside ``jit`` (a ``JaxRuntimeError`` carrying the message), ``None`` does
-    neither. A concrete ``dt |omega|`` above ``RK4_MAX_STEP_ANGLE`` warns before the run
-    (``StepSizeWarning``). The float dtype is that of the
-    inputs (float64 needs ``jax_enable_x64``). Differentiable with ``jax.grad`` and
-    ``jax.jacfwd`` in every array input (``times`` excepted); concrete inputs are validated
-    eagerly.
+    Returns:
+        A ``Solution``: ``ts`` ``(n_saved,)``, ``ys`` a state of ``state0``'s type with fields
+        ``(*batch, n_saved, ...)``, ``status`` (per body, under ``jit`` and ``vmap`` too) and
+        ``n_steps``.
+
+    Raises:
+        ValueError: for a bad step, count or start, bad times, a state or inertia that is not
+            physical or finite (naming the value), or ``check="raise"`` and a non-finite run.
+        TypeError: for a state, solver or torque of the wrong kind.
+
+    Warns:
+        StepSizeWarning: when a concrete ``dt |omega|`` is above the solver's
+            ``max_step_angle`` (``RK4_MAX_STEP_ANGLE`` for RK4).
 
     >>> import jax.numpy as jnp
-    >>> from attjax import Inertia, QuaternionState, propagate
+    >>> from attjax import Inertia, QuaternionState, SaveAt, propagate
     >>> s0 = QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0.0, 0.0, 1.0]))
-    >>> t, traj = propagate(s0, Inertia(0.39499, 0.39499, 0.10307), dt=1.0, n_steps=100, save_every=10)
-    >>> t.shape, traj.q.shape
+    >>> inertia = Inertia(0.39499, 0.39499, 0.10307)
+    >>> sol = propagate(s0, inertia, dt=1.0, n_steps=100, saveat=SaveAt(every=10))
+    >>> sol.ts.shape, sol.ys.q.shape
     ((11,), (11, 4))
-    >>> t, traj = propagate(s0, Inertia(0.39499, 0.39499, 0.10307), dt=1.0, times=[0.0, 17.0, 30.0, 60.0])
-    >>> traj.omega.shape
-    (4, 3)
+    >>> sol = propagate(s0, inertia, dt=1.0, saveat=SaveAt(times=[0.0, 17.0, 60.0]))
+    >>> sol.ys.omega.shape
+    (3, 3)
     """
+    legacy = {"save_every": save_every, "times": times, "status": status}
+    legacy = {name: value for name, value in legacy.items() if value is not None}
+    if legacy:
+        if saveat is not None:
+            raise ValueError(f"give saveat=SaveAt(...), not also the deprecated {', '.join(legacy)}")
+        warnings.warn(
+            f"propagate's {', '.join(legacy)} are deprecated: give saveat=SaveAt(every=k) or "
+            "SaveAt(times=ts); propagate then returns a Solution, with the status in Solution.status",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        if times is not None:
+            given = [
+                name
+                for name, value in (("n_steps", n_steps), ("save_every", save_every))
+                if value is not None
+            ]
+            if given or t0 is not None:
+                given += ["t0"] if t0 is not None else []
+                raise ValueError(f"give times or {', '.join(given)}, not both (times[0] is the start)")
+        saveat = (
+            SaveAt(times=times)
+            if times is not None
+            else SaveAt(every=1 if save_every is None else save_every)
+        )
+    solution = _propagate_to(
+        state0, inertia, dt, n_steps, t0, saveat, torque, rotor_momentum, solver, checkpoint, check
+    )
+    if not legacy:
+        return solution
+    return (solution.ts, solution.ys, solution.status) if status else (solution.ts, solution.ys)
+
+
+@dataclasses.dataclass(frozen=True)
+class WithFinal(AbstractObserver):
+    """An observer's result, and the final state and flag: ``(result, y, flag)``."""
+
+    observer: AbstractObserver
+
+    @property
+    def every(self):
+        return self.observer.every
+
+    @property
+    def partial_block(self):
+        return self.observer.partial_block
+
+    @property
+    def max_unroll(self):
+        return self.observer.max_unroll
+
+    @property
+    def materialize(self):
+        return self.observer.materialize
+
+    def init(self, t0, y0, field):
+        return self.observer.init(t0, y0, field)
+
+    def update(self, carry, t, h, y, flag, field):
+        return self.observer.update(carry, t, h, y, flag, field)
+
+    def finish(self, carry, outputs, y0, y, flag, field):
+        return self.observer.finish(carry, outputs, y0, y, flag, field), y, flag
+
+
+def _propagate_to(
+    state0, inertia, dt, n_steps, t0, saveat, torque, rotor_momentum, solver, checkpoint, check
+):
+    """``propagate`` with its options checked: a ``Solution``."""
     rep = representation_of(state0)
     if check not in CHECKS:
         raise ValueError(f"check must be one of {CHECKS}, got {check!r}")
+    saveat = SaveAt(every=1) if saveat is None else saveat
+    if not isinstance(saveat, SaveAt | AbstractObserver):
+        raise TypeError(f"saveat must be an attjax.SaveAt or an attjax.AbstractObserver, got {saveat!r}")
+    times = saveat.times if isinstance(saveat, SaveAt) else None
     if times is None:
         if n_steps is None:
-            raise ValueError("propagate needs n_steps (with save_every and t0), or times")
+            raise ValueError("propagate needs n_steps (and t0, default 0), or saveat=SaveAt(times=...)")
         n_steps = positive_int("n_steps", n_steps)
-        save_every = 1 if save_every is None else positive_int("save_every", save_every)
-        if save_every > n_steps:
-            raise ValueError(f"save_every must not exceed n_steps, got {save_every=} > {n_steps=}")
+        every = saveat.every if isinstance(saveat, AbstractObserver) else saveat.every or n_steps
+        if every > n_steps:
+            raise ValueError(
+                f"the steps between saved states must not exceed n_steps, got {every} > {n_steps=}"
+            )
         t0 = 0.0 if t0 is None else t0
         check_time("t0", t0)
     else:
-        uniform = {"n_steps": n_steps, "save_every": save_every, "t0": t0}
-        given = [name for name, value in uniform.items() if value is not None]
+        given = [name for name, value in (("n_steps", n_steps), ("t0", t0)) if value is not None]
         if given:
-            raise ValueError(f"give times or {', '.join(given)}, not both (times[0] is the start)")
+            raise ValueError(
+                f"give SaveAt(times=...) or {', '.join(given)}, not both (times[0] is the start)"
+            )
     dt_value = concrete(dt)
     if dt_value is not None:
         dt_value = check_step(dt_value[0])
@@ -276,46 +372,69 @@ def propagate(
         check_step_size(state0, dynamics.inertia, dt_value, limit, type(solver or RK4()).__name__)
     dtype = float_dtype(state0, dynamics)
     state0, dynamics = cast_inputs(dtype, state0, dynamics)
+    if isinstance(saveat, AbstractObserver):
+        dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
+        ys, final, flag = run(
+            state0, dynamics, t0, dt, observer=WithFinal(saveat), n_steps=n_steps, batch=batch,
+            solver=solver, checkpoint=bool(checkpoint),
+        )  # fmt: skip
+        final = from_rows(jax.tree_util.tree_map(lambda x: x[None], final), batch, time_axis=True)
+        flag = None if flag is None else flag.reshape(*batch, 1)
+        outcome = trajectory_status(final, flag, len(batch))
+        report(outcome, jnp.asarray(t0 + n_steps * dt)[None], check, explained=False)
+        taken = n_steps if saveat.partial_block else n_steps // saveat.every * saveat.every
+        return Solution(None, ys, outcome, taken)
     if times is None:
         dt, t0 = jnp.asarray(dt, dtype), jnp.asarray(t0, dtype)
-        n_saved, live, keep = n_steps // save_every + 1, None, None
-        if _padded_blocks(state0, dynamics, n_saved - 1, save_every, batch) > n_saved - 1:
+        n_blocks = n_steps // every
+        n_saved, live, keep = n_blocks + 1, None, None
+        if _padded_blocks(state0, dynamics, n_blocks, every, batch) > n_blocks:
             # the blocks after the last sample take steps of zero length; their samples are cut off
-            live, n_steps = np.asarray(n_saved - 1, dtype), bucket(n_saved - 1) * save_every
+            live, n_steps = np.asarray(n_blocks, dtype), bucket(n_blocks) * every
             keep = np.arange(n_saved)
         ys, flags = _propagate(
-            state0, dynamics, t0, dt, None, n_steps=n_steps, every=save_every, batch=batch, solver=solver,
+            state0, dynamics, t0, dt, None, n_steps=n_steps, every=every, batch=batch, solver=solver,
             checkpoint=bool(checkpoint), live=live,
         )  # fmt: skip
         if keep is None:
-            t = t0 + jnp.arange(n_saved, dtype=dtype) * (save_every * dt)
+            t = t0 + jnp.arange(n_saved, dtype=dtype) * (every * dt)
         else:  # the same arithmetic in numpy, which compiles nothing for a new count
-            t = jnp.asarray(np.asarray(t0) + np.arange(n_saved, dtype=dtype) * (save_every * np.asarray(dt)))
+            t = jnp.asarray(np.asarray(t0) + np.arange(n_saved, dtype=dtype) * (every * np.asarray(dt)))
+        taken = n_blocks * every
+        if saveat.final:  # the start is not kept
+            keep = np.arange(1, n_saved)
+            t = t[1:] if is_traced(t) else jnp.asarray(np.asarray(t)[1:])
     else:
         if dt_value is None:
-            raise ValueError("with times, dt (the largest step) must be concrete: it lays out the steps")
-        t = check_times(times)
-        every, starts, ends, index = time_blocks(t, float(dt_value))
+            raise ValueError(
+                "with SaveAt(times=...), dt (the largest step) must be concrete: it lays out the steps"
+            )
+        every, starts, ends, index = time_blocks(times, float(dt_value))
+        taken = every * len(starts)
         extra = _padded_blocks(state0, dynamics, len(starts), every, batch) - len(starts)
-        starts, ends = (np.append(x, np.full(extra, t[-1])) for x in (starts, ends))  # empty blocks
+        starts, ends = (np.append(x, np.full(extra, times[-1])) for x in (starts, ends))  # empty blocks
         grid = (jnp.asarray(starts, dtype), jnp.asarray(ends, dtype))
         keep = None if extra == 0 else np.asarray(index)
         ys, flags = on_grid(
             state0, dynamics, grid, every, index if keep is None else False, batch, solver, bool(checkpoint)
         )
-        t, n_saved = jnp.asarray(t, dtype), len(t)
+        t = jnp.asarray(times, dtype)
     states = from_rows(ys, batch, time_axis=True)
     if flags is not None:
         flags = jnp.moveaxis(flags, 0, 1).reshape(*batch, -1)
     if keep is not None:  # a padded run's samples, taken in numpy: no program compiles per count
-        take = lambda x: jnp.asarray(np.take(np.asarray(x), keep, axis=len(batch)))  # noqa: E731
+        axis = len(batch)
+        if is_traced((states, flags)):
+            take = lambda x: jnp.take(x, keep, axis=axis)  # noqa: E731
+        else:
+            take = lambda x: jnp.asarray(np.take(np.asarray(x), keep, axis=axis))  # noqa: E731
         states, flags = jax.tree_util.tree_map(take, (states, flags))
     outcome = trajectory_status(states, flags, len(batch))
     warned = flags is not None and check == "warn" and concrete(flags) is not None
     if warned:
         rep.warn(flags, t)
     report(outcome, t, check, explained=warned)
-    return (t, states, outcome) if status else (t, states)
+    return Solution(t, states, outcome, taken)
 
 
 MAX_PADDED_BODY_STEPS = 2**20  # runs of up to this many body-steps are padded (some 10-20 ms)
@@ -354,20 +473,6 @@ def on_grid(state0, dynamics, grid, every, index, batch, solver=None, checkpoint
         return ys, flags
     index = index if is_traced(index) else np.asarray(index)  # data (a fit's) or a layout
     return jax.tree_util.tree_map(lambda x: x[index], ys), None if flags is None else flags[index]
-
-
-def check_times(times):
-    """Concrete sample times as a float64 numpy array, or ``ValueError`` naming the bad value:
-    1-D, at least two, finite and strictly increasing."""
-    values = concrete(times)
-    if values is None:
-        raise ValueError("times must be concrete (the steps are laid out from them), not traced")
-    t = np.asarray(values[0], float)
-    if t.ndim != 1 or len(t) < 2:
-        raise ValueError(f"times must be a 1-D array of at least 2 times, got shape {t.shape}")
-    check_finite("times", t)
-    check_increasing("times", "times", t)
-    return t
 
 
 def time_blocks(t, dt):
@@ -435,14 +540,4 @@ def check_scalar(name, value):
     if value.shape != ():
         raise ValueError(f"{name} must be a scalar, got shape {value.shape}")
     check_finite(name, value)
-    return value
-
-
-def positive_int(name, value):
-    try:
-        value = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name} must be an integer, got {value!r}") from None
-    if value < 1:
-        raise ValueError(f"{name} must be at least 1, got {name}={value}")
     return value

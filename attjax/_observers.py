@@ -75,8 +75,9 @@ class AbstractObserver(abc.ABC):
     ...     def finish(self, carry, outputs, y0, y, flag, field):
     ...         return carry
     >>> s0 = aj.QuaternionState(jnp.array([0.1, 0.0, 0.2]), jnp.array([0.0, 0, 0, 1]))
-    >>> float(aj.observe(s0, aj.Inertia(1.0, 2.0, 2.5), LargestRate(), dt=0.1, n_steps=50)[0]) > 0.2
-    True
+    >>> sol = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=0.1, n_steps=50, saveat=LargestRate())
+    >>> sol.ys.shape, bool(sol.ys[0] >= 0.2), sol.ts is None
+    ((1,), True, True)
     """
 
     every: int

@@ -44,8 +44,8 @@ class AbstractSolver(abc.ABC):
     ...         step = lambda a, k, l: a + dt / 2 * (k + l)
     ...         return jax.tree_util.tree_map(step, y, k1, k2), state
     >>> s0 = aj.QuaternionState(jnp.array([0.1, 0.0, 0.2]), jnp.array([0.0, 0, 0, 1]))
-    >>> _, traj = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=0.01, n_steps=10, solver=Heun())
-    >>> traj.q.shape
+    >>> sol = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=0.01, n_steps=10, solver=Heun())
+    >>> sol.ys.q.shape
     (11, 4)
     """
 

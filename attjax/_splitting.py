@@ -49,7 +49,6 @@ import jax.numpy as jnp
 
 from ._compile import jit
 from ._free_step import DOUBLINGS, phase
-from ._pytree import unchecked
 from ._quaternion import QuaternionState
 from ._rotations import components
 from ._solvers import AbstractSolver
@@ -93,8 +92,9 @@ class Splitting(AbstractSolver):
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0.0, 0.0, 1.0]))
     >>> inertia = aj.Inertia(0.39499, 0.95 * 0.39499, 0.10307)
-    >>> _, traj = aj.propagate(s0, inertia, dt=1e3, n_steps=10, save_every=10, solver=aj.Splitting())
-    >>> err = jnp.abs(aj.attitude_matrix(traj)[-1] - aj.attitude_matrix(aj.exact(s0, inertia, 1e4)))
+    >>> sol = aj.propagate(s0, inertia, dt=1e3, n_steps=10, solver=aj.Splitting(),
+    ...                    saveat=aj.SaveAt(final=True))
+    >>> err = jnp.abs(aj.attitude_matrix(sol.ys)[-1] - aj.attitude_matrix(aj.exact(s0, inertia, 1e4)))
     >>> bool(err.max() < 1e-12)  # torque-free: exact at any step
     True
     """
@@ -130,7 +130,7 @@ class Splitting(AbstractSolver):
 
     def step(self, terms, t, y, dt, state):
         omega, q, _ = self._step(terms, t, y, dt, self.free_flow)
-        return unchecked(QuaternionState, omega=omega, q=q), state
+        return y.replace(omega=omega, q=q), state
 
     def _step(self, terms, t, y, dt, method):
         """``(omega, q, fits)`` after one step, ``fits`` whether each free flow's phase was within
@@ -173,7 +173,7 @@ class WithinReach(Splitting):
 
     def step(self, terms, t, y, dt, state):
         omega, q, fits = self._step(terms, t, y, dt, "series")
-        return unchecked(QuaternionState, omega=omega, q=q), state | ~fits
+        return y.replace(omega=omega, q=q), state | ~fits
 
     def failed(self, state):
         return state

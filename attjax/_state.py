@@ -40,6 +40,20 @@ class State:
     def batch_shape(self):
         return batch_shape(self)
 
+    def replace(self, **fields):
+        """A copy with these fields replaced, not validated: for component rows (each field a
+        tuple of ``(n,)`` arrays) inside a solver or an observer.
+
+        >>> import attjax as aj
+        >>> s = aj.QuaternionState([0.1, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+        >>> s.replace(omega=(0.2, 0.0, 0.0)).omega
+        (0.2, 0.0, 0.0)
+        """
+        unknown = set(fields) - set(field_sizes(self))
+        if unknown:
+            raise TypeError(f"{type(self).__name__} has no field {', '.join(sorted(unknown))}")
+        return unchecked(type(self), **{**{f: getattr(self, f) for f in field_sizes(self)}, **fields})
+
 
 def field_sizes(state):
     """``{field: size of its last axis}`` of a state type."""

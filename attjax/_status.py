@@ -3,7 +3,7 @@
 ``propagate`` computes a ``Status`` for every run, traced or not: per body, the first saved
 sample whose state is not finite and the first one flagged at the ZXZ singularity. Eager calls
 warn about non-finite results (``NonFiniteWarning``) or, with ``check="raise"``, raise; under
-``jit``, ``vmap`` or ``grad`` the checks cannot see values, so ``status=True`` returns the
+``jit``, ``vmap`` or ``grad`` the checks cannot see values, so the ``Solution`` carries the
 ``Status`` as data (as diffrax's ``Solution.result``), and ``check="raise"`` raises from inside
 the compiled code through a host callback (``jax.debug.callback``; jax reports it as a
 ``JaxRuntimeError`` that carries the message). Before the run, ``check_step_size`` warns when
@@ -42,14 +42,14 @@ class Status:
     """Per body ``(*batch,)``: ``first_non_finite``, the first saved sample whose state is not
     finite, and ``first_singular``, the first sample flagged at the ZXZ singularity (an
     ``EulerState``'s; its states are NaN from there on), each ``-1`` where there is none.
-    ``ok`` is where both are ``-1``. A pytree: returned by ``propagate(..., status=True)``
+    ``ok`` is where both are ``-1``. A pytree: ``Solution.status`` of ``propagate``,
     under ``jit`` and ``vmap`` too.
 
     >>> import jax, jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState, propagate
     >>> s0 = QuaternionState(jnp.array([[0.3, 0.02, 0.1], [0.01, 0.0, 0.02]]), jnp.array([0, 0, 0, 1.0]))
-    >>> run = jax.jit(lambda s: propagate(s, Inertia(1.0, 2.0, 2.5), dt=20.0, n_steps=50, status=True))
-    >>> status = run(s0)[2]  # the first body turns 6.3 rad per step: RK4 is unstable there
+    >>> run = jax.jit(lambda s: propagate(s, Inertia(1.0, 2.0, 2.5), dt=20.0, n_steps=50))
+    >>> status = run(s0).status  # the first body turns 6.3 rad per step: RK4 is unstable there
     >>> status.first_non_finite.tolist(), status.ok.tolist()
     ([4, -1], [False, True])
     """

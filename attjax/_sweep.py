@@ -22,6 +22,7 @@ from ._observers import SUMMARY_FIELDS, SweepSummaries, finish_on_host
 from ._progress import ProgressBar
 from ._pytree import unchecked
 from ._quaternion import QuaternionState, check_unit_quaternions
+from ._solution import SaveAt
 from ._solvers import RK4
 from ._state import representation_of
 from ._vector_field import Dynamics, unchecked_dynamics
@@ -483,15 +484,16 @@ def _record(spec, record, record_every):
         return {}
     index = np.ravel_multi_index(tuple(np.array(record).T), spec.shape)
     state0, dynamics = _gather_inputs(spec, index)
-    t, states = propagate(
+    solution = propagate(
         QuaternionState(state0.omega, state0.q),
         Inertia(*(dynamics.inertia.moments.T)),
         dt=spec.dt,
         n_steps=spec.n_steps,
-        save_every=record_every,
+        saveat=SaveAt(every=record_every),
         torque=dynamics.torque,
         rotor_momentum=dynamics.rotor_momentum,
     )
+    t, states = solution.ts, solution.ys
     t = np.asarray(t)
     return {
         body: (t, QuaternionState(np.asarray(states.omega[n]), np.asarray(states.q[n])))

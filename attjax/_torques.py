@@ -81,8 +81,8 @@ class AbstractTorque(abc.ABC):
     ...     def __call__(self, t, state, args):
     ...         return -1e-3 * state.omega
     >>> s0 = aj.QuaternionState(jnp.array([0.1, 0.0, 0.0]), jnp.array([0.0, 0, 0, 1]))
-    >>> _, traj = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=1.0, n_steps=100, torque=Damper())
-    >>> round(float(traj.omega[-1, 0]), 6)  # exp(-0.1) of the rate
+    >>> sol = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=1.0, n_steps=100, torque=Damper())
+    >>> round(float(sol.ys.omega[-1, 0]), 6)  # exp(-0.1) of the rate
     0.090484
     """
 

@@ -28,7 +28,7 @@ Quaternion = Real[ArrayLike, "*#batch 4"] | _Nested
 Matrix3 = Real[ArrayLike, "*#batch 3 3"] | _Nested
 """A 3x3 matrix per body: an attitude matrix ``A`` (inertial to body) or an inertia tensor."""
 Times = Real[ArrayLike, "*times"] | _Nested
-"""Times in s, of any shape (``exact``) or increasing ``(n_t,)`` (``propagate(times=)``)."""
+"""Times in s, of any shape (``exact``) or increasing ``(n_t,)`` (``SaveAt(times=...)``)."""
 SampleTimes = Real[ArrayLike, " n_t"] | _Nested
 """Increasing sample times in s, ``(n_t,)``: telemetry at any spacing, gaps included."""
 Samples3 = Real[ArrayLike, "*#bodies n_t 3"] | _Nested

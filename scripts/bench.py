@@ -84,7 +84,7 @@ def run_attjax(Iy, y0, steps, save_every, repeats):
 
     def call():
         return jax.block_until_ready(
-            aj.propagate(state0, inertia, dt=DT, n_steps=steps, save_every=save_every)
+            aj.propagate(state0, inertia, dt=DT, n_steps=steps, saveat=aj.SaveAt(every=save_every))
         )
 
     t0 = time.perf_counter()
@@ -341,7 +341,7 @@ def run_b4(n, n_times, repeats):
 
     def rk4():
         return jax.block_until_ready(
-            aj.propagate(state0, aj.Inertia(IX, Iy, IZ), dt=1.0, n_steps=n_steps, save_every=10)
+            aj.propagate(state0, aj.Inertia(IX, Iy, IZ), dt=1.0, n_steps=n_steps, saveat=aj.SaveAt(every=10))
         )
 
     seconds = best_time(rk4, repeats)
@@ -374,7 +374,9 @@ def run_b3(n_iy, n_ic, steps, repeats, million_steps):
     inertia = aj.Inertia(np.ones(n), np.repeat(iy, n_ic), np.full(n, IZ / IX))
 
     def bare():
-        return jax.block_until_ready(aj.propagate(state0, inertia, dt=DT, n_steps=steps, save_every=steps))
+        return jax.block_until_ready(
+            aj.propagate(state0, inertia, dt=DT, n_steps=steps, saveat=aj.SaveAt(every=steps))
+        )
 
     seconds = best_time(bare, repeats)
     rows["attjax propagate (bare, B1)"] = dict(
@@ -382,7 +384,7 @@ def run_b3(n_iy, n_ic, steps, repeats, million_steps):
     )
 
     def stored():
-        _, traj = aj.propagate(state0, inertia, dt=DT, n_steps=steps, save_every=10)
+        traj = aj.propagate(state0, inertia, dt=DT, n_steps=steps, saveat=aj.SaveAt(every=10)).ys
         r = np.asarray(traj.omega[..., 2])
         G = np.linalg.norm(np.asarray(aj.angular_momentum_body(traj, inertia.expand_dims(-1))), axis=-1)
         theta = np.arccos((IZ / IX) * r / G)
@@ -699,7 +701,13 @@ def run_b6(n, steps, repeats, subsets):
 
     def call():
         out = aj.propagate(
-            state0, tensor, dt=dt, n_steps=steps, save_every=steps, torque=torque, rotor_momentum=rotor
+            state0,
+            tensor,
+            dt=dt,
+            n_steps=steps,
+            saveat=aj.SaveAt(every=steps),
+            torque=torque,
+            rotor_momentum=rotor,
         )
         return jax.block_until_ready(out)
 
@@ -756,8 +764,8 @@ def run_b6(n, steps, repeats, subsets):
                 **B6_ORBIT,
             )
             seconds += sec
-            _, rigid = aj.propagate(aj.QuaternionState(omega[i], q[i]), aj.InertiaTensor(J[i]), dt=dt,
-                                    n_steps=steps, save_every=steps, torque=torque)  # fmt: skip
+            rigid = aj.propagate(aj.QuaternionState(omega[i], q[i]), aj.InertiaTensor(J[i]), dt=dt,
+                                    n_steps=steps, saveat=aj.SaveAt(every=steps), torque=torque).ys  # fmt: skip
             diffs.append(float(np.abs(A_b[-1] - np.asarray(aj.attitude_matrix(rigid))[-1]).max()))
         rows["basilisk (rigid hub, RK4)"] = dict(
             rate=len(pick) * steps / seconds, seconds=seconds, bodies=len(pick), steps=steps,
@@ -859,8 +867,8 @@ def run_b11_libration(n, horizon, dt=200.0):
         ("Strang", aj.Splitting("strang")),
         ("Blanes-Moan", aj.Splitting()),
     ):
-        _, traj = aj.propagate(state, inertia, dt=horizon / n_steps, n_steps=n_steps, save_every=n_steps // 100,
-                               torque=aj.GravityGradient(orbit), solver=solver)  # fmt: skip
+        traj = aj.propagate(state, inertia, dt=horizon / n_steps, n_steps=n_steps, saveat=aj.SaveAt(every=n_steps // 100),
+                               torque=aj.GravityGradient(orbit), solver=solver).ys  # fmt: skip
         E = np.asarray(aj.jacobi_integral(traj, inertia, orbit, jnp.asarray(t)))
         error = np.median(np.abs(E / E[:, :1] - 1), axis=0)
         rows[label] = dict(
@@ -914,9 +922,14 @@ def run_b9(n, steps, repeats):
     )
 
     def loss(Iy, checkpoint=True):
-        _, traj = aj.propagate(
-            state0, aj.Inertia(IX, Iy, IZ), dt=DT, n_steps=steps, save_every=steps, checkpoint=checkpoint
-        )
+        traj = aj.propagate(
+            state0,
+            aj.Inertia(IX, Iy, IZ),
+            dt=DT,
+            n_steps=steps,
+            saveat=aj.SaveAt(every=steps),
+            checkpoint=checkpoint,
+        ).ys
         return jnp.sum(traj.omega[:, -1] ** 2) + jnp.sum(traj.q[:, -1, :3])
 
     programs = {
@@ -969,7 +982,13 @@ def run_b7(n, steps, repeats):
 
             def call(inertia=inertia, solver=solver):
                 out = aj.propagate(
-                    state0, inertia, dt=1.0, n_steps=steps, save_every=steps, torque=torque, solver=solver
+                    state0,
+                    inertia,
+                    dt=1.0,
+                    n_steps=steps,
+                    saveat=aj.SaveAt(every=steps),
+                    torque=torque,
+                    solver=solver,
                 )
                 return jax.block_until_ready(out)
 
@@ -1142,8 +1161,8 @@ def wp_rk4_reference(state, inertia, orbit, horizon, dt):
     for h in (2 * dt, dt):
         n_steps = int(round(horizon / h))
         t0 = time.perf_counter()
-        _, traj = aj.propagate(one, inertia, dt=horizon / n_steps, n_steps=n_steps, save_every=n_steps,
-                               torque=aj.GravityGradient(orbit))  # fmt: skip
+        traj = aj.propagate(one, inertia, dt=horizon / n_steps, n_steps=n_steps, saveat=aj.SaveAt(every=n_steps),
+                               torque=aj.GravityGradient(orbit)).ys  # fmt: skip
         A.append(np.asarray(aj.attitude_matrix(traj))[0, -1])
         print(
             f"    reference: RK4 h={horizon / n_steps:.3g}, body 0, {time.perf_counter() - t0:.0f} s",

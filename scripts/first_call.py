@@ -94,10 +94,10 @@ aj.exact(s0, inertia, np.linspace(0.0, 1e4, 200)).q.block_until_ready()
         setup="""
 s0 = aj.QuaternionState(np.array([0.0246, 0.01, 0.003]), np.array([0.0, 0.0, 0.0, 1.0]))
 inertia = aj.Inertia(0.39499, 0.95 * 0.39499, 0.10307)
-aj.propagate(s0, inertia, dt=1.0, n_steps=1000, save_every=10)[1].q.block_until_ready()
+aj.propagate(s0, inertia, dt=1.0, n_steps=1000, saveat=aj.SaveAt(every=10)).ys.q.block_until_ready()
 """,
         call="""
-aj.propagate(s0, inertia, dt=1.0, n_steps=1100, save_every=10)[1].q.block_until_ready()
+aj.propagate(s0, inertia, dt=1.0, n_steps=1100, saveat=aj.SaveAt(every=10)).ys.q.block_until_ready()
 """,
     ),
     "first propagate(Splitting(), GravityGradient)": dict(
@@ -107,8 +107,8 @@ inertia = aj.Inertia(0.030, 0.025, 0.012)
 torque = aj.GravityGradient(aj.CircularOrbit(7.0e6, 0.9, 0.4, 0.2))
 """,
         call="""
-_, traj = aj.propagate(s0, inertia, dt=10.0, n_steps=1000, save_every=10, solver=aj.Splitting(),
-                       torque=torque)
+traj = aj.propagate(s0, inertia, dt=10.0, n_steps=1000, saveat=aj.SaveAt(every=10), solver=aj.Splitting(),
+                       torque=torque).ys
 traj.q.block_until_ready()
 """,
     ),

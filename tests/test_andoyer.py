@@ -107,11 +107,12 @@ def test_hamiltonian_is_the_kinetic_energy(rng):
 def test_rk4_keeps_G_H_h_constant_and_L_periodic_with_r(seed_asymmetric):
     state0, inertia = paper.seed_case(asymmetric=True)
     andoyer0 = aj.to_andoyer(state0, inertia)
-    t, traj = aj.propagate(andoyer0, inertia, dt=1.0, n_steps=4000)
+    solution = aj.propagate(andoyer0, inertia, dt=1.0, n_steps=4000)
+    t, traj = solution.ts, solution.ys
     for f in ("G", "H", "h"):  # their right-hand sides are zero: RK4 adds exact zeros
         np.testing.assert_array_equal(getattr(traj, f), getattr(traj, f)[0])
     period_L, _ = paper.period_and_amplitude(t, traj.L)
-    _, quat = aj.propagate(state0, inertia, dt=1.0, n_steps=4000)
+    quat = aj.propagate(state0, inertia, dt=1.0, n_steps=4000).ys
     period_r, _ = paper.period_and_amplitude(t, quat.omega[:, 2])
     # L = Iz r: the same periodic function, sampled at 1 s; the crossing interpolation
     # errs by far less than 1e-6 of the 639 s period.
@@ -124,7 +125,8 @@ def test_rk4_keeps_G_H_h_constant_and_L_periodic_with_r(seed_asymmetric):
 def test_axisymmetric_closed_form_matches_rk4(seed_axisymmetric, rng):
     quat = as_state([0.0246, 0.01, 0.004], random_unit_quaternions(rng, 1)[0])
     andoyer0 = aj.to_andoyer(quat, seed_axisymmetric)
-    t, traj = aj.propagate(andoyer0, seed_axisymmetric, dt=1.0, n_steps=2000, save_every=100)
+    solution = aj.propagate(andoyer0, seed_axisymmetric, dt=1.0, n_steps=2000, saveat=aj.SaveAt(every=100))
+    t, traj = solution.ts, solution.ys
     closed = aj.axisymmetric_andoyer(andoyer0, seed_axisymmetric, t)
     for f in ("G", "L", "H", "h"):
         np.testing.assert_array_equal(getattr(closed, f), getattr(traj, f))

@@ -34,9 +34,14 @@ def test_attjax_matches_basilisk_and_dop853_under_gravity_gradient():
         **orbit,
     )
     np.testing.assert_allclose(t_b, SAMPLES)
-    t, traj = aj.propagate(
-        TUMBLE, TENSOR, dt=0.5, n_steps=12_000, save_every=1200, torque=aj.GravityGradient(INCLINED)
-    )
+    traj = aj.propagate(
+        TUMBLE,
+        TENSOR,
+        dt=0.5,
+        n_steps=12_000,
+        saveat=aj.SaveAt(every=1200),
+        torque=aj.GravityGradient(INCLINED),
+    ).ys
     A = np.asarray(aj.attitude_matrix(traj))
     basilisk_error = np.abs(A_b - A_ref).max()
     attjax_error = np.abs(A - A_ref).max()

@@ -8,14 +8,15 @@ from conftest import SEED_IX, SEED_IZ, as_state, random_unit_quaternions
 
 # RK4's error at dt = 0.1 over 2000 s on these bodies: 6.5e-9 measured at dt = 1, shrinking
 # as dt^4, so ~7e-13; the closed forms are exact, so 1e-11 (relative) tests them with margin.
-FINE = dict(dt=0.1, n_steps=20_000, save_every=500)
+FINE = dict(dt=0.1, n_steps=20_000, saveat=aj.SaveAt(every=500))
 RELATIVE = 1e-11
 
 
 @pytest.mark.parametrize("p0, q0", [(0.0246, 0.01), (-0.0246, 0.01), (-0.0246, -0.01), (0.0246, -0.01)])
 def test_omega_matches_rk4_in_every_quadrant(seed_axisymmetric, p0, q0):
     omega0 = np.array([p0, q0, 0.004])
-    t, traj = aj.propagate(as_state(omega0, (0, 0, 0, 1.0)), seed_axisymmetric, **FINE)
+    solution = aj.propagate(as_state(omega0, (0, 0, 0, 1.0)), seed_axisymmetric, **FINE)
+    t, traj = solution.ts, solution.ys
     closed = aj.axisymmetric_omega(omega0, seed_axisymmetric, t)
     np.testing.assert_allclose(closed, traj.omega, rtol=0, atol=RELATIVE * np.abs(omega0).max())
 
@@ -23,7 +24,8 @@ def test_omega_matches_rk4_in_every_quadrant(seed_axisymmetric, p0, q0):
 def test_quaternion_matches_rk4_from_random_attitudes(seed_axisymmetric, rng):
     omega0 = np.array([0.0246, 0.01, 0.004])
     q0 = random_unit_quaternions(rng, 3)
-    t, traj = aj.propagate(as_state(omega0, q0), seed_axisymmetric, **FINE)
+    solution = aj.propagate(as_state(omega0, q0), seed_axisymmetric, **FINE)
+    t, traj = solution.ts, solution.ys
     closed = aj.axisymmetric_quaternion(as_state(omega0, q0), seed_axisymmetric, t)
     assert closed.q.shape == traj.q.shape == (3, 41, 4)
     np.testing.assert_allclose(closed.q, traj.q, rtol=0, atol=RELATIVE)  # sign included
@@ -37,7 +39,8 @@ def test_zxz_angles_match_rk4_in_the_momentum_frame(seed_axisymmetric):
     G = np.linalg.norm(G_body)
     angles0 = np.array([0.3, np.arccos(G_body[2] / G), np.arctan2(G_body[0], G_body[1])])
     state0 = aj.EulerState(omega0, angles0)
-    t, traj = aj.propagate(state0, seed_axisymmetric, **FINE)
+    solution = aj.propagate(state0, seed_axisymmetric, **FINE)
+    t, traj = solution.ts, solution.ys
     closed = aj.axisymmetric_euler(state0, seed_axisymmetric, t)
     scale = np.abs(traj.angles).max()  # phi grows linearly to ~55 rad
     np.testing.assert_allclose(closed.angles, traj.angles, rtol=0, atol=RELATIVE * scale)

@@ -58,3 +58,16 @@ def test_doctests_are_fenced_and_prose_is_left_alone(docs_module):
         "Prose with ``code``.\n\n```pycon\n>>> 1 + 1\n2\n>>> x = 3\n```\n\n"
         "More prose.\n```pycon\n    >>> indented\n```"
     )
+
+
+def test_the_extending_page_runs():
+    """docs/extending.md adds a torque, an observer and a solver, each in under 40 lines; its
+    code checks their physics itself (a damped spin's exp(-k t / I), an energy range kept to
+    RK4's error, a first-order splitting's observed order)."""
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "docs" / "extending.md").read_text(), re.S)
+    assert len(blocks) == 3
+    assert [len(block.strip().splitlines()) < 40 for block in blocks] == [True] * 3
+    namespace = {}
+    for block in blocks:
+        exec(compile(block, "docs/extending.md", "exec"), namespace)
+    assert namespace["errors"][1] < namespace["errors"][0]

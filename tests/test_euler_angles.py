@@ -23,8 +23,8 @@ def test_zxz_and_quaternion_runs_converge_to_each_other_at_order_4():
     gaps = []
     for dt in (0.1, 0.05):
         n = round(1000 / dt)
-        _, a = aj.propagate(quat, inertia, dt=dt, n_steps=n, save_every=n // 10)
-        _, b = aj.propagate(euler, inertia, dt=dt, n_steps=n, save_every=n // 10)
+        a = aj.propagate(quat, inertia, dt=dt, n_steps=n, saveat=aj.SaveAt(every=n // 10)).ys
+        b = aj.propagate(euler, inertia, dt=dt, n_steps=n, saveat=aj.SaveAt(every=n // 10)).ys
         np.testing.assert_array_equal(a.omega, b.omega)  # same Euler equations, same steps
         gaps.append(np.abs(aj.attitude_matrix(a) - aj.attitude_matrix(b)).max())
     # Both are RK4 solutions of one motion: their gap is truncation error, ~dt^4
@@ -75,12 +75,14 @@ def _through_the_singularity():
 def test_singular_passage_is_flagged_not_silent():
     state0, inertia = _through_the_singularity()
     with pytest.warns(aj.EulerSingularityWarning, match="1 of 1 bodies"):
-        t, traj = aj.propagate(state0, inertia, dt=0.5, n_steps=100)
+        traj = aj.propagate(state0, inertia, dt=0.5, n_steps=100).ys
     bad = np.isnan(traj.angles).any(axis=-1)
     first = np.argmax(bad)
     assert bad.any() and bad[first:].all() and not bad[:first].any()
-    _, quat = aj.propagate(aj.to_quaternion(state0), inertia, dt=0.5, n_steps=100)
-    _, fine = aj.propagate(aj.to_quaternion(state0), inertia, dt=0.01, n_steps=5000, save_every=50)
+    quat = aj.propagate(aj.to_quaternion(state0), inertia, dt=0.5, n_steps=100).ys
+    fine = aj.propagate(
+        aj.to_quaternion(state0), inertia, dt=0.01, n_steps=5000, saveat=aj.SaveAt(every=50)
+    ).ys
     A_fine = np.asarray(aj.attitude_matrix(fine))[:first]
     zxz_error = np.abs(aj.zxz_to_matrix(traj.angles[:first]) - A_fine).max()
     quat_error = np.abs(aj.attitude_matrix(quat)[:first] - A_fine).max()
@@ -100,7 +102,7 @@ def test_coarse_steps_away_from_the_singularity_are_not_flagged():
     state0 = aj.to_euler(aj.AndoyerState(G=0.05, L=0.04, H=0.005, g=0.3, l=1.0, h=-0.5), inertia)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _, traj = aj.propagate(state0, inertia, dt=1.0, n_steps=3000, save_every=100)
+        traj = aj.propagate(state0, inertia, dt=1.0, n_steps=3000, saveat=aj.SaveAt(every=100)).ys
     assert np.isfinite(traj.angles).all()
     assert np.abs(np.sin(traj.angles[:, 1])).min() > 0.5
 
@@ -114,10 +116,10 @@ def test_only_the_singular_body_of_a_batch_is_flagged():
         jnp.stack([state0.omega, regular.omega]), jnp.stack([state0.angles, regular.angles])
     )
     with pytest.warns(aj.EulerSingularityWarning, match="1 of 2 bodies"):
-        _, traj = aj.propagate(batch, inertia, dt=0.5, n_steps=100)
+        traj = aj.propagate(batch, inertia, dt=0.5, n_steps=100).ys
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _, alone = aj.propagate(regular, inertia, dt=0.5, n_steps=100)
+        alone = aj.propagate(regular, inertia, dt=0.5, n_steps=100).ys
     np.testing.assert_allclose(traj.angles[1], alone.angles, atol=1e-15)
     assert np.isnan(traj.angles[0, -1]).all()
 

@@ -50,7 +50,8 @@ def test_both_regimes_are_covered(rng):
 
 def test_matches_rk4_over_10000_seconds(rng):
     state, inertia = bodies(rng)
-    t, traj = aj.propagate(state, inertia, dt=0.05, n_steps=200_000, save_every=20_000)
+    solution = aj.propagate(state, inertia, dt=0.05, n_steps=200_000, saveat=aj.SaveAt(every=20_000))
+    t, traj = solution.ts, solution.ys
     ex = aj.exact(state, inertia, t)
     # RK4 at dt = 0.05 s over 1e4 s: truncation ~5e-12 (x10 the 5e-13 measured over 1e3 s),
     # rounding of 2e5 steps below it; so a correct exact solution is within 1e-11.
@@ -118,7 +119,8 @@ def test_uniform_rotations(omega0):
         if inertia.Iy != 1.0 and np.count_nonzero(omega0) > 1:
             continue
         state = as_state(omega0, (0.1, 0.2, 0.3, np.sqrt(1 - 0.14)))
-        t, traj = aj.propagate(state, inertia, dt=0.1, n_steps=5000, save_every=500)
+        solution = aj.propagate(state, inertia, dt=0.1, n_steps=5000, saveat=aj.SaveAt(every=500))
+        t, traj = solution.ts, solution.ys
         ex = aj.exact(state, inertia, t)
         np.testing.assert_allclose(ex.omega, traj.omega, atol=1e-16)
         np.testing.assert_allclose(aj.attitude_matrix(ex), aj.attitude_matrix(traj), atol=1e-12)
@@ -135,8 +137,9 @@ def test_near_the_separatrix(gap, side):
     r = np.sqrt((base - side * gap * base) / (Iz * (Iy - Iz)))
     state = as_state((p, 1e-3, r), (0.0, 0.0, 0.0, 1.0))
     inertia = aj.Inertia(Ix, Iy, Iz)
-    t, traj = aj.propagate(state, inertia, dt=0.02, n_steps=50_000, save_every=5_000)
-    _, finer = aj.propagate(state, inertia, dt=0.01, n_steps=100_000, save_every=10_000)
+    solution = aj.propagate(state, inertia, dt=0.02, n_steps=50_000, saveat=aj.SaveAt(every=5_000))
+    t, traj = solution.ts, solution.ys
+    finer = aj.propagate(state, inertia, dt=0.01, n_steps=100_000, saveat=aj.SaveAt(every=10_000)).ys
     ex = aj.exact(state, inertia, t)
     assert np.isfinite(ex.q).all()
     # Near the hyperbolic point rounding is amplified: RK4's gap to exact does not converge
@@ -167,7 +170,7 @@ def _final(ratios, omega0, solver):
         out = aj.exact(state, inertia, 300.0)
         A = aj.quaternion_to_matrix(out.q)
     else:
-        _, traj = aj.propagate(state, inertia, dt=0.1, n_steps=3000, save_every=3000)
+        traj = aj.propagate(state, inertia, dt=0.1, n_steps=3000, saveat=aj.SaveAt(every=3000)).ys
         out = aj.QuaternionState(traj.omega[-1], traj.q[-1])
         A = aj.quaternion_to_matrix(out.q)
     return jnp.concatenate([out.omega, A.ravel()])

@@ -16,14 +16,14 @@ H = np.array([0.002, -0.001, 0.01])  # kg m^2 rad/s, comparable to J omega
 
 
 def drifts(inertia, h, dt, T=4000.0):
-    t, traj = aj.propagate(
+    traj = aj.propagate(
         as_state(OMEGA0, Q0),
         inertia,
         dt=dt,
         n_steps=round(T / dt),
-        save_every=round(100 / dt),
+        saveat=aj.SaveAt(every=round(100 / dt)),
         rotor_momentum=h,
-    )
+    ).ys
     M = aj.angular_momentum_inertial(traj, inertia, rotor_momentum=h)
     T_ = aj.kinetic_energy(traj, inertia)
     return np.abs(M - M[0]).max() / np.linalg.norm(M[0]), np.abs(T_ / T_[0] - 1).max()
@@ -40,10 +40,10 @@ def test_constant_rotor_conserves_total_momentum_and_energy_at_rk4_order(inertia
         assert a / b > 2**3.7, (a, b)
         assert b < 6e-4 * 0.026**4 * 0.026 * 4000
     # the rotor changes the motion: without it the body moves otherwise
-    _, with_rotor = aj.propagate(
-        as_state(OMEGA0, Q0), inertia, dt=1.0, n_steps=500, save_every=500, rotor_momentum=H
-    )
-    _, without = aj.propagate(as_state(OMEGA0, Q0), inertia, dt=1.0, n_steps=500, save_every=500)
+    with_rotor = aj.propagate(
+        as_state(OMEGA0, Q0), inertia, dt=1.0, n_steps=500, saveat=aj.SaveAt(every=500), rotor_momentum=H
+    ).ys
+    without = aj.propagate(as_state(OMEGA0, Q0), inertia, dt=1.0, n_steps=500, saveat=aj.SaveAt(every=500)).ys
     assert np.abs(with_rotor.omega - without.omega).max() > 1e-3
 
 
@@ -53,14 +53,15 @@ def test_time_varying_rotor_conserves_total_momentum_not_energy():
         return jnp.array([0.0, 0.0, 0.02]) * jnp.tanh(t / 500.0)
 
     def run(dt):
-        t, traj = aj.propagate(
+        solution = aj.propagate(
             as_state(OMEGA0, Q0),
             INERTIA,
             dt=dt,
             n_steps=round(4000 / dt),
-            save_every=round(100 / dt),
+            saveat=aj.SaveAt(every=round(100 / dt)),
             rotor_momentum=h,
         )
+        t, traj = solution.ts, solution.ys
         M_B = np.asarray(aj.angular_momentum_body(traj, INERTIA)) + np.asarray(jax.vmap(h)(t))
         M = np.einsum("tji,tj->ti", aj.quaternion_to_matrix(traj.q), M_B)
         return np.abs(M - M[0]).max() / np.linalg.norm(M[0]), aj.kinetic_energy(traj, INERTIA)
@@ -75,23 +76,23 @@ def test_time_varying_rotor_conserves_total_momentum_not_energy():
 
 def test_batched_rotor_momenta_equal_single_runs(rng):
     h = rng.normal(scale=0.005, size=(3, 3))
-    kw = dict(dt=1.0, n_steps=300, save_every=100)
-    _, batch = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=h, **kw)
+    kw = dict(dt=1.0, n_steps=300, saveat=aj.SaveAt(every=100))
+    batch = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=h, **kw).ys
     assert batch.omega.shape == (3, 4, 3)
     for i in range(3):
-        _, one = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=h[i], **kw)
+        one = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=h[i], **kw).ys
         np.testing.assert_allclose(batch.omega[i], one.omega, rtol=0, atol=1e-16)
         np.testing.assert_allclose(batch.q[i], one.q, rtol=0, atol=1e-14)
     # a two-axis batch: the rotor momentum is laid out with the state's batch
-    _, grid = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=np.stack([h, -h]), **kw)
+    grid = aj.propagate(as_state(OMEGA0, Q0), INERTIA, rotor_momentum=np.stack([h, -h]), **kw).ys
     assert grid.omega.shape == (2, 3, 4, 3)
     np.testing.assert_allclose(grid.omega[0], batch.omega, rtol=0, atol=1e-16)
 
 
 def _final(h):
-    _, traj = aj.propagate(
-        as_state(OMEGA0, Q0), INERTIA, dt=1.0, n_steps=200, save_every=200, rotor_momentum=h
-    )
+    traj = aj.propagate(
+        as_state(OMEGA0, Q0), INERTIA, dt=1.0, n_steps=200, saveat=aj.SaveAt(every=200), rotor_momentum=h
+    ).ys
     return jnp.concatenate([traj.omega[-1], traj.q[-1]])
 
 

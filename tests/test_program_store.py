@@ -109,12 +109,12 @@ def test_a_loop_with_a_users_torque_is_traced_and_one_of_attjaxs_own_is_kept(sto
     s0 = aj.QuaternionState(np.array([0.002, -0.003, 0.0025]), np.array([0.5, 0.5, -0.5, 0.5]))
     inertia = aj.Inertia(0.030, 0.025, 0.012)
     gg = aj.GravityGradient(aj.CircularOrbit(7.0e6, 0.9, 0.4, 0.2))
-    kw = dict(dt=10.0, n_steps=40, save_every=10)
+    kw = dict(dt=10.0, n_steps=40, saveat=aj.SaveAt(every=10))
     aj.propagate(s0, inertia, torque=lambda t, s, args: gg(t, s, args), **kw)
     assert not any(name.startswith("_loop-") for name in records(store))
-    _, kept = aj.propagate(s0, inertia, torque=gg, **kw)
+    kept = aj.propagate(s0, inertia, torque=gg, **kw).ys
     forget()
-    _, loaded = aj.propagate(s0, inertia, torque=gg, **kw)
+    loaded = aj.propagate(s0, inertia, torque=gg, **kw).ys
     assert sum(name.startswith("_loop-") for name in records(store)) == 1
     assert _program_store.counts["loaded"] >= 1
     for field in ("omega", "q"):

@@ -45,7 +45,7 @@ def reference_dop853(inertia, omega0, q0, t_eval):
 
 def final_state(state0, inertia, dt, T):
     n = round(T / dt)
-    return aj.propagate(state0, inertia, dt=dt, n_steps=n, save_every=n)[1]
+    return aj.propagate(state0, inertia, dt=dt, n_steps=n, saveat=aj.SaveAt(every=n)).ys
 
 
 def test_rk4_is_fourth_order(seed_asymmetric):
@@ -66,7 +66,10 @@ def test_matches_scipy_dop853_on_an_asymmetric_body(rng):
     inertia = aj.Inertia(1.0, 0.83, 0.41)
     omega0 = np.array([0.05, -0.02, 0.03])
     q0 = random_unit_quaternions(rng, 1)[0]
-    t, traj = aj.propagate(as_state(omega0, q0), inertia, dt=0.05, n_steps=20_000, save_every=1000)
+    solution = aj.propagate(
+        as_state(omega0, q0), inertia, dt=0.05, n_steps=20_000, saveat=aj.SaveAt(every=1000)
+    )
+    t, traj = solution.ts, solution.ys
     omega_ref, q_ref = reference_dop853(inertia, omega0, q0, np.asarray(t))
     # RK4's global error on this body over 1000 s, measured against DOP853: 8.9e-12 (omega)
     # and 6.8e-10 (A) at dt = 0.2, shrinking 16x per halving of dt (order 4), hence
@@ -77,9 +80,13 @@ def test_matches_scipy_dop853_on_an_asymmetric_body(rng):
 
 @pytest.mark.parametrize("dt", [1.0, 0.5])
 def test_energy_and_momentum_drift_is_rk4_truncation(seed_asymmetric, dt):
-    t, traj = aj.propagate(
-        as_state(OMEGA0, Q0), seed_asymmetric, dt=dt, n_steps=round(4000 / dt), save_every=round(10 / dt)
-    )
+    traj = aj.propagate(
+        as_state(OMEGA0, Q0),
+        seed_asymmetric,
+        dt=dt,
+        n_steps=round(4000 / dt),
+        saveat=aj.SaveAt(every=round(10 / dt)),
+    ).ys
     T = aj.kinetic_energy(traj, seed_asymmetric)
     G_I = aj.angular_momentum_inertial(traj, seed_asymmetric)
     G_B = aj.angular_momentum_body(traj, seed_asymmetric)
@@ -98,9 +105,13 @@ def test_energy_and_momentum_drift_is_rk4_truncation(seed_asymmetric, dt):
 
 def test_axisymmetric_energy_and_quaternion_component_conservation(seed_axisymmetric):
     """The seed's case: r0 = 0, so omega is constant and q3 stays put (seed: to 1e-15)."""
-    t, traj = aj.propagate(
-        as_state((0.0246, 0.01, 0.0), (0, 0, 0, 1.0)), seed_axisymmetric, dt=1.0, n_steps=2000, save_every=10
-    )
+    traj = aj.propagate(
+        as_state((0.0246, 0.01, 0.0), (0, 0, 0, 1.0)),
+        seed_axisymmetric,
+        dt=1.0,
+        n_steps=2000,
+        saveat=aj.SaveAt(every=10),
+    ).ys
     assert np.abs(traj.q[:, 2]).max() < 1e-15
     np.testing.assert_allclose(
         traj.omega, np.broadcast_to([0.0246, 0.01, 0.0], traj.omega.shape), rtol=0, atol=1e-17
@@ -112,11 +123,13 @@ def test_batch_equals_loop_of_single_runs(rng):
     inertia = random_bodies(rng, n)
     omega0 = rng.normal(scale=0.05, size=(n, 3))
     q0 = random_unit_quaternions(rng, n)
-    t, batched = aj.propagate(as_state(omega0, q0), inertia, dt=1.0, n_steps=300, save_every=100)
+    batched = aj.propagate(as_state(omega0, q0), inertia, dt=1.0, n_steps=300, saveat=aj.SaveAt(every=100)).ys
     assert batched.q.shape == (n, 4, 4) and batched.omega.shape == (n, 4, 3)
     for i in range(n):
         body = aj.Inertia(inertia.Ix[i], inertia.Iy[i], inertia.Iz[i])
-        _, single = aj.propagate(as_state(omega0[i], q0[i]), body, dt=1.0, n_steps=300, save_every=100)
+        single = aj.propagate(
+            as_state(omega0[i], q0[i]), body, dt=1.0, n_steps=300, saveat=aj.SaveAt(every=100)
+        ).ys
         # Same arithmetic; only vectorisation (FMA contraction) may differ: rounding level.
         np.testing.assert_allclose(batched.q[i], single.q, rtol=0, atol=1e-14)
         np.testing.assert_allclose(batched.omega[i], single.omega, rtol=0, atol=1e-16)
@@ -125,25 +138,32 @@ def test_batch_equals_loop_of_single_runs(rng):
 def test_state_and_inertia_batches_broadcast():
     omega0 = np.array([[0.0246, 0.01, 0.003], [0.01, 0.02, -0.01]])[:, None, :]  # (2, 1, 3)
     inertia = aj.Inertia(SEED_IX, np.array([0.8, 0.9, 1.0]) * SEED_IX, SEED_IZ)  # (3,)
-    t, traj = aj.propagate(as_state(omega0, (0, 0, 0, 1.0)), inertia, dt=2.0, n_steps=10, save_every=5)
+    solution = aj.propagate(
+        as_state(omega0, (0, 0, 0, 1.0)), inertia, dt=2.0, n_steps=10, saveat=aj.SaveAt(every=5)
+    )
+    t, traj = solution.ts, solution.ys
     assert traj.omega.shape == (2, 3, 3, 3) and traj.q.shape == (2, 3, 3, 4)
     assert t.shape == (3,)
     np.testing.assert_allclose(t, [0.0, 10.0, 20.0])
-    _, one = aj.propagate(
+    one = aj.propagate(
         as_state(omega0[1, 0], (0, 0, 0, 1.0)),
         aj.Inertia(SEED_IX, 0.9 * SEED_IX, SEED_IZ),
         dt=2.0,
         n_steps=10,
-        save_every=5,
-    )
+        saveat=aj.SaveAt(every=5),
+    ).ys
     np.testing.assert_allclose(traj.q[1, 1], one.q, rtol=0, atol=1e-15)
 
 
 def _final_rate(ratios, omega0):
     inertia = aj.Inertia(1.0, ratios[0], ratios[1])
-    _, traj = aj.propagate(
-        aj.QuaternionState(omega0, jnp.array([0.0, 0, 0, 1])), inertia, dt=1.0, n_steps=200, save_every=200
-    )
+    traj = aj.propagate(
+        aj.QuaternionState(omega0, jnp.array([0.0, 0, 0, 1])),
+        inertia,
+        dt=1.0,
+        n_steps=200,
+        saveat=aj.SaveAt(every=200),
+    ).ys
     return jnp.concatenate([traj.omega[-1], traj.q[-1]])
 
 
@@ -190,9 +210,12 @@ def test_float32_keeps_its_dtype_and_accuracy(seed_asymmetric):
     s32 = aj.QuaternionState(jnp.asarray(OMEGA0, jnp.float32), jnp.asarray(Q0, jnp.float32))
     I32 = aj.Inertia(*(jnp.float32(x) for x in (seed_asymmetric.Ix, seed_asymmetric.Iy, seed_asymmetric.Iz)))
     n = 1000
-    t, traj32 = aj.propagate(s32, I32, dt=1.0, n_steps=n, save_every=100)
+    solution = aj.propagate(s32, I32, dt=1.0, n_steps=n, saveat=aj.SaveAt(every=100))
+    t, traj32 = solution.ts, solution.ys
     assert traj32.q.dtype == jnp.float32 and traj32.omega.dtype == jnp.float32 and t.dtype == jnp.float32
-    _, traj64 = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=1.0, n_steps=n, save_every=100)
+    traj64 = aj.propagate(
+        as_state(OMEGA0, Q0), seed_asymmetric, dt=1.0, n_steps=n, saveat=aj.SaveAt(every=100)
+    ).ys
     assert traj64.q.dtype == jnp.float64
     # Rounding accumulates at most linearly: n steps * eps32 (the truncation error, 1e-9, is smaller).
     np.testing.assert_allclose(traj32.q, traj64.q, rtol=0, atol=n * EPS32)
@@ -200,10 +223,15 @@ def test_float32_keeps_its_dtype_and_accuracy(seed_asymmetric):
 
 
 def test_save_every_and_time_axis(seed_asymmetric):
-    t, traj = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=7, save_every=3)
+    solution = aj.propagate(
+        as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=7, saveat=aj.SaveAt(every=3)
+    )
+    t, traj = solution.ts, solution.ys
     assert t.shape == (3,) and traj.q.shape == (3, 4)
     np.testing.assert_allclose(t, [0.0, 1.5, 3.0])
-    _, every = aj.propagate(as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=6, save_every=1)
+    every = aj.propagate(
+        as_state(OMEGA0, Q0), seed_asymmetric, dt=0.5, n_steps=6, saveat=aj.SaveAt(every=1)
+    ).ys
     np.testing.assert_allclose(traj.q, every.q[::3], rtol=0, atol=1e-16)
     np.testing.assert_array_equal(traj.q[0], Q0)
 
@@ -229,8 +257,10 @@ def test_times_on_a_uniform_grid_equal_the_uniform_run(torqued):
     kw = dict(torque=aj.GravityGradient(aj.CircularOrbit(7.0e6, 0.9, 0.4, 0.2))) if torqued else {}
     state = as_state(np.stack([OMEGA0, -OMEGA0]), Q0)
     inertia = aj.Inertia(1.0, 0.95, 0.26)
-    t, uniform = aj.propagate(state, inertia, dt=1.0, n_steps=60, save_every=6, **kw)
-    t_given, given = aj.propagate(state, inertia, dt=1.0, times=np.arange(11) * 6.0, **kw)
+    solution = aj.propagate(state, inertia, dt=1.0, n_steps=60, saveat=aj.SaveAt(every=6), **kw)
+    t, uniform = solution.ts, solution.ys
+    solution = aj.propagate(state, inertia, dt=1.0, saveat=aj.SaveAt(times=np.arange(11) * 6.0), **kw)
+    t_given, given = solution.ts, solution.ys
     np.testing.assert_array_equal(t_given, t)
     np.testing.assert_array_equal(given.omega, uniform.omega)
     np.testing.assert_array_equal(given.q, uniform.q)
@@ -242,14 +272,15 @@ def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing():
     (17 and 19 blocks, both padded to 20) run one compiled program, given as times or as
     ``n_steps``, and give the unpadded run's numbers bit for bit."""
     state, inertia = as_state(np.stack([OMEGA0, -OMEGA0]), Q0), aj.Inertia(1.0, 0.95, 0.26)
-    _, unpadded = aj.propagate(state, inertia, dt=1.0, n_steps=120, save_every=6)  # 20 blocks
+    unpadded = aj.propagate(state, inertia, dt=1.0, n_steps=120, saveat=aj.SaveAt(every=6)).ys  # 20 blocks
     loop = attjax._integrate.LOOP._tuned
     for given in ("times", "n_steps"):
         before = loop._cache_size()
         for n in (18, 20):
-            uniform = dict(n_steps=6 * (n - 1), save_every=6)
-            kw = dict(times=np.arange(n) * 6.0) if given == "times" else uniform
-            t, run = aj.propagate(state, inertia, dt=1.0, **kw)
+            uniform = dict(n_steps=6 * (n - 1), saveat=aj.SaveAt(every=6))
+            kw = dict(saveat=aj.SaveAt(times=np.arange(n) * 6.0)) if given == "times" else uniform
+            solution = aj.propagate(state, inertia, dt=1.0, **kw)
+            t, run = solution.ts, solution.ys
             np.testing.assert_array_equal(t, np.arange(n) * 6.0)
             np.testing.assert_array_equal(run.omega, unpadded.omega[:, :n])
             np.testing.assert_array_equal(run.q, unpadded.q[:, :n])
@@ -265,9 +296,10 @@ def test_uneven_times_converge_at_order_four_to_dop853_with_torque_tensor_and_ro
     state = as_state(OMEGA0, Q0)
     omega_ref, A_ref = conftest.dop853_reference(state, J, orbit, UNEVEN, rotor=h)
     dts, errors = np.array([4.0, 2.0, 1.0]), []
-    kw = dict(times=UNEVEN, torque=aj.GravityGradient(orbit), rotor_momentum=h)
+    kw = dict(saveat=aj.SaveAt(times=UNEVEN), torque=aj.GravityGradient(orbit), rotor_momentum=h)
     for dt in dts:
-        t, traj = aj.propagate(state, aj.InertiaTensor(J), dt=dt, **kw)
+        solution = aj.propagate(state, aj.InertiaTensor(J), dt=dt, **kw)
+        t, traj = solution.ts, solution.ys
         A = np.asarray(aj.attitude_matrix(traj))
         errors.append(max(np.abs(traj.omega - omega_ref).max(), np.abs(A - A_ref).max()))
     np.testing.assert_array_equal(t, UNEVEN)
@@ -280,11 +312,11 @@ def test_uneven_times_differentiate_like_the_uniform_run():
     """Reverse mode through the blocks of given times equals it through the uniform loop."""
 
     def loss(ratio, **kw):
-        _, traj = aj.propagate(as_state(OMEGA0, Q0), aj.Inertia(1.0, ratio, 0.26), dt=1.0, **kw)
+        traj = aj.propagate(as_state(OMEGA0, Q0), aj.Inertia(1.0, ratio, 0.26), dt=1.0, **kw).ys
         return jnp.sum(traj.omega**2) + jnp.sum(traj.q[..., :3])
 
-    uniform = jax.grad(lambda x: loss(x, n_steps=40, save_every=4))(0.95)
-    given = jax.grad(lambda x: loss(x, times=np.arange(11) * 4.0))(0.95)
+    uniform = jax.grad(lambda x: loss(x, n_steps=40, saveat=aj.SaveAt(every=4)))(0.95)
+    given = jax.grad(lambda x: loss(x, saveat=aj.SaveAt(times=np.arange(11) * 4.0)))(0.95)
     np.testing.assert_allclose(given, uniform, rtol=1e-14)
 
 
@@ -294,8 +326,8 @@ def _reverse_mode(checkpoint, n_steps, save_every):
 
     def loss(ratios):
         inertia = aj.Inertia(1.0, ratios[0], ratios[1])
-        kw = dict(dt=1.0, n_steps=n_steps, save_every=save_every, checkpoint=checkpoint)
-        _, traj = aj.propagate(aj.QuaternionState(omega0, q0), inertia, **kw)
+        kw = dict(dt=1.0, n_steps=n_steps, saveat=aj.SaveAt(every=save_every), checkpoint=checkpoint)
+        traj = aj.propagate(aj.QuaternionState(omega0, q0), inertia, **kw).ys
         return jnp.sum(traj.omega**2) + jnp.sum(traj.q[..., :3])
 
     return jax.jit(jax.grad(loss))

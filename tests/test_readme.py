@@ -57,9 +57,10 @@ def test_torque_diffrax_and_splitting_examples_run():
     assert [e.split(" (")[0] for e in expected] == printed[:4]
     # the event time is where attjax's own RK4 run crosses 30 degrees
     aj, np = namespace["aj"], namespace["np"]
-    t, traj = aj.propagate(
+    solution = aj.propagate(
         namespace["state0"], namespace["J"], dt=1.0, n_steps=6000, torque=namespace["args"].torque
     )
+    t, traj = solution.ts, solution.ys
     G = np.asarray(aj.angular_momentum_body(traj, namespace["J"]))
     angle = np.arccos(G[:, 2] / np.linalg.norm(G, axis=-1)) - np.radians(30.0)
     i = int(np.flatnonzero(angle < 0)[0])

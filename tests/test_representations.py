@@ -26,7 +26,7 @@ def test_three_representations_agree_over_10000_seconds():
     dt, T = 0.125, 10_000.0
     n_steps = round(T / dt)
     runs = [
-        aj.propagate(s, inertia, dt=dt, n_steps=n_steps, save_every=n_steps // 50)[1]
+        aj.propagate(s, inertia, dt=dt, n_steps=n_steps, saveat=aj.SaveAt(every=n_steps // 50)).ys
         for s in (quat0, euler0, andoyer0)
     ]
     assert np.abs(np.sin(runs[1].angles[..., 1])).min() > 0.6

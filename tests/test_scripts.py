@@ -185,9 +185,9 @@ def test_fit_inertia_script_fits_a_tensor_with_wheels_and_torques_at_uneven_time
     tau = np.stack([1e-6 * np.cos(0.02 * t), 0 * t, -5e-7 + 0 * t], -1)
     disturbance = np.array([2e-7, -1e-7, 0.0])
     s0 = aj.QuaternionState(jnp.array([0.02, -0.03, 0.04]), jnp.array([0.0, 0, 0, 1]))
-    _, truth = aj.propagate(s0, aj.InertiaTensor(J), dt=0.5, times=t, rotor_momentum=lambda s: jnp.stack(
-        [0 * s, 2e-5 * jnp.sin(0.01 * s), 1e-4 + 0 * s], -1),
-        torque=[aj.TorqueHistory(t, tau), aj.ConstantTorque(body=disturbance)])  # fmt: skip
+    truth = aj.propagate(s0, aj.InertiaTensor(J), dt=0.5, saveat=aj.SaveAt(times=t),
+        rotor_momentum=lambda s: jnp.stack([0 * s, 2e-5 * jnp.sin(0.01 * s), 1e-4 + 0 * s], -1),
+        torque=[aj.TorqueHistory(t, tau), aj.ConstantTorque(body=disturbance)]).ys  # fmt: skip
     omega = np.asarray(truth.omega) + [1e-4, 0, -1e-4] + 1e-5 * rng.normal(size=(len(t), 3))
     omega[100, 1] += 1e-3  # a spike of 100 sigma
     header = ["h3", "tau2", "t", "p", "q", "r", "h1", "tau1", "tau3", "h2"]
@@ -258,7 +258,9 @@ def test_fit_inertia_script_fits_a_tensor_under_gravity_gradient(tmp_path, capsy
     J = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])
     orbit = aj.CircularOrbit(7.0e6, *np.radians([51.6, 20.0, 10.0]))
     s0 = aj.QuaternionState(jnp.array([0.002, -0.003, 0.0025]), jnp.array([0.5, 0.5, -0.5, 0.5]))
-    _, truth = aj.propagate(s0, aj.InertiaTensor(J), dt=0.5, times=t, torque=aj.GravityGradient(orbit))
+    truth = aj.propagate(
+        s0, aj.InertiaTensor(J), dt=0.5, saveat=aj.SaveAt(times=t), torque=aj.GravityGradient(orbit)
+    ).ys
     omega = np.asarray(truth.omega) + [1e-4, 0, -1e-4] + 1e-5 * rng.normal(size=(len(t), 3))
     q = np.asarray(
         quaternion_multiply(small_rotation(jnp.asarray(1e-4 * rng.normal(size=(len(t), 3)))), truth.q)

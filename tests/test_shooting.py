@@ -54,7 +54,7 @@ def test_tensor_segments_jacobian_from_few_passes_equals_the_dense_one(monkeypat
     B = 2
     t = np.cumsum(np.r_[0.0, rng.choice([1.0, 2.0, 3.0], 47)])
     state0 = as_state(np.array([[0.02, 0.03, 0.01], [-0.01, 0.02, 0.03]]), random_unit_quaternions(rng, B))
-    _, truth = aj.propagate(state0, aj.InertiaTensor(J_BODY), dt=0.5, times=t)
+    truth = aj.propagate(state0, aj.InertiaTensor(J_BODY), dt=0.5, saveat=aj.SaveAt(times=t)).ys
     every, starts, ends, index = time_blocks(t, 0.5)
     model = telemetry.TensorModel(len(t), 5, True, every, attitude=True)
     omega, q = np.asarray(truth.omega), np.asarray(truth.q)

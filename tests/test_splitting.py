@@ -43,10 +43,10 @@ def errors_at_horizon(solver, n, gyrostat=False):
     torque = [aj.GravityGradient(INCLINED), *([damping] if gyrostat else [])]
     errors = []
     for refine in (1, 2, 4):  # the refine-th sample is at HORIZON
-        _, traj = aj.propagate(
-            TUMBLE, TENSOR, dt=HORIZON / (n * refine), n_steps=4 * n, save_every=n, torque=torque,
-            rotor_momentum=rotor, solver=solver,
-        )  # fmt: skip
+        traj = aj.propagate(
+            TUMBLE, TENSOR, dt=HORIZON / (n * refine), n_steps=4 * n, saveat=aj.SaveAt(every=n),
+            torque=torque, rotor_momentum=rotor, solver=solver,
+        ).ys  # fmt: skip
         omega, A = np.asarray(traj.omega[refine]), np.asarray(aj.attitude_matrix(traj)[refine])
         errors.append(state_error(omega, A, omega_ref[-1], A_ref[-1]))
     return np.array(errors)
@@ -103,7 +103,7 @@ def test_torque_free_equals_exact_at_any_step(dtype):
     state, reference = free_case()
     state = jax.tree.map(lambda x: jnp.asarray(x, dtype), state)
     inertia = aj.InertiaTensor(jnp.asarray(TENSOR.matrix, dtype))
-    _, traj = aj.propagate(state, inertia, dt=2000.0, n_steps=10, solver=aj.Splitting("strang"))
+    traj = aj.propagate(state, inertia, dt=2000.0, n_steps=10, solver=aj.Splitting("strang")).ys
     assert traj.q.dtype == dtype
     tolerance = 2000 * float(jnp.finfo(dtype).eps)
     A, A_ref = aj.attitude_matrix(traj), aj.attitude_matrix(reference)
@@ -142,10 +142,16 @@ def test_jacobi_integral_stays_bounded_where_rk4_drifts(case):
     n_steps = round(horizon / dt)
     runs = {}
     for name, solver in (("rk4", aj.RK4()), ("splitting", splitting)):
-        t, traj = aj.propagate(
-            state, inertia, dt=dt, n_steps=n_steps, save_every=n_steps // 100,
-            torque=aj.GravityGradient(ORBIT), solver=solver,
-        )  # fmt: skip
+        solution = aj.propagate(
+            state,
+            inertia,
+            dt=dt,
+            n_steps=n_steps,
+            saveat=aj.SaveAt(every=n_steps // 100),
+            torque=aj.GravityGradient(ORBIT),
+            solver=solver,
+        )
+        t, traj = solution.ts, solution.ys  # fmt: skip
         E = np.asarray(aj.jacobi_integral(traj, inertia, ORBIT, t))
         runs[name] = np.abs(E / E[0] - 1), traj
     rk4, _ = runs["rk4"]
@@ -163,7 +169,9 @@ def test_rotation_free_flow_keeps_momentum_and_a_bounded_energy():
     and 3.7e-5 for the three bodies, the same to 1% in both halves."""
     state, inertia = free_case()[0], TENSOR
     rotations = aj.Splitting("strang", free_flow="rotations")
-    _, traj = aj.propagate(state, inertia, dt=20.0, n_steps=5000, save_every=50, solver=rotations)
+    traj = aj.propagate(
+        state, inertia, dt=20.0, n_steps=5000, saveat=aj.SaveAt(every=50), solver=rotations
+    ).ys
     G = np.linalg.norm(np.asarray(aj.angular_momentum_body(traj, inertia)), axis=-1)
     E = np.asarray(aj.kinetic_energy(traj, inertia))
     energy = np.abs(E / E[:, :1] - 1)
@@ -176,20 +184,24 @@ def test_batch_equals_single_runs(rng):
     omega = rng.normal(size=(2, 3)) * 0.003
     q = rng.normal(size=(2, 4))
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    kw = dict(dt=100.0, n_steps=6, save_every=3, torque=aj.GravityGradient(INCLINED), solver=STRANG)
-    _, batch = aj.propagate(as_state(omega, q), TENSOR, **kw)
+    kw = dict(
+        dt=100.0, n_steps=6, saveat=aj.SaveAt(every=3), torque=aj.GravityGradient(INCLINED), solver=STRANG
+    )
+    batch = aj.propagate(as_state(omega, q), TENSOR, **kw).ys
     for i in range(2):
-        _, one = aj.propagate(as_state(omega[i], q[i]), TENSOR, **kw)
+        one = aj.propagate(as_state(omega[i], q[i]), TENSOR, **kw).ys
         np.testing.assert_allclose(batch.omega[i], one.omega, rtol=1e-14, atol=1e-18)
         np.testing.assert_allclose(batch.q[i], one.q, rtol=0, atol=1e-14)
 
 
 def test_derivative_matches_central_differences():
     """d(final omega)/d(omega0) through two exact flows and three kicks (forward mode)."""
-    kw = dict(dt=300.0, n_steps=2, save_every=2, torque=aj.GravityGradient(INCLINED), solver=STRANG)
+    kw = dict(
+        dt=300.0, n_steps=2, saveat=aj.SaveAt(every=2), torque=aj.GravityGradient(INCLINED), solver=STRANG
+    )
 
     def final(omega0):
-        _, traj = aj.propagate(aj.QuaternionState(omega0, TUMBLE.q), TENSOR, **kw)
+        traj = aj.propagate(aj.QuaternionState(omega0, TUMBLE.q), TENSOR, **kw).ys
         return traj.omega[-1]
 
     omega0 = jnp.asarray(TUMBLE.omega)
@@ -240,8 +252,8 @@ def test_first_try_without_the_exact_map(monkeypatch):
         for name, size in (("weak", 1e-9), ("strong", 1e-4)):
             torque = aj.ConstantTorque(body=size * axis / np.linalg.norm(axis))
             runs[name] = aj.propagate(
-                TUMBLE, TENSOR, dt=100.0, n_steps=6, save_every=3, torque=torque, solver=STRANG
-            )[1]
+                TUMBLE, TENSOR, dt=100.0, n_steps=6, saveat=aj.SaveAt(every=3), torque=torque, solver=STRANG
+            ).ys
         return runs
 
     tried = run()

@@ -27,7 +27,7 @@ def first_non_finite(states):
 def unstable():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return aj.propagate(as_state(OMEGA, [0, 0, 0, 1.0]), INERTIA, **STEPS, status=True)
+        return aj.propagate(as_state(OMEGA, [0, 0, 0, 1.0]), INERTIA, **STEPS)
 
 
 def test_a_step_beyond_rk4_warns_before_and_a_non_finite_result_after(unstable):
@@ -36,9 +36,9 @@ def test_a_step_beyond_rk4_warns_before_and_a_non_finite_result_after(unstable):
     state0 = as_state([0.0246, 0.01, 0.37], [0, 0, 0, 1.0])
     with pytest.warns(aj.StepSizeWarning, match=r"dt \* \|omega\| = 3.71e\+05 rad per step .* unstable"):
         with pytest.warns(aj.NonFiniteWarning, match=r"1 of 1 bodies .* from sample (\d+), t = "):
-            t, states = aj.propagate(state0, INERTIA, dt=1e6, n_steps=10)
+            states = aj.propagate(state0, INERTIA, dt=1e6, n_steps=10).ys
     assert first_non_finite(states) >= 1 and not np.isfinite(states.omega[-1]).any()
-    t, states, status = unstable
+    states, status = unstable.ys, unstable.status
     assert status.first_non_finite.tolist() == first_non_finite(states).tolist() == [4, -1]
     assert status.first_singular.tolist() == [-1, -1] and status.ok.tolist() == [False, True]
 
@@ -48,8 +48,8 @@ def test_accurate_steps_and_exact_flows_do_not_warn():
     whose free flow is exact, at body 0's long step."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _, alone, status = aj.propagate(as_state(OMEGA[1], [0, 0, 0, 1.0]), INERTIA, **STEPS, status=True)
-        _, split = aj.propagate(as_state(OMEGA[0], [0, 0, 0, 1.0]), INERTIA, **STEPS, solver=aj.Splitting())
+        status = aj.propagate(as_state(OMEGA[1], [0, 0, 0, 1.0]), INERTIA, **STEPS).status
+        split = aj.propagate(as_state(OMEGA[0], [0, 0, 0, 1.0]), INERTIA, **STEPS, solver=aj.Splitting()).ys
     assert bool(status.ok) and np.isfinite(split.q).all()
     energy = aj.kinetic_energy(split, INERTIA)
     assert np.abs(energy / energy[0] - 1).max() < 1e-12  # the exact flow keeps it to rounding
@@ -63,12 +63,13 @@ def test_andoyer_states_are_checked_through_their_rates():
 
 
 def test_status_is_data_under_jit_and_vmap(unstable):
-    _, states, eager = unstable
-    run = jax.jit(lambda omega: aj.propagate(as_state(omega, [0, 0, 0, 1.0]), INERTIA, **STEPS, status=True))
-    _, traced_states, traced = run(jnp.asarray(OMEGA))
+    states, eager = unstable.ys, unstable.status
+    run = jax.jit(lambda omega: aj.propagate(as_state(omega, [0, 0, 0, 1.0]), INERTIA, **STEPS))
+    traced_run = run(jnp.asarray(OMEGA))
+    traced_states, traced = traced_run.ys, traced_run.status
     assert traced.first_non_finite.tolist() == eager.first_non_finite.tolist()
     np.testing.assert_array_equal(traced_states.omega[1], states.omega[1])
-    mapped = jax.vmap(lambda omega: run(omega[None])[2].first_non_finite[0])(jnp.asarray(OMEGA))
+    mapped = jax.vmap(lambda omega: run(omega[None]).status.first_non_finite[0])(jnp.asarray(OMEGA))
     assert mapped.tolist() == [4, -1]
 
 
@@ -77,8 +78,8 @@ def test_status_passes_through_grad_and_float32():
     float64 ones do not only when their range is exceeded (here: the same sample, 4)."""
 
     def energy(Iz):
-        _, states, status = aj.propagate(as_state(OMEGA[1], [0, 0, 0, 1.0]), aj.Inertia(1.0, 2.0, Iz),
-                                         **STEPS, status=True)  # fmt: skip
+        solution = aj.propagate(as_state(OMEGA[1], [0, 0, 0, 1.0]), aj.Inertia(1.0, 2.0, Iz), **STEPS)
+        states, status = solution.ys, solution.status  # fmt: skip
         return aj.kinetic_energy(states, aj.Inertia(1.0, 2.0, Iz))[-1], status
 
     gradient, status = jax.grad(energy, has_aux=True)(2.5)
@@ -88,7 +89,8 @@ def test_status_passes_through_grad_and_float32():
     inertia32 = aj.Inertia(*(np.float32(x) for x in (1.0, 2.0, 2.5)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        _, states32, status32 = aj.propagate(state32, inertia32, **STEPS, status=True)
+        solution = aj.propagate(state32, inertia32, **STEPS)
+        states32, status32 = solution.ys, solution.status
     assert states32.q.dtype == jnp.float32
     assert status32.first_non_finite.tolist() == first_non_finite(states32).tolist()
     assert status32.first_non_finite[1] == -1 and 0 < status32.first_non_finite[0] <= 4
@@ -101,7 +103,7 @@ def test_check_raise_raises_eagerly_and_inside_jit():
         warnings.simplefilter("ignore", aj.StepSizeWarning)
         with pytest.raises(ValueError, match=message):
             aj.propagate(state0, INERTIA, **STEPS, check="raise")
-        run = jax.jit(lambda s: aj.propagate(s, INERTIA, **STEPS, check="raise")[1].q)
+        run = jax.jit(lambda s: aj.propagate(s, INERTIA, **STEPS, check="raise").ys.q)
         with pytest.raises(Exception, match=message):  # jax's JaxRuntimeError, carrying the message
             jax.block_until_ready(run(state0))
         assert np.isfinite(run(as_state(OMEGA[1:], [0, 0, 0, 1.0]))).all()  # a good run passes
@@ -112,7 +114,8 @@ def test_a_zxz_singularity_is_one_warning_and_in_the_status():
     state0 = aj.EulerState(jnp.array([0.3, 0.0, 0.05]), jnp.array([0.0, 0.2, 0.0]))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        _, states, status = aj.propagate(state0, aj.Inertia(1.0, 0.8, 0.5), dt=0.5, n_steps=40, status=True)
+        solution = aj.propagate(state0, aj.Inertia(1.0, 0.8, 0.5), dt=0.5, n_steps=40)
+        states, status = solution.ys, solution.status
     assert [type(w.message) for w in caught] == [aj.EulerSingularityWarning]
     first = np.argmax(np.isnan(states.angles).any(-1))
     assert int(status.first_singular) == int(status.first_non_finite) == first > 0

@@ -232,9 +232,13 @@ def test_noise_free_tensor_with_a_wheel_profile_is_absolute_with_gyro_scale_fact
     scale observable: all six components, beside the gyro's bias and scale factors
     (``gyro_scale_factors=True``: measured rates ``(1 + s) omega + bias``)."""
     t = uneven_times(6, 400)
-    _, clean = aj.propagate(
-        as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t, rotor_momentum=wheel
-    )
+    clean = aj.propagate(
+        as_state(OMEGA0, [0, 0, 0, 1.0]),
+        aj.InertiaTensor(J_TRUE),
+        dt=0.05,
+        saveat=aj.SaveAt(times=t),
+        rotor_momentum=wheel,
+    ).ys
     t_wheel = np.arange(0.0, t[-1] + 2.0, 2.0)
     samples = (t_wheel, np.asarray(wheel(jnp.asarray(t_wheel))))
     scale_factors = np.array([2e-3, -1e-3, 5e-4])
@@ -264,10 +268,10 @@ def test_noise_free_tensor_with_a_known_torque_and_an_unknown_disturbance_is_abs
     t = uneven_times(6, 400)
     t_tau = np.arange(0.0, t[-1] + 2.0, 2.0)
     known = aj.TorqueHistory(t_tau, torque_history(t_tau))
-    _, clean = aj.propagate(
-        as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t,
+    clean = aj.propagate(
+        as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, saveat=aj.SaveAt(times=t),
         torque=[known, aj.ConstantTorque(body=DISTURBANCE)],
-    )  # fmt: skip
+    ).ys  # fmt: skip
     fit = aj.fit_inertia(
         t, np.asarray(clean.omega) + BIAS, tensor=True, torque=(t_tau, torque_history(t_tau)),
         disturbance_torque=True,
@@ -289,10 +293,10 @@ def test_an_unknown_disturbance_torque_is_estimated_calibrated_and_ignoring_it_b
     doubles and is 9-10 of its standard errors off zero (t-statistic 0.1 fitted)."""
     n, disturbance = 40, 0.01 * DISTURBANCE
     t = uneven_times(7, 300)
-    _, clean = aj.propagate(
-        as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, times=t,
-        torque=aj.ConstantTorque(body=disturbance),
-    )  # fmt: skip
+    clean = aj.propagate(
+        as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05,
+        saveat=aj.SaveAt(times=t), torque=aj.ConstantTorque(body=disturbance),
+    ).ys  # fmt: skip
     noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(8).normal(size=clean.omega.shape)
     moments, _ = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
@@ -399,8 +403,8 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
     local minimum there). None is a confident wrong answer."""
     n, weak = 20, lambda s: 1e-3 * wheel(s)
     t = uneven_times(7, 300)
-    _, clean = aj.propagate(as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE),
-                            dt=0.05, times=t, rotor_momentum=weak)  # fmt: skip
+    clean = aj.propagate(as_state(np.tile(OMEGA0, (n, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE),
+                            dt=0.05, saveat=aj.SaveAt(times=t), rotor_momentum=weak).ys  # fmt: skip
     noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(8).normal(size=clean.omega.shape)
     t_wheel = np.arange(0.0, t[-1] + 2.0, 2.0)
     fit = aj.fit_inertia(

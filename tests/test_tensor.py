@@ -126,16 +126,16 @@ def rotate_to_body(traj_P):
 
 
 def test_tensor_in_the_body_frame_equals_the_rotated_principal_solution():
-    kw = dict(dt=0.5, n_steps=2000, save_every=500)
-    _, principal = aj.propagate(principal_state(True), aj.Inertia(*MOMENTS), **kw)
-    _, body = aj.propagate(body_state(True), TENSOR, **kw)
+    kw = dict(dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=500))
+    principal = aj.propagate(principal_state(True), aj.Inertia(*MOMENTS), **kw).ys
+    body = aj.propagate(body_state(True), TENSOR, **kw).ys
     omega, A = rotate_to_body(principal)
     # RK4 is affine-covariant: the same steps in rotated coordinates, to rounding
     np.testing.assert_allclose(body.omega, omega, rtol=0, atol=1e-15)
     np.testing.assert_allclose(aj.attitude_matrix(body), A, rtol=0, atol=1e-12)
     # ZXZ angles are other coordinates (RK4 is not covariant under that change): the two
     # integrations differ by RK4's error, 3.6e-10 in A at this step (measured against exact)
-    _, euler = aj.propagate(aj.to_euler(body_state(True)), TENSOR, **kw)
+    euler = aj.propagate(aj.to_euler(body_state(True)), TENSOR, **kw).ys
     np.testing.assert_allclose(euler.omega, omega, rtol=0, atol=1e-12)
     np.testing.assert_allclose(aj.attitude_matrix(euler), A, rtol=0, atol=1e-9)
 
@@ -152,8 +152,10 @@ def test_andoyer_with_a_tensor_lives_in_the_principal_frame():
     np.testing.assert_allclose(aj.attitude_matrix(a, TENSOR), aj.attitude_matrix(s), atol=1e-14)
     np.testing.assert_allclose(aj.body_rates(a, TENSOR), s.omega, atol=1e-16)
     # propagated as Andoyer variables, converted back to the body frame
-    t, traj = aj.propagate(a, TENSOR, dt=0.5, n_steps=2000, save_every=500)
-    _, principal = aj.propagate(principal_state(), aj.Inertia(*MOMENTS), dt=0.5, n_steps=2000, save_every=500)
+    traj = aj.propagate(a, TENSOR, dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=500)).ys
+    principal = aj.propagate(
+        principal_state(), aj.Inertia(*MOMENTS), dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=500)
+    ).ys
     omega, A = rotate_to_body(principal)
     traj_B = aj.to_quaternion(traj, TENSOR)
     # two integrators of the same motion: RK4 at dt = 0.5 s over 1000 s, 1e-10 apart
@@ -162,7 +164,8 @@ def test_andoyer_with_a_tensor_lives_in_the_principal_frame():
 
 
 def test_exact_with_a_tensor_matches_rk4():
-    t, traj = aj.propagate(body_state(), TENSOR, dt=0.05, n_steps=20_000, save_every=4000)
+    solution = aj.propagate(body_state(), TENSOR, dt=0.05, n_steps=20_000, saveat=aj.SaveAt(every=4000))
+    t, traj = solution.ts, solution.ys
     # one batched call: the body with its tensor, and the same motion in its principal frame
     states = aj.QuaternionState(np.stack([body_state().omega, OMEGA_P]), np.stack([body_state().q, Q_P]))
     ex = aj.exact(states, aj.InertiaTensor(np.stack([TENSOR.matrix, np.diag(MOMENTS)])), t)
@@ -191,7 +194,7 @@ def test_invariants_with_a_tensor():
         aj.separatrix_margin(TENSOR, s.omega), aj.separatrix_margin(aj.Inertia(*MOMENTS), OMEGA_P), rtol=1e-13
     )
     # energy and momentum conserved by the RK4 run to its order (as for principal moments)
-    _, traj = aj.propagate(s, TENSOR, dt=1.0, n_steps=2000, save_every=100)
+    traj = aj.propagate(s, TENSOR, dt=1.0, n_steps=2000, saveat=aj.SaveAt(every=100)).ys
     T = aj.kinetic_energy(traj, TENSOR)
     G = aj.angular_momentum_inertial(traj, TENSOR)
     assert np.abs(T / T[0] - 1).max() < 1e-9
@@ -199,7 +202,7 @@ def test_invariants_with_a_tensor():
 
 
 def _final(matrix, state):
-    _, traj = aj.propagate(state, aj.InertiaTensor(matrix), dt=1.0, n_steps=200, save_every=200)
+    traj = aj.propagate(state, aj.InertiaTensor(matrix), dt=1.0, n_steps=200, saveat=aj.SaveAt(every=200)).ys
     return jnp.concatenate([traj.omega[-1], traj.q[-1]])
 
 
@@ -239,8 +242,8 @@ def test_float32_tensor_keeps_its_dtype():
     s = body_state()
     s32 = aj.QuaternionState(jnp.asarray(s.omega, jnp.float32), jnp.asarray(s.q, jnp.float32))
     n = 1000
-    _, traj32 = aj.propagate(s32, J32, dt=1.0, n_steps=n, save_every=n)
-    _, traj64 = aj.propagate(s, TENSOR, dt=1.0, n_steps=n, save_every=n)
+    traj32 = aj.propagate(s32, J32, dt=1.0, n_steps=n, saveat=aj.SaveAt(every=n)).ys
+    traj64 = aj.propagate(s, TENSOR, dt=1.0, n_steps=n, saveat=aj.SaveAt(every=n)).ys
     assert traj32.q.dtype == jnp.float32
     eps32 = float(np.finfo(np.float32).eps)
     # rounding grows at most linearly over n steps (RK4's own error, 1e-9, is smaller)

@@ -97,7 +97,8 @@ def test_gravity_gradient_derives_from_its_potential():
 def pitch_period(theta0, dt=5.0, n_steps=4000):
     c, s = np.cos(theta0), np.sin(theta0)
     state = orbit_aligned([[c, 0, -s], [0, 1, 0], [s, 0, c]])  # pitch theta0 about o2
-    t, traj = aj.propagate(state, PITCH_BODY, dt=dt, n_steps=n_steps, torque=aj.GravityGradient(ORBIT))
+    solution = aj.propagate(state, PITCH_BODY, dt=dt, n_steps=n_steps, torque=aj.GravityGradient(ORBIT))
+    t, traj = solution.ts, solution.ys
     t = np.asarray(t)
     pitch = np.arcsin(-relative_attitude(t, traj)[:, 0, 2])  # the 3-2-1 pitch angle
     crossings = []
@@ -131,7 +132,8 @@ def test_jacobi_integral_drifts_only_at_rk4_order():
     slopes, worst = [], []
     for dt in dts:
         n_steps = round(horizon / dt)
-        t, traj = aj.propagate(TUMBLE, TENSOR, dt=dt, n_steps=n_steps, torque=aj.GravityGradient(ORBIT))
+        solution = aj.propagate(TUMBLE, TENSOR, dt=dt, n_steps=n_steps, torque=aj.GravityGradient(ORBIT))
+        t, traj = solution.ts, solution.ys
         E = np.asarray(aj.jacobi_integral(traj, TENSOR, ORBIT, t))
         worst.append(np.abs(E / E[0] - 1).max())
         slopes.append(np.polyfit(np.asarray(t), E - E[0], 1)[0])  # the secular drift rate
@@ -147,14 +149,15 @@ def test_jacobi_integral_drifts_only_at_rk4_order():
 def equilibrium_excursion(inertia, orbits=10):
     A_BO = rotation([1e-3, -1e-3, 1e-3])  # a small error from the orbit frame
     horizon = orbits * float(ORBIT.period)
-    t, traj = aj.propagate(
+    solution = aj.propagate(
         orbit_aligned(A_BO),
         inertia,
         dt=10.0,
         n_steps=round(horizon / 10),
-        save_every=10,
+        saveat=aj.SaveAt(every=10),
         torque=aj.GravityGradient(ORBIT),
     )
+    t, traj = solution.ts, solution.ys
     R = relative_attitude(np.asarray(t), traj)
     return np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)).max()
 
@@ -170,10 +173,10 @@ def test_unstable_gravity_gradient_equilibrium_is_left():
 
 
 def test_three_representations_agree_under_gravity_gradient():
-    kw = dict(dt=1.0, n_steps=6000, save_every=1000, torque=aj.GravityGradient(INCLINED))
-    t, quaternion = aj.propagate(TUMBLE, TENSOR, **kw)
-    _, euler = aj.propagate(aj.to_euler(TUMBLE), TENSOR, **kw)
-    _, andoyer = aj.propagate(aj.to_andoyer(TUMBLE, TENSOR), TENSOR, **kw)
+    kw = dict(dt=1.0, n_steps=6000, saveat=aj.SaveAt(every=1000), torque=aj.GravityGradient(INCLINED))
+    quaternion = aj.propagate(TUMBLE, TENSOR, **kw).ys
+    euler = aj.propagate(aj.to_euler(TUMBLE), TENSOR, **kw).ys
+    andoyer = aj.propagate(aj.to_andoyer(TUMBLE, TENSOR), TENSOR, **kw).ys
     A = aj.attitude_matrix(quaternion)
     # three integrations of one motion at dt = 1 s over 6000 s, each with RK4's own truncation
     # in its own variables: measured 5.0e-12 and 1.1e-12 apart in A, 5.8e-15 and 7.5e-16 rad/s
@@ -188,9 +191,9 @@ def test_andoyer_hamiltonian_and_momentum_routes_agree():
     plain function (no potential: the generalised equations through the momentum)."""
     gg = aj.GravityGradient(INCLINED)
     a0 = aj.to_andoyer(TUMBLE, PITCH_BODY)
-    kw = dict(dt=2.0, n_steps=600, save_every=600)
-    _, hamiltonian = aj.propagate(a0, PITCH_BODY, torque=gg, **kw)
-    _, momentum = aj.propagate(a0, PITCH_BODY, torque=lambda t, s, args: gg(t, s, args), **kw)
+    kw = dict(dt=2.0, n_steps=600, saveat=aj.SaveAt(every=600))
+    hamiltonian = aj.propagate(a0, PITCH_BODY, torque=gg, **kw).ys
+    momentum = aj.propagate(a0, PITCH_BODY, torque=lambda t, s, args: gg(t, s, args), **kw).ys
     for f in ("G", "L", "H", "g", "l", "h"):
         np.testing.assert_allclose(getattr(momentum, f), getattr(hamiltonian, f), rtol=0, atol=1e-13)
     # G is not conserved under the torque
@@ -202,14 +205,15 @@ def test_constant_inertial_torque_adds_momentum_linearly():
     tau = np.array([1e-6, -2e-6, 5e-7])
 
     def deviation(dt):
-        t, traj = aj.propagate(
+        solution = aj.propagate(
             TUMBLE,
             TENSOR,
             dt=dt,
             n_steps=round(3000 / dt),
-            save_every=round(500 / dt),
+            saveat=aj.SaveAt(every=round(500 / dt)),
             torque=aj.ConstantTorque(inertial=tau),
         )
+        t, traj = solution.ts, solution.ys
         G = aj.angular_momentum_inertial(traj, TENSOR)
         return np.abs(G - (G[0] + np.asarray(t)[:, None] * tau)).max() / np.linalg.norm(G[0])
 
@@ -241,34 +245,35 @@ def test_torque_history_converges_at_order_4_to_dop853_on_its_spline():
     history = aj.TorqueHistory(tk, np.stack([tau, 2 * tau]))
     errors = []
     for dt in (4.0, 2.0, 1.0):
-        _, traj = aj.propagate(
-            state, cubesat, dt=dt, n_steps=int(600 / dt), save_every=int(60 / dt), torque=history
-        )
+        traj = aj.propagate(
+            state, cubesat, dt=dt, n_steps=int(600 / dt), saveat=aj.SaveAt(every=int(60 / dt)), torque=history
+        ).ys
         errors.append(np.abs(np.asarray(traj.omega[0]) - ref).max())
     order = np.log2(np.array(errors[:-1]) / errors[1:])
     assert np.all(order > 3.7) and errors[-1] < 1e-10, errors  # measured 1.1e-8, 6.4e-10, 4.6e-11
-    _, double = aj.propagate(
+    double = aj.propagate(
         as_state(w0, [0.0, 0, 0, 1]),
         cubesat,
         dt=1.0,
         n_steps=600,
-        save_every=60,
+        saveat=aj.SaveAt(every=60),
         torque=aj.TorqueHistory(tk, 2 * tau),
-    )
+    ).ys
     np.testing.assert_allclose(traj.omega[1], double.omega, rtol=0, atol=1e-15)
 
 
 def test_constant_body_torque_on_a_sphere_is_uniform_acceleration():
     tau = np.array([1e-4, 0.0, -2e-4])
     n = 100
-    t, traj = aj.propagate(
+    solution = aj.propagate(
         TUMBLE,
         aj.Inertia(2.0, 2.0, 2.0),
         dt=1.0,
         n_steps=n,
-        save_every=50,
+        saveat=aj.SaveAt(every=50),
         torque=aj.ConstantTorque(body=tau),
     )
+    t, traj = solution.ts, solution.ys
     # omega' = tau / I exactly (a sphere has no omega x J omega): RK4 is exact, up to the
     # rounding of n additions
     expected = TUMBLE.omega + np.asarray(t)[:, None] * tau / 2.0
@@ -277,7 +282,7 @@ def test_constant_body_torque_on_a_sphere_is_uniform_acceleration():
 
 def test_functions_of_ones_own_match_the_built_ins_and_add():
     gg, ct = aj.GravityGradient(INCLINED), aj.ConstantTorque(body=[1e-7, 0.0, 0.0], inertial=[0.0, 1e-7, 0.0])
-    kw = dict(dt=1.0, n_steps=600, save_every=600)
+    kw = dict(dt=1.0, n_steps=600, saveat=aj.SaveAt(every=600))
 
     def my_gravity_gradient(t, state, args):
         """The notes' formula, written by a user for one body."""
@@ -285,8 +290,8 @@ def test_functions_of_ones_own_match_the_built_ins_and_add():
         J = args.inertia.matrix
         return 3 * MU / jnp.linalg.norm(r_B) ** 5 * jnp.cross(r_B, J @ r_B)
 
-    _, built_in = aj.propagate(TUMBLE, TENSOR, torque=gg + ct, **kw)
-    _, as_list = aj.propagate(TUMBLE, TENSOR, torque=[my_gravity_gradient, ct], **kw)
+    built_in = aj.propagate(TUMBLE, TENSOR, torque=gg + ct, **kw).ys
+    as_list = aj.propagate(TUMBLE, TENSOR, torque=[my_gravity_gradient, ct], **kw).ys
     np.testing.assert_allclose(as_list.omega, built_in.omega, rtol=0, atol=1e-16)
     np.testing.assert_allclose(as_list.q, built_in.q, rtol=0, atol=1e-13)
     # the right-hand side adds the torques too
@@ -303,14 +308,14 @@ def _damped_final(coefficient):
     def damping(c, t, state, args):
         return -c * state.omega
 
-    _, traj = aj.propagate(
+    traj = aj.propagate(
         TUMBLE,
         PITCH_BODY,
         dt=1.0,
         n_steps=200,
-        save_every=200,
+        saveat=aj.SaveAt(every=200),
         torque=functools.partial(damping, coefficient),
-    )
+    ).ys
     return traj.omega[-1]
 
 
@@ -324,9 +329,9 @@ def test_gradient_through_a_torque_parameter():
 
 def _final_for_radius(radius):
     orbit = aj.CircularOrbit(radius, inclination=0.5, raan=0.3, arg_lat0=0.1)
-    _, traj = aj.propagate(
-        TUMBLE, TENSOR, dt=2.0, n_steps=500, save_every=500, torque=aj.GravityGradient(orbit)
-    )
+    traj = aj.propagate(
+        TUMBLE, TENSOR, dt=2.0, n_steps=500, saveat=aj.SaveAt(every=500), torque=aj.GravityGradient(orbit)
+    ).ys
     return jnp.concatenate([traj.omega[-1], traj.q[-1]])
 
 
@@ -343,8 +348,8 @@ def test_gradient_in_orbit_radius_matches_central_differences():
 def test_batched_orbits_equal_single_runs():
     radii = np.array([6.8e6, 7.0e6, 7.5e6])
     orbits = aj.CircularOrbit(radii, inclination=0.5, raan=0.3, arg_lat0=0.1)
-    kw = dict(dt=2.0, n_steps=500, save_every=500)
-    _, batch = aj.propagate(TUMBLE, TENSOR, torque=aj.GravityGradient(orbits), **kw)
+    kw = dict(dt=2.0, n_steps=500, saveat=aj.SaveAt(every=500))
+    batch = aj.propagate(TUMBLE, TENSOR, torque=aj.GravityGradient(orbits), **kw).ys
     assert batch.omega.shape == (3, 2, 3)
     mapped = jax.jit(jax.vmap(_final_for_radius))(jnp.asarray(radii))  # the caller's jit and vmap
     for i, radius in enumerate(radii):
@@ -380,8 +385,8 @@ def test_the_loop_carries_the_state_in_complex_pairs_exactly(dtype):
     args = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), args)
     state = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), TUMBLE)
     dt, n = 20.0, 30
-    _, traj = aj.propagate(state, args.inertia, dt=dt, n_steps=n, save_every=n, torque=args.torque,
-                           rotor_momentum=args.rotor_momentum)  # fmt: skip
+    traj = aj.propagate(state, args.inertia, dt=dt, n_steps=n, saveat=aj.SaveAt(every=n), torque=args.torque,
+                           rotor_momentum=args.rotor_momentum).ys  # fmt: skip
     field = aj.vector_field(aj.QuaternionState)
     step = jax.jit(lambda t, y: rk4_step(field, t, y, jnp.asarray(dt, dtype), args))
     for i in range(n):
@@ -411,15 +416,16 @@ def test_vector_field_under_diffrax_matches_rk4():
     )
     errors = []
     for dt in (20.0, 10.0):  # RK4's error (1e-8, 1e-9) far above Dopri8's at rtol 1e-13 (2e-12)
-        t, traj = aj.propagate(
+        run = aj.propagate(
             TUMBLE,
             args.inertia,
             dt=dt,
             n_steps=round(3000 / dt),
-            save_every=round(1000 / dt),
+            saveat=aj.SaveAt(every=round(1000 / dt)),
             torque=args.torque,
             rotor_momentum=args.rotor_momentum,
         )
+        t, traj = run.ts, run.ys
         np.testing.assert_allclose(t, ts)
         errors.append(np.abs(solution.ys.q - traj.q).max())
     # RK4 converges to diffrax's Dopri8 solution of the same vector field at order 4
@@ -442,10 +448,12 @@ def test_float32_with_gravity_gradient():
     s32 = aj.QuaternionState(jnp.asarray(TUMBLE.omega, jnp.float32), jnp.asarray(TUMBLE.q, jnp.float32))
     I32 = aj.Inertia(*(jnp.float32(x) for x in (0.9, 1.0, 0.5)))
     n = 1000
-    _, traj32 = aj.propagate(s32, I32, dt=1.0, n_steps=n, save_every=n, torque=aj.GravityGradient(orbit32))
-    _, traj64 = aj.propagate(
-        TUMBLE, PITCH_BODY, dt=1.0, n_steps=n, save_every=n, torque=aj.GravityGradient(ORBIT)
-    )
+    traj32 = aj.propagate(
+        s32, I32, dt=1.0, n_steps=n, saveat=aj.SaveAt(every=n), torque=aj.GravityGradient(orbit32)
+    ).ys
+    traj64 = aj.propagate(
+        TUMBLE, PITCH_BODY, dt=1.0, n_steps=n, saveat=aj.SaveAt(every=n), torque=aj.GravityGradient(ORBIT)
+    ).ys
     assert traj32.q.dtype == jnp.float32 and traj32.omega.dtype == jnp.float32
     eps32 = float(np.finfo(np.float32).eps)
     np.testing.assert_allclose(traj32.q, traj64.q, atol=n * eps32)
@@ -496,10 +504,12 @@ def test_torque_of_the_wrong_shape_is_named_at_trace_time():
 
 def test_t0_continues_a_time_dependent_run():
     """The torque sees t = t0 + i dt: a run split in two at t0 continues the whole one."""
-    kw = dict(dt=2.0, save_every=250, torque=aj.GravityGradient(INCLINED))
-    t, whole = aj.propagate(TUMBLE, TENSOR, n_steps=500, **kw)
+    kw = dict(dt=2.0, saveat=aj.SaveAt(every=250), torque=aj.GravityGradient(INCLINED))
+    solution = aj.propagate(TUMBLE, TENSOR, n_steps=500, **kw)
+    t, whole = solution.ts, solution.ys
     middle = aj.QuaternionState(whole.omega[1], whole.q[1])
-    t2, second = aj.propagate(middle, TENSOR, n_steps=250, t0=t[1], **kw)
+    solution = aj.propagate(middle, TENSOR, n_steps=250, t0=t[1], **kw)
+    t2, second = solution.ts, solution.ys
     np.testing.assert_allclose(t2, t[1:], rtol=0, atol=0)
     np.testing.assert_allclose(second.omega[-1], whole.omega[-1], rtol=0, atol=1e-18)
     np.testing.assert_allclose(second.q[-1], whole.q[-1], rtol=0, atol=1e-15)

@@ -107,18 +107,29 @@ def test_euler_state_checks():
         (dict(dt=np.ones(2), n_steps=10), r"dt must be a scalar, got shape \(2,\)"),
         (dict(dt=1.0, n_steps=0), r"n_steps must be at least 1, got n_steps=0"),
         (dict(dt=1.0, n_steps=2.5), r"n_steps must be an integer, got 2.5"),
-        (dict(dt=1.0, n_steps=10, save_every=0), r"save_every must be at least 1"),
-        (dict(dt=1.0, n_steps=10, save_every=11), r"save_every must not exceed n_steps"),
-        (dict(dt=1.0), r"propagate needs n_steps \(with save_every and t0\), or times"),
-        (dict(dt=1.0, times=[0.0, 1.0], n_steps=10, t0=0.0), r"give times or n_steps, t0, not both"),
-        (dict(dt=1.0, times=[0.0, 2.0, 2.0]), r"times must increase, but times\[2\] = 2.0 follows"),
-        (dict(dt=1.0, times=[0.0, np.nan]), r"times must be finite, got nan"),
-        (dict(dt=1.0, times=[[0.0, 1.0]]), r"times must be a 1-D array of at least 2 times, got shape"),
-        (dict(dt=0.0, times=[0.0, 1.0]), r"dt must be positive, got dt=0.0"),
+        (dict(dt=1.0, n_steps=10, saveat=dict(every=0)), r"SaveAt.every must be at least 1"),
+        (dict(dt=1.0, n_steps=10, saveat=dict(every=11)), r"must not exceed n_steps, got 11 > n_steps=10"),
+        (dict(dt=1.0), r"propagate needs n_steps \(and t0, default 0\), or saveat=SaveAt\(times=...\)"),
+        (
+            dict(dt=1.0, saveat=dict(times=[0.0, 1.0]), n_steps=10, t0=0.0),
+            r"give SaveAt\(times=...\) or n_steps, t0, not both",
+        ),
+        (
+            dict(dt=1.0, saveat=dict(times=[0.0, 2.0, 2.0])),
+            r"times must increase, but times\[2\] = 2.0 follows",
+        ),
+        (dict(dt=1.0, saveat=dict(times=[0.0, np.nan])), r"times must be finite, got nan"),
+        (
+            dict(dt=1.0, saveat=dict(times=[[0.0, 1.0]])),
+            r"times must be a 1-D array of at least 2 times, got shape",
+        ),
+        (dict(dt=0.0, saveat=dict(times=[0.0, 1.0])), r"dt must be positive, got dt=0.0"),
     ],
 )
 def test_bad_step_parameters(no_tracing, kwargs, message):
     with pytest.raises(ValueError, match=message):
+        if "saveat" in kwargs:
+            kwargs = {**kwargs, "saveat": aj.SaveAt(**kwargs["saveat"])}
         aj.propagate(aj.QuaternionState(**GOOD), SEED, **kwargs)
 
 
@@ -150,7 +161,9 @@ def test_traced_values_are_not_checked():
 
     def final_r(ratio):
         state = aj.QuaternionState(jnp.array(GOOD["omega"]) + ratio * 0, jnp.array(GOOD["q"]))
-        _, traj = aj.propagate(state, aj.Inertia(1.0, ratio, 0.26), dt=1.0, n_steps=10, save_every=10)
+        traj = aj.propagate(
+            state, aj.Inertia(1.0, ratio, 0.26), dt=1.0, n_steps=10, saveat=aj.SaveAt(every=10)
+        ).ys
         return traj.omega[-1, 2]
 
     assert np.isfinite(jax.jit(final_r)(0.95))
@@ -161,16 +174,19 @@ def test_traced_times_or_step_are_refused():
     """The blocks of a run at given times are laid out from the times and the step."""
     state = aj.QuaternionState(**GOOD)
     with pytest.raises(ValueError, match=r"times must be concrete \(the steps are laid out from them\)"):
-        jax.jit(lambda t: aj.propagate(state, SEED, dt=1.0, times=t)[1].q)(jnp.arange(3.0))
-    with pytest.raises(ValueError, match=r"with times, dt \(the largest step\) must be concrete"):
-        jax.jit(lambda dt: aj.propagate(state, SEED, dt=dt, times=[0.0, 1.0])[1].q)(1.0)
+        jax.jit(lambda t: aj.propagate(state, SEED, dt=1.0, saveat=aj.SaveAt(times=t)).ys.q)(jnp.arange(3.0))
+    with pytest.raises(
+        ValueError, match=r"with SaveAt\(times=...\), dt \(the largest step\) must be concrete"
+    ):
+        jax.jit(lambda dt: aj.propagate(state, SEED, dt=dt, saveat=aj.SaveAt(times=[0.0, 1.0])).ys.q)(1.0)
 
 
 def test_library_never_enables_x64():
     code = (
         "import jax, jax.numpy as jnp, attjax as aj\n"
         "s = aj.QuaternionState(jnp.array([0.02, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))\n"
-        "t, tr = aj.propagate(s, aj.Inertia(1.0, 0.9, 0.3), dt=1.0, n_steps=4)\n"
+        "solution = aj.propagate(s, aj.Inertia(1.0, 0.9, 0.3), dt=1.0, n_steps=4)\n"
+        "t, tr = solution.ts, solution.ys\n"
         "assert not jax.config.jax_enable_x64\n"
         "assert tr.q.dtype == jnp.float32 and t.dtype == jnp.float32, tr.q.dtype\n"
         "print('ok')\n"

@@ -24,7 +24,8 @@ PRECESSION_R0 = 0.02  # rad/s: r0 != 0 makes the spin axis precess about the sym
 def run_case(asymmetric, r0, horizon, dt):
     state0, inertia = paper.seed_case(asymmetric=asymmetric, r0=r0)
     n = round(horizon / dt)
-    t, traj = aj.propagate(state0, inertia, dt=dt, n_steps=n)
+    solution = aj.propagate(state0, inertia, dt=dt, n_steps=n)
+    t, traj = solution.ts, solution.ys
     closed = None if asymmetric else aj.axisymmetric_quaternion(state0, inertia, t)
     return state0, inertia, t, traj, closed
 
@@ -111,7 +112,8 @@ def main(argv=None):
     for asymmetric, name in ((False, "axisymmetric"), (True, "asymmetric")):
         state0, inertia = paper.seed_case(asymmetric=asymmetric)
         andoyer0 = aj.to_andoyer(state0, inertia)
-        t, traj = aj.propagate(andoyer0, inertia, dt=args.dt, n_steps=round(args.horizon / args.dt))
+        solution = aj.propagate(andoyer0, inertia, dt=args.dt, n_steps=round(args.horizon / args.dt))
+        t, traj = solution.ts, solution.ys
         closed = None if asymmetric else aj.axisymmetric_andoyer(andoyer0, inertia, t)
         number = 7 if asymmetric else 6
         label = "Iy = 0.95 Ix" if asymmetric else "Iy = Ix"

@@ -218,8 +218,8 @@ def model_measurements(t, fit, h, tau=None, torque_model=None):
     torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
     torque += [] if torque_model is None else [torque_model]
     step = np.diff(t).min() / 4
-    _, traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, times=t, rotor_momentum=rotor,
-                           torque=torque or None)  # fmt: skip
+    traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, saveat=aj.SaveAt(times=t),
+                        rotor_momentum=rotor, torque=torque or None).ys  # fmt: skip
     bias = 0.0 if fit.gyro_bias is None else fit.gyro_bias
     scale = 0.0 if fit.gyro_scale_factors is None else fit.gyro_scale_factors
     return (1 + scale) * np.asarray(traj.omega) + bias, np.asarray(traj.q)
