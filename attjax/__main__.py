@@ -1,8 +1,8 @@
-"""``python -m attjax COMMAND``: the ``attjax`` command (see ``attjax._cli``)."""
+"""``python -m attjax COMMAND``: the ``attjax`` command (see ``attjax.cli``)."""
 
 import sys
 
-from attjax._cli import main
+from attjax.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

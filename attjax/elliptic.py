@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 from jax.custom_derivatives import SymbolicZero
 
-from ._numerics import safe_sqrt
+from .base._numerics import safe_sqrt
 
 RF_STEPS = 10
 RJ_STEPS = 16

@@ -8,9 +8,9 @@
 import jax.numpy as jnp
 import numpy as np
 
-from ._inertia import Inertia
-from ._invariants import polhode_period as polhode_period  # the seed's exact period, kept here too
-from ._quaternion import QuaternionState
+from .dynamics._inertia import Inertia
+from .dynamics._invariants import polhode_period as polhode_period  # the seed's exact period, kept here too
+from .dynamics._quaternion import QuaternionState
 
 SEED_IX = 0.39499  # kg km^2
 SEED_IZ = 0.10307  # kg km^2

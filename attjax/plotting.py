@@ -7,6 +7,10 @@ closed-form solution as ``reference`` to overlay it, dashed, on the numerical on
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .dynamics._inertia import Inertia
+from .dynamics._invariants import separatrix_margin
+from .sweep._sweep import rate_ratio_grid
+
 
 def plot_components(
     t, values, labels, *, ylabel, reference=None, reference_label="closed form", title=None, ax=None
@@ -154,9 +158,6 @@ def plot_regime_map(result, *, iz_index=0, mark=SEED_MARK, title=None, ax=None):
     against ``Iy/Ix`` and the rate ratio, with the analytic separatrix ``|G|^2 = 2 T I_mid``
     over it when the initial rates share ``(p0, q0)`` (as from ``rate_ratio_grid``): it is
     then evaluated exactly on a fine grid."""
-    from ._inertia import Inertia
-    from ._invariants import separatrix_margin
-    from ._sweep import rate_ratio_grid
 
     ax = _axes(ax)
     iy, rho, regime = _sweep_plane(result, "regime", iz_index)

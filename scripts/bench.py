@@ -55,7 +55,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import attjax as aj  # noqa: E402
-from attjax._pytree import unchecked  # noqa: E402  (solvers' states, |q| != 1 included)
+from attjax.base._pytree import unchecked  # noqa: E402  (solvers' states, |q| != 1 included)
 
 IX, IZ = 0.39499, 0.10307
 OMEGA0 = (0.0246, 0.01, 0.0)
@@ -474,7 +474,7 @@ def run_b5(n, n_samples, n_scipy):
         )
     }  # fmt: skip
     pick = np.linspace(0, n - 1, n_scipy).astype(int)
-    from attjax._identify import initial_guess
+    from attjax.fit._identify import initial_guess
 
     starts = {
         "scipy least_squares + solve_ivp (attjax's data-driven start)": lambda i: initial_guess(t, omega[i]),
@@ -517,9 +517,9 @@ def b5b_problem(n, n_samples, seed=55):
 def b5b_peer_model(t, omega):
     """attjax's tensor model of the batch (its RK4 blocks, shape only, gyro bias), for a peer
     that fits one body at a time: ``(model, blocks)``, ``blocks = (grid, index)``."""
-    from attjax._integrate import time_blocks
-    from attjax._least_squares import model_step
-    from attjax._telemetry import TensorModel
+    from attjax.fit._least_squares import model_step
+    from attjax.fit._telemetry import TensorModel
+    from attjax.solvers._integrate import time_blocks
 
     n, n_t = omega.shape[:2]
     step = min(model_step(omega, t[-1] - t[0], np.full(n, B5B_SIGMA)), t[-1] - t[0])
@@ -532,7 +532,7 @@ def scipy_tensor_fit(omega, theta0, model, blocks, residual, jac):
     forward-mode Jacobian of one body, from attjax's start."""
     from scipy.optimize import least_squares
 
-    from attjax._telemetry import TensorData
+    from attjax.fit._telemetry import TensorData
 
     grid, index = blocks
     data = TensorData(jnp.asarray(omega[None]), jnp.full((1, *omega.shape), 1 / B5B_SIGMA), grid, index=index)
@@ -547,7 +547,7 @@ def scipy_ivp_tensor_fit(t, omega, theta0):
     from scipy.integrate import solve_ivp
     from scipy.optimize import least_squares
 
-    from attjax._telemetry import theta_to_tensor
+    from attjax.fit._telemetry import theta_to_tensor
 
     def residual(x):
         J = np.asarray(theta_to_tensor(jnp.asarray(x[None, :5])))[0]
@@ -569,7 +569,7 @@ def b5b_shape_error(tensor, J):
 
 
 def run_b5b(n, n_samples, n_scipy, n_ivp):
-    from attjax._telemetry import TensorModel, linear_start, theta_to_tensor
+    from attjax.fit._telemetry import TensorModel, linear_start, theta_to_tensor
 
     t, J, omega, bias = b5b_problem(n, n_samples)
     t0 = time.perf_counter()

@@ -67,7 +67,7 @@ assert fit.converged, fit.message
     "attjax fit DATA.csv --tensor (whole command)": dict(
         command=True,
         call="""
-from attjax._cli import main
+from attjax.cli import main
 main(["fit", sys.argv[1], "--tensor", "--plot", sys.argv[2]])
 """,
     ),
@@ -145,7 +145,7 @@ def scipy_tensor_fit(csv_path):
     import bench
     import numpy as np
 
-    from attjax._telemetry import TensorModel, linear_start
+    from attjax.fit._telemetry import TensorModel, linear_start
 
     data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     t, omega = data[:, 0], data[:, 1:4]

@@ -1,6 +1,6 @@
-"""The ``attjax fit`` command, run from a checkout (its code is attjax._cli.fit)."""
+"""The ``attjax fit`` command, run from a checkout (its code is attjax.cli.fit)."""
 
-from attjax._cli.fit import main
+from attjax.cli.fit import main
 
 if __name__ == "__main__":
     main()

@@ -1,6 +1,6 @@
-"""The ``attjax demo`` command, run from a checkout (its code is attjax._cli.demo)."""
+"""The ``attjax demo`` command, run from a checkout (its code is attjax.cli.demo)."""
 
-from attjax._cli.demo import main
+from attjax.cli.demo import main
 
 if __name__ == "__main__":
     main()

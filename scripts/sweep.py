@@ -1,6 +1,6 @@
-"""The ``attjax sweep`` command, run from a checkout (its code is attjax._cli.sweep)."""
+"""The ``attjax sweep`` command, run from a checkout (its code is attjax.cli.sweep)."""
 
-from attjax._cli.sweep import main
+from attjax.cli.sweep import main
 
 if __name__ == "__main__":
     main()

@@ -54,7 +54,7 @@ def _program_store_off():
     """Each test starts with attjax's program store off, as a process does: a test that runs a
     command in this process (which turns the store on) leaves it on for no other test."""
     yield
-    from attjax import _program_store
+    from attjax.base import _program_store
 
     _program_store.use_folder(None)
 

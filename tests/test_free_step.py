@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from attjax._exact import free_flow
-from attjax._free_step import DOUBLINGS, W_MAX, free_step, phase
-from attjax._rotations import quaternion_to_matrix
+from attjax.dynamics._rotations import quaternion_to_matrix
+from attjax.exact._exact import free_flow
+from attjax.solvers._free_step import DOUBLINGS, W_MAX, free_step, phase
 from conftest import random_unit_quaternions
 
 STEPS = (0.05, 0.5, 2.0)  # s: phases from 1e-2 to about 2 rad, all within the series' reach

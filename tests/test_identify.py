@@ -342,7 +342,7 @@ def test_a_fit_at_other_times_of_one_layout_runs_the_compiled_programs_of_the_fi
     """The sample times are data, not part of the compiled model: histories sampled at another
     spacing, with as many samples and RK4 steps per spacing, are fitted by the first fit's
     compiled programs, and both recover their bodies (noise-free) to the RK4 model's error."""
-    from attjax import _identify, _least_squares
+    from attjax.fit import _identify, _least_squares
 
     programs = (_least_squares._normal_equations, _least_squares.residuals, _identify._information)
     first = aj.fit_inertia(T[:200], clean.omega[:2, :200], substeps=4)

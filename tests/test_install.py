@@ -26,13 +26,13 @@ def test_the_wheel_installs_the_library_and_its_command(tmp_path):
         names = archive.namelist()
         info = {n.rsplit("/", 1)[-1]: archive.read(n).decode() for n in names if ".dist-info/" in n}
     metadata, entry_points = info["METADATA"], info["entry_points.txt"]
-    commands = {f"attjax/_cli/{name}.py" for name in ("__init__", "fit", "sweep", "demo")}
+    commands = {f"attjax/cli/{name}.py" for name in ("__init__", "fit", "sweep", "demo")}
     assert {"attjax/__init__.py", "attjax/__main__.py", *commands} <= set(names)
     assert not any(n.startswith(("tests/", "scripts/", "notebooks/")) for n in names)
     required = set(re.findall(r"^Requires-Dist: ([a-z]+)[^;\n]*$", metadata, re.M))
     expected = {"jax", "numpy", "optax", "matplotlib", "tqdm", "jaxtyping", "platformdirs", "flatbuffers"}
     assert required == expected, required
-    assert "attjax = attjax._cli:main" in entry_points
+    assert "attjax = attjax.cli:main" in entry_points
 
     # A fresh environment: the wheel installed into it, its dependencies those of this one (a
     # path entry to this environment's site-packages, whose own .pth files, this checkout's

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import attjax as aj
-from attjax import _program_store
-from attjax._least_squares import _mask
-from attjax._telemetry import TensorModel, theta_to_tensor
+from attjax.base import _program_store
+from attjax.fit._least_squares import _mask
+from attjax.fit._telemetry import TensorModel, theta_to_tensor
 
 THETA = np.array([[0.1, -0.2, 0.05, 0.3, -0.1]])
 
@@ -157,7 +157,7 @@ LATER_PROCESS = """
 import sys, jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np, attjax as aj
-from attjax import _program_store
+from attjax.base import _program_store
 if sys.argv[3] == "attjax":
     aj.enable_compile_cache(sys.argv[1])
 else:  # JAX's cache alone, turned on by hand: attjax keeps no traced programs

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import attjax as aj
-import attjax._integrate
+import attjax.solvers._integrate
 import conftest
 from conftest import EPS32, SEED_IX, SEED_IZ, as_state, cpu_only, random_bodies, random_unit_quaternions
 
@@ -242,7 +242,7 @@ UNEVEN = np.array([0.0, 1.3, 14.3, 44.3, 61.3, 74.3, 300.3, 301.0])  # gaps of 1
 def test_time_blocks_cover_the_intervals_in_steps_of_at_most_dt(rng):
     times = np.cumsum(np.r_[0.0, rng.choice([1.0, 13.0, 17.0, 30.0, 400.0], 50)]) + 0.25
     for dt in (0.3, 1.0, 7.0, 1e3):
-        every, starts, ends, index = attjax._integrate.time_blocks(times, dt)
+        every, starts, ends, index = attjax.solvers._integrate.time_blocks(times, dt)
         np.testing.assert_array_equal(ends[index[1:] - 1], times[1:])  # each sample ends a block
         np.testing.assert_array_equal(starts[1:], ends[:-1])  # the blocks join up
         assert starts[0] == times[0] and index[0] == 0
@@ -273,7 +273,7 @@ def test_counts_within_a_bucket_share_one_program_and_padding_changes_nothing():
     ``n_steps``, and give the unpadded run's numbers bit for bit."""
     state, inertia = as_state(np.stack([OMEGA0, -OMEGA0]), Q0), aj.Inertia(1.0, 0.95, 0.26)
     unpadded = aj.propagate(state, inertia, dt=1.0, n_steps=120, saveat=aj.SaveAt(every=6)).ys  # 20 blocks
-    loop = attjax._integrate.LOOP._tuned
+    loop = attjax.solvers._integrate.LOOP._tuned
     for given in ("times", "n_steps"):
         before = loop._cache_size()
         for n in (18, 20):

@@ -59,7 +59,7 @@ SWEEP_ARGS = ["--iy-ix", "0.745:1.255:8", "--rate-ratio", "0:1:8", "--horizon", 
 KILLED_AFTER = 2
 KILL_AFTER_CHUNK = """
 import os, runpy, signal, sys
-from attjax._checkpoint import Checkpoint
+from attjax.base._checkpoint import Checkpoint
 save, last = Checkpoint.save, int(sys.argv[1])
 def save_then_die(self, index, values):
     save(self, index, values)
@@ -215,7 +215,7 @@ def test_fit_inertia_script_fits_a_tensor_to_star_tracker_attitudes_alone(tmp_pa
     import jax.numpy as jnp
 
     import attjax as aj
-    from attjax._rotations import attitude_error, quaternion_multiply, small_rotation
+    from attjax.dynamics._rotations import attitude_error, quaternion_multiply, small_rotation
 
     rng = np.random.default_rng(12)
     t = np.cumsum(np.r_[0.0, rng.choice([1.0, 1.3, 1.7, 3.0], 300)])
@@ -251,7 +251,7 @@ def test_fit_inertia_script_fits_a_tensor_under_gravity_gradient(tmp_path, capsy
     import jax.numpy as jnp
 
     import attjax as aj
-    from attjax._rotations import quaternion_multiply, small_rotation
+    from attjax.dynamics._rotations import quaternion_multiply, small_rotation
 
     rng = np.random.default_rng(13)
     t = np.cumsum(np.r_[0.0, rng.choice([5.0, 7.0, 11.0], 200)])

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import attjax as aj
-from attjax import _identify as identify
-from attjax import _telemetry as telemetry
-from attjax._integrate import time_blocks
-from attjax._least_squares import jacobian
-from attjax._shooting import segment_blocks, segmented
+from attjax.fit import _identify as identify
+from attjax.fit import _telemetry as telemetry
+from attjax.fit._least_squares import jacobian
+from attjax.fit._shooting import segment_blocks, segmented
+from attjax.solvers._integrate import time_blocks
 from conftest import as_state, random_unit_quaternions
 
 J_BODY = np.array([[0.010, 0.001, -0.002], [0.001, 0.020, 0.0015], [-0.002, 0.0015, 0.026]])  # kg m^2

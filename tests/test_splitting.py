@@ -234,7 +234,7 @@ def test_first_try_without_the_exact_map(monkeypatch):
     result it then returns bit for bit. A run that stays within reach equals the full
     program's to rounding (the same arithmetic, compiled in another program: measured, equal
     rates and quaternions 1 ulp apart; the bound is 4 ulp)."""
-    from attjax import _integrate, _splitting
+    from attjax.solvers import _integrate, _splitting
 
     attempts = []
     loop = _integrate.LOOP

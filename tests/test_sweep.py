@@ -20,8 +20,8 @@ from scipy.integrate import simpson
 from scipy.special import ellipk
 
 import attjax as aj
-from attjax._sweep import device_bytes_per_body
 from attjax.paper import polhode_period
+from attjax.sweep._sweep import device_bytes_per_body
 from conftest import EPS32, SEED_IX, SEED_IZ, cpu_only
 
 IZ = SEED_IZ / SEED_IX
@@ -229,7 +229,7 @@ def test_chunks_change_nothing_and_their_size_follows_memory():
 def test_sweeps_of_counts_within_a_bucket_share_one_program():
     """A sweep of one chunk is padded to a bucket of bodies: 9 and 10 bodies (both 10)
     run one compiled program, and each body's summaries are the same bit for bit."""
-    from attjax._integrate import LOOP
+    from attjax.solvers._integrate import LOOP
 
     iy = np.linspace(0.8, 0.99, 10)
     kwargs = dict(dt=1.0, n_steps=300)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import attjax as aj
-from attjax import _telemetry as telemetry
-from attjax._spline import CubicSpline
+from attjax.base._spline import CubicSpline
+from attjax.fit import _telemetry as telemetry
 from conftest import as_state, dop853_reference, random_unit_quaternions, z_band
 
 EPS = float(np.finfo(float).eps)
@@ -128,7 +128,7 @@ def test_linear_estimate_is_exact_on_exact_derivatives(inputs):
     rates = aj.vector_field(aj.QuaternionState)(0.0, as_state(omega, q), args)
     slope = None
     if gravity:  # zero at J = 0, so the tensor's scale stays unseen with gravity alone
-        value, slope = telemetry.torque_model_terms(aj._torques.as_torque(GRAVITY), jnp.zeros(40),
+        value, slope = telemetry.torque_model_terms(aj.dynamics._torques.as_torque(GRAVITY), jnp.zeros(40),
                                                     jnp.asarray(omega), jnp.asarray(q))  # fmt: skip
         assert np.all(np.asarray(value) == 0)
     j, d_fit = telemetry.linear_tensor_estimate(
@@ -170,7 +170,7 @@ def test_sample_and_body_counts_within_a_bucket_share_the_fits_programs_and_padd
     compiles a new program of the fit's model. Unpadded, the same fits agree to rounding: the
     padding's zeros change the sums' blocking, measured 2 ulp in the estimates (of their own size;
     the bias of the rates') and 1e-12 in the standard errors (through the information's inverse)."""
-    from attjax import _least_squares as least_squares
+    from attjax.fit import _least_squares as least_squares
 
     t = uneven_times(5, 400)  # 384 samples outside the gap
     clean = aj.exact(as_state(np.tile(OMEGA0, (10, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), t)
@@ -190,7 +190,7 @@ def test_sample_and_body_counts_within_a_bucket_share_the_fits_programs_and_padd
     fits = {"padded": aj.fit_inertia(t[:378], noisy[:9, :378], tensor=True)}
     assert compiled() == before and len(t) == 384
     monkeypatch.setattr(telemetry, "bucket", lambda n: n)
-    monkeypatch.setattr(aj._identify, "bucket", lambda n: n)
+    monkeypatch.setattr(aj.fit._identify, "bucket", lambda n: n)
     fits["unpadded"] = aj.fit_inertia(t[:378], noisy[:9, :378], tensor=True)
     padded, unpadded = fits.values()
     np.testing.assert_array_equal(padded.iterations, unpadded.iterations)
@@ -334,7 +334,7 @@ def under_gravity(rotor=None):
     scipy's DOP853 at rtol 2.5e-14 (an independent reference)."""
     t = gravity_times()
     omega, A = dop853_reference(as_state(SLOW, Q0), J_TRUE, GRAVITY.orbit, t, rotor=rotor)
-    return t, omega, np.asarray(aj._rotations.matrix_to_quaternion(jnp.asarray(A)))
+    return t, omega, np.asarray(aj.dynamics._rotations.matrix_to_quaternion(jnp.asarray(A)))
 
 
 def test_noise_free_tensor_shape_under_gravity_gradient_from_rates_and_attitudes():
@@ -374,8 +374,8 @@ def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
     t, omega, q = under_gravity()
     rng = np.random.default_rng(9)
     rates = omega + BIAS + 1e-5 * rng.normal(size=(n, *omega.shape))
-    turn = aj._rotations.small_rotation(jnp.asarray(1e-4 * rng.normal(size=(n, len(t), 3))))
-    attitudes = np.asarray(aj._rotations.quaternion_multiply(turn, jnp.asarray(q)))
+    turn = aj.dynamics._rotations.small_rotation(jnp.asarray(1e-4 * rng.normal(size=(n, len(t), 3))))
+    attitudes = np.asarray(aj.dynamics._rotations.quaternion_multiply(turn, jnp.asarray(q)))
     fit = aj.fit_inertia(t, rates, attitudes, tensor=True, torque_model=GRAVITY)
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
@@ -531,8 +531,10 @@ def attitude_trials():
     t = uneven_times(7, 300)
     clean = aj.exact(as_state(np.tile(OMEGA0, (n, 1)), Q0), aj.InertiaTensor(J_TRUE), t)
     rng = np.random.default_rng(9)
-    turn = aj._rotations.small_rotation(jnp.asarray(sigma_attitude * rng.normal(size=(n, len(t), 3))))
-    q = np.asarray(aj._rotations.quaternion_multiply(turn, clean.q))
+    turn = aj.dynamics._rotations.small_rotation(
+        jnp.asarray(sigma_attitude * rng.normal(size=(n, len(t), 3)))
+    )
+    q = np.asarray(aj.dynamics._rotations.quaternion_multiply(turn, clean.q))
     omega = np.asarray(clean.omega) + BIAS + sigma * rng.normal(size=clean.omega.shape)
     return aj.fit_inertia(t, None, q, tensor=True), aj.fit_inertia(t, omega, q, tensor=True)
 

@@ -13,9 +13,9 @@ from scipy.special import ellipk
 from test_tensor import rotation
 
 import attjax as aj
-from attjax._compile import carry_layout
-from attjax._solvers import rk4_step
-from attjax._state import to_rows
+from attjax.base._compile import carry_layout
+from attjax.dynamics._state import to_rows
+from attjax.solvers._solvers import rk4_step
 from conftest import as_state, cpu_only
 
 MU = aj.EARTH_MU
@@ -364,7 +364,7 @@ def test_batched_orbits_equal_single_runs():
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
 def test_the_loop_carries_the_state_in_complex_pairs_exactly(dtype):
     """On a CPU the loop carries the rates as a complex pair and a real, the quaternion as two
-    (attjax._compile.carry_layout): the storage is exact, and the run equals step-by-step RK4
+    (attjax.base._compile.carry_layout): the storage is exact, and the run equals step-by-step RK4
     on the vector field with no such layout, to rounding."""
     rng = np.random.default_rng(3)
     q = rng.normal(size=(5, 4))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import attjax as aj
-import attjax._integrate
+import attjax.solvers._integrate
 from conftest import as_state
 
 GOOD = dict(omega=(0.0246, 0.01, 0.0), q=(0.0, 0.0, 0.0, 1.0))
@@ -23,7 +23,7 @@ def no_tracing(monkeypatch):
     def traced(*args, **kwargs):
         raise AssertionError("the jitted core was reached")
 
-    monkeypatch.setattr(attjax._integrate, "_propagate", traced)
+    monkeypatch.setattr(attjax.solvers._integrate, "_propagate", traced)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,110 @@
+"""Frozen dataclasses that are JAX pytrees, and the batch axes of their fields.
+
+User-facing construction runs ``__post_init__`` (eager validation); JAX's own
+unflattening (under ``jit``, ``vmap``, ``grad``, ``tree_map``) bypasses it, so
+tracers, ``None`` placeholders and intermediate values are never checked.
+
+A class that declares ``event_ndim`` (``{field: number of trailing event axes}``) has
+batched fields: a field of shape ``(*batch, *event)`` belongs to the ensemble's batch
+``batch``. ``batch_shape_of`` reads it and ``flatten_batch`` lays it out for the
+propagator, where every batched leaf becomes ``(n, *event)`` and unbatched leaves stay as
+they are (scalars fold into the compiled loop). Fields holding another declared object
+recurse; anything else (a user's own pytree) is treated as unbatched.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import broadcast_batch
+
+
+def pytree_dataclass(cls):
+    """Make ``cls`` a frozen dataclass whose fields are pytree children."""
+    cls = dataclasses.dataclass(frozen=True)(cls)
+    names = tuple(f.name for f in dataclasses.fields(cls))
+
+    def flatten(obj):
+        return tuple(getattr(obj, n) for n in names), None
+
+    def flatten_with_keys(obj):
+        return tuple((jax.tree_util.GetAttrKey(n), getattr(obj, n)) for n in names), None
+
+    def unflatten(_, children):
+        return unchecked(cls, **dict(zip(names, children, strict=True)))
+
+    jax.tree_util.register_pytree_with_keys(cls, flatten_with_keys, unflatten, flatten)
+    return cls
+
+
+def unchecked(cls, **fields):
+    """An instance of ``cls`` with the given fields, built without ``__post_init__``."""
+    obj = object.__new__(cls)
+    for name, value in fields.items():
+        object.__setattr__(obj, name, value)
+    return obj
+
+
+def is_pytree(obj):
+    """Whether ``obj`` is a pytree container (a model object) rather than a leaf (a function)."""
+    return not jax.tree_util.treedef_is_leaf(jax.tree_util.tree_structure(obj))
+
+
+def _declared(obj):
+    return getattr(type(obj), "event_ndim", None) is not None
+
+
+def _field_batch(value, event_ndim):
+    shape = np.shape(value)
+    return shape[: len(shape) - event_ndim]
+
+
+def field_batch_shapes(obj, prefix=None):
+    """``{name: batch shape}`` of every batched field of a declared object (nested ones included)."""
+    prefix = prefix or type(obj).__name__
+    out = {}
+    for field, ndim in type(obj).event_ndim.items():
+        value = getattr(obj, field)
+        if value is None:
+            continue
+        if _declared(value):
+            out.update(field_batch_shapes(value, f"{prefix}.{field}"))
+        elif ndim is not None:
+            out[f"{prefix}.{field}"] = _field_batch(value, ndim)
+    return out
+
+
+def batch_shape_of(obj):
+    """The broadcast batch shape of a declared object's fields; ``()`` for anything else."""
+    if obj is None or not _declared(obj):
+        return ()
+
+    return broadcast_batch(field_batch_shapes(obj))
+
+
+def flatten_batch(obj, batch, n):
+    """``(obj, axes)``: ``obj`` with each batched leaf broadcast to ``batch`` and flattened to
+    ``(n, *event)``, and a matching tree of vmap axes (0 for those leaves, ``None`` else)."""
+    if obj is None:
+        return None, None
+    if not _declared(obj):
+        return obj, jax.tree_util.tree_map(lambda _: None, obj)
+    fields, axes = {}, {}
+    for field, ndim in type(obj).event_ndim.items():
+        value = getattr(obj, field)
+        if value is None or _declared(value) or ndim is None:
+            fields[field], axes[field] = flatten_batch(value, batch, n)
+            continue
+        value = jnp.asarray(value)
+        if _field_batch(value, ndim) == ():
+            fields[field], axes[field] = value, None
+        else:
+            event = value.shape[value.ndim - ndim :]
+            fields[field] = jnp.broadcast_to(value, (*batch, *event)).reshape(n, *event)
+            axes[field] = 0
+    others = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.name not in fields}
+    return unchecked(type(obj), **fields, **others), unchecked(
+        type(obj), **axes, **jax.tree_util.tree_map(lambda _: None, others)
+    )
