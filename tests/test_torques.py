@@ -302,6 +302,36 @@ def test_functions_of_ones_own_match_the_built_ins_and_add():
     np.testing.assert_allclose(d.omega, np.linalg.solve(J, tau - np.cross(w, J @ w)), rtol=1e-12)
 
 
+def test_a_dynamics_keeps_its_functions_static_and_traces_its_arrays():
+    """Plain functions (a torque, a rotor momentum h(t)) are part of the compiled program; the
+    models' arrays are its leaves, so that jit, vmap and grad see them."""
+
+    def spin_up(t):
+        return jnp.array([0.0, 0.0, 1e-3]) * t
+
+    def drag(t, state, args):
+        return -1e-4 * state.omega
+
+    ct = aj.ConstantTorque(body=[1e-7, 0.0, 0.0])
+    dynamics = aj.Dynamics(TENSOR, torque=[drag, ct], rotor_momentum=spin_up)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamics)
+    n_inertia = len(jax.tree_util.tree_leaves(TENSOR))
+    assert len(leaves) == n_inertia + len(jax.tree_util.tree_leaves(ct))  # no function among them
+    rebuilt = jax.tree_util.tree_unflatten(treedef, leaves)
+    assert rebuilt.rotor_momentum is spin_up and rebuilt.torque.terms[0] is drag
+    assert rebuilt.torque.terms[1].body is leaves[n_inertia]
+    # the treedef compares the functions by identity: another function is another program
+    other = aj.Dynamics(TENSOR, torque=[drag, ct], rotor_momentum=lambda t: spin_up(t))
+    assert jax.tree_util.tree_structure(other) != treedef
+    # a Dynamics crosses jit and grad as an argument: d(omega_x')/d(tau_x) is (J^-1)_xx
+    rate = jax.jit(lambda d: aj.quaternion_rhs(TUMBLE, d, t=2.0).omega)
+    np.testing.assert_allclose(rate(dynamics), aj.quaternion_rhs(TUMBLE, dynamics, t=2.0).omega, rtol=1e-15)
+    cotangent = jax.grad(lambda d: rate(d)[0])(dynamics)
+    assert cotangent.rotor_momentum is spin_up
+    J_inv = np.linalg.inv(np.asarray(TENSOR.matrix))
+    np.testing.assert_allclose(cotangent.torque.terms[1].body, J_inv[0], rtol=1e-12)
+
+
 def _damped_final(coefficient):
     """A torque of one's own with a traced parameter: a functools.partial is a pytree."""
 

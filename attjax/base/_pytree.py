@@ -22,21 +22,65 @@ from ._checks import broadcast_batch
 
 
 def pytree_dataclass(cls):
-    """Make ``cls`` a frozen dataclass whose fields are pytree children."""
+    """Make ``cls`` a frozen dataclass whose fields are pytree children (the plain functions of
+    a ``static_functions`` field excepted: they are static)."""
     cls = dataclasses.dataclass(frozen=True)(cls)
     names = tuple(f.name for f in dataclasses.fields(cls))
+    mixed = tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get(_STATIC_FUNCTIONS))
+
+    def parts(obj):
+        """``(children, static)``: the fields, with a mixed field's functions moved to ``static``."""
+        if not mixed:
+            return tuple(getattr(obj, n) for n in names), None
+        split = {n: _split_functions(getattr(obj, n)) for n in mixed}
+        children = tuple(split[n][0] if n in split else getattr(obj, n) for n in names)
+        return children, tuple(split[n][1] for n in mixed)
 
     def flatten(obj):
-        return tuple(getattr(obj, n) for n in names), None
+        return parts(obj)
 
     def flatten_with_keys(obj):
-        return tuple((jax.tree_util.GetAttrKey(n), getattr(obj, n)) for n in names), None
+        children, static = parts(obj)
+        return tuple((jax.tree_util.GetAttrKey(n), c) for n, c in zip(names, children, strict=True)), static
 
-    def unflatten(_, children):
-        return unchecked(cls, **dict(zip(names, children, strict=True)))
+    def unflatten(static, children):
+        fields = dict(zip(names, children, strict=True))
+        for name, functions in zip(mixed, static or (), strict=True):
+            fields[name] = _merge_functions(fields[name], functions)
+        return unchecked(cls, **fields)
 
     jax.tree_util.register_pytree_with_keys(cls, flatten_with_keys, unflatten, flatten)
     return cls
+
+
+_STATIC_FUNCTIONS = "attjax.static_functions"
+
+
+def static_functions(default=None):
+    """A ``pytree_dataclass`` field holding arrays, pytrees or plain functions (callables that
+    are not pytrees), or a tuple of them: its functions are static configuration of a compiled
+    program (compared by identity), its other values its traced children."""
+    return dataclasses.field(default=default, metadata={_STATIC_FUNCTIONS: True})
+
+
+def _is_function(x):
+    return callable(x) and not is_pytree(x)
+
+
+def _split_functions(value):
+    """``(dynamic, static)`` parts of a ``static_functions`` field: each function on the static
+    side and ``None`` in its place on the other, item by item for a tuple."""
+    if isinstance(value, tuple):
+        return tuple(None if _is_function(v) else v for v in value), tuple(
+            v if _is_function(v) else None for v in value
+        )
+    return (None, value) if _is_function(value) else (value, None)
+
+
+def _merge_functions(dynamic, static):
+    if isinstance(static, tuple):
+        return tuple(d if s is None else s for d, s in zip(dynamic, static, strict=True))
+    return dynamic if static is None else static
 
 
 def unchecked(cls, **fields):

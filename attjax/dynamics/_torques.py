@@ -30,9 +30,9 @@ your own whose ``t`` gives the position.
 """
 
 import abc
+from collections.abc import Callable, Sequence
 from typing import ClassVar
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -45,7 +45,14 @@ from ..base._checks import (
     first_bad,
     where_text,
 )
-from ..base._pytree import batch_shape_of, flatten_batch, is_pytree, pytree_dataclass
+from ..base._pytree import (
+    batch_shape_of,
+    flatten_batch,
+    is_pytree,
+    pytree_dataclass,
+    static_functions,
+    unchecked,
+)
 from ..base._spline import CubicSpline, spline_second_derivatives
 from ..typing import FloatArray, Times, Vector3
 from ._rotations import components, rotate_components
@@ -108,6 +115,7 @@ def _name(term):
     return getattr(term, "__name__", None) or type(term).__name__
 
 
+@pytree_dataclass
 class TorqueSum(AbstractTorque):
     """The sum of several torques (models or plain functions), itself a torque.
 
@@ -116,16 +124,20 @@ class TorqueSum(AbstractTorque):
     2
     """
 
-    def __init__(self, terms):
+    terms: Sequence[Callable] = static_functions(
+        ()
+    )  # plain functions static, models traced; a tuple once built
+
+    def __post_init__(self):
         flat = []
-        for term in terms:
+        for term in self.terms:
             if isinstance(term, TorqueSum):
                 flat.extend(term.terms)
             elif term is not None:
                 if not callable(term):
                     raise TypeError(f"a torque must be callable as torque(t, state, args), got {term!r}")
                 flat.append(term)
-        self.terms = tuple(flat)
+        object.__setattr__(self, "terms", tuple(flat))
 
     @property
     def reads_rates(self):
@@ -146,22 +158,7 @@ class TorqueSum(AbstractTorque):
 
 def sum_of(terms):
     """A ``TorqueSum`` of ``terms`` as they are (no checks: the axes trees of ``flatten_batch``)."""
-    total = object.__new__(TorqueSum)
-    total.terms = tuple(terms)
-    return total
-
-
-def _flatten_sum(total):
-    dynamic = tuple(term if is_pytree(term) else None for term in total.terms)
-    static = tuple(None if is_pytree(term) else term for term in total.terms)
-    return dynamic, static
-
-
-def _unflatten_sum(static, dynamic):
-    return sum_of(s if s is not None else d for s, d in zip(static, dynamic, strict=True))
-
-
-jax.tree_util.register_pytree_node(TorqueSum, _flatten_sum, _unflatten_sum)
+    return unchecked(TorqueSum, terms=tuple(terms))
 
 
 def reads_rates(term):

@@ -11,19 +11,23 @@ momentum (a constant or a function of time, whose ``h'`` comes from ``jax.jvp``)
 classical ``omega' = ((Iy - Iz)/Ix q r, ...)``, with its coefficients computed once per run.
 """
 
+from collections.abc import Callable, Sequence
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..base._checks import broadcast_batch, check_finite, check_last_axis, concrete
-from ..base._pytree import flatten_batch
+from ..base._pytree import flatten_batch, pytree_dataclass, static_functions, unchecked
+from ..typing import Vector3
 from ._inertia import Inertia, euler_coefficients, euler_equations, validate_inertia
 from ._rotations import components, cross_components
 from ._state import from_rows, representation_of, to_rows
-from ._tensor import InertiaTerms
+from ._tensor import InertiaTensor, InertiaTerms
 from ._torques import as_torque, check_torque_output, has_rows
 
 
+@pytree_dataclass
 class Dynamics:
     """What drives the rotation of a body: its ``inertia``, the external ``torque`` and the
     ``rotor_momentum`` of its wheels. A pytree: the ``args`` of every right-hand side.
@@ -43,11 +47,14 @@ class Dynamics:
     ()
     """
 
-    def __init__(self, inertia, torque=None, rotor_momentum=None):
-        validate_inertia(inertia)
-        self.inertia = inertia
-        self.torque = as_torque(torque)
-        self.rotor_momentum = _rotor(rotor_momentum)
+    inertia: Inertia | InertiaTensor
+    torque: Callable | Sequence[Callable] | None = None  # a TorqueSum once built
+    rotor_momentum: Vector3 | Callable | None = static_functions()  # a function of t is static
+
+    def __post_init__(self):
+        validate_inertia(self.inertia)
+        object.__setattr__(self, "torque", as_torque(self.torque))
+        object.__setattr__(self, "rotor_momentum", _rotor(self.rotor_momentum))
         broadcast_batch(self.batch_shapes)  # the parts' batch shapes must broadcast
 
     @property
@@ -80,23 +87,7 @@ class Dynamics:
 
 def unchecked_dynamics(inertia, torque, rotor_momentum):
     """A ``Dynamics`` built without validation (the torque already a ``TorqueSum`` or ``None``)."""
-    obj = object.__new__(Dynamics)
-    obj.inertia, obj.torque, obj.rotor_momentum = inertia, torque, rotor_momentum
-    return obj
-
-
-def _flatten(d):
-    h = d.rotor_momentum
-    static = h if callable(h) else None
-    return (d.inertia, d.torque, None if callable(h) else h), static
-
-
-def _unflatten(static, children):
-    inertia, torque, h = children
-    return unchecked_dynamics(inertia, torque, static if static is not None else h)
-
-
-jax.tree_util.register_pytree_node(Dynamics, _flatten, _unflatten)
+    return unchecked(Dynamics, inertia=inertia, torque=torque, rotor_momentum=rotor_momentum)
 
 
 def as_dynamics(args, torque=None, rotor_momentum=None):
