@@ -21,6 +21,11 @@ programs on disk, so that a new process's first call loads them instead of compi
 
 from . import elliptic as elliptic
 from ._version import __version__ as __version__
+from .analytic._closed_form import axisymmetric_andoyer as axisymmetric_andoyer
+from .analytic._closed_form import axisymmetric_euler as axisymmetric_euler
+from .analytic._closed_form import axisymmetric_omega as axisymmetric_omega
+from .analytic._closed_form import axisymmetric_quaternion as axisymmetric_quaternion
+from .analytic._exact import exact as exact
 from .base._compile_cache import default_cache_dir as default_cache_dir
 from .base._compile_cache import enable_compile_cache as enable_compile_cache
 from .base._progress import ProgressBar as ProgressBar
@@ -69,17 +74,22 @@ from .dynamics._torques import TorqueHistory as TorqueHistory
 from .dynamics._torques import TorqueSum as TorqueSum
 from .dynamics._torques import jacobi_integral as jacobi_integral
 from .dynamics._vector_field import Dynamics as Dynamics
-from .exact._closed_form import axisymmetric_andoyer as axisymmetric_andoyer
-from .exact._closed_form import axisymmetric_euler as axisymmetric_euler
-from .exact._closed_form import axisymmetric_omega as axisymmetric_omega
-from .exact._closed_form import axisymmetric_quaternion as axisymmetric_quaternion
-from .exact._exact import exact as exact
-from .fit._identify import InertiaFit as InertiaFit
-from .fit._identify import fit_inertia as fit_inertia
+from .identification._fit import default_model as default_model
+from .identification._fit import fit as fit
+from .identification._fit import fit_inertia as fit_inertia
+from .identification._fit_result import InertiaFit as InertiaFit
+from .identification._history import History as History
+from .identification._models import Adam as Adam
+from .identification._models import Huber as Huber
+from .identification._models import LevenbergMarquardt as LevenbergMarquardt
+from .identification._models import PrincipalModel as PrincipalModel
+from .identification._models import TensorModel as TensorModel
 from .io._aem import AemSegment as AemSegment
 from .io._aem import AttitudeEphemeris as AttitudeEphemeris
 from .io._aem import read_aem as read_aem
 from .io._aem import write_aem as write_aem
+from .io._csv import HistoryFileError as HistoryFileError
+from .io._csv import read_history as read_history
 from .solvers._integrate import propagate as propagate
 from .solvers._observers import AbstractObserver as AbstractObserver
 from .solvers._solution import SaveAt as SaveAt
@@ -95,36 +105,42 @@ from .solvers._status import StepSizeWarning as StepSizeWarning
 from .solvers._terms import FreeRigidBody as FreeRigidBody
 from .solvers._terms import Kick as Kick
 from .solvers._terms import VectorField as VectorField
-from .sweep._summaries import SUMMARY_FIELDS as SUMMARY_FIELDS
-from .sweep._sweep import SweepResult as SweepResult
-from .sweep._sweep import chunk_size_for_memory as chunk_size_for_memory
-from .sweep._sweep import random_initial_conditions as random_initial_conditions
-from .sweep._sweep import rate_ratio_grid as rate_ratio_grid
-from .sweep._sweep import sweep as sweep
+from .sweeps._summaries import SUMMARY_FIELDS as SUMMARY_FIELDS
+from .sweeps._sweep import SweepResult as SweepResult
+from .sweeps._sweep import chunk_size_for_memory as chunk_size_for_memory
+from .sweeps._sweep import random_initial_conditions as random_initial_conditions
+from .sweeps._sweep import rate_ratio_grid as rate_ratio_grid
+from .sweeps._sweep import sweep as sweep
 
 __all__ = [
-    "AemSegment",
-    "AttitudeEphemeris",
     "AbstractObserver",
     "AbstractSolver",
     "AbstractTorque",
+    "Adam",
+    "AemSegment",
     "AndoyerState",
+    "AttitudeEphemeris",
     "CircularOrbit",
     "ConstantTorque",
     "CubicSpline",
     "Dynamics",
-    "FreeRigidBody",
-    "Kick",
     "EARTH_MU",
     "EARTH_RADIUS",
     "EulerSingularityWarning",
     "EulerState",
+    "FreeRigidBody",
     "GravityGradient",
+    "History",
+    "HistoryFileError",
+    "Huber",
     "Inertia",
     "InertiaFit",
     "InertiaTensor",
+    "Kick",
+    "LevenbergMarquardt",
     "MAX_STEP_ANGLE",
     "NonFiniteWarning",
+    "PrincipalModel",
     "ProgressBar",
     "QuaternionState",
     "RK4",
@@ -137,12 +153,11 @@ __all__ = [
     "Status",
     "StepSizeWarning",
     "SweepResult",
+    "TensorModel",
     "TorqueHistory",
     "TorqueSum",
     "VectorField",
     "andoyer_hamiltonian",
-    "elliptic",
-    "enable_compile_cache",
     "andoyer_rhs",
     "angular_momentum_body",
     "angular_momentum_inertial",
@@ -155,17 +170,21 @@ __all__ = [
     "body_rates",
     "chunk_size_for_memory",
     "default_cache_dir",
+    "default_model",
+    "elliptic",
+    "enable_compile_cache",
     "euler_equations",
     "euler_rhs",
     "exact",
+    "fit",
     "fit_inertia",
     "jacobi_integral",
     "kinetic_energy",
-    "pytree_dataclass",
     "matrix_to_quaternion",
     "matrix_to_zxz",
     "principal_axes",
     "propagate",
+    "pytree_dataclass",
     "quaternion_multiply",
     "quaternion_norm",
     "quaternion_rhs",
@@ -174,6 +193,7 @@ __all__ = [
     "random_initial_conditions",
     "rate_ratio_grid",
     "read_aem",
+    "read_history",
     "rk4_step",
     "separatrix_margin",
     "sweep",

@@ -9,7 +9,7 @@ import numpy as np
 
 from .dynamics._inertia import Inertia
 from .dynamics._invariants import separatrix_margin
-from .sweep._sweep import rate_ratio_grid
+from .sweeps._sweep import rate_ratio_grid
 
 
 def plot_components(

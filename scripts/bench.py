@@ -4,7 +4,7 @@
     python scripts/bench.py --quick         # about a minute
     python scripts/bench.py --cases B1,B6   # a subset
 
-B3: ``attjax.sweep`` of 100,000 bodies (1,000 Iy/Ix x 100 rate ratios) x 2,000 steps with
+B3: ``attjax.sweeps`` of 100,000 bodies (1,000 Iy/Ix x 100 rate ratios) x 2,000 steps with
 its on-the-fly summaries, against the bare propagation of the same bodies and against
 storing every 10th state for numpy statistics; and 1,000,000 bodies x 1,000 steps in
 memory-derived chunks. B4: the exact solution (see ``run_b4``). B5: ``fit_inertia`` on 1,000
@@ -459,10 +459,10 @@ def with_fit_speedups(rows, ours):
 def run_b5(n, n_samples, n_scipy):
     t, ratios, omega = b5_problem(n, n_samples)
     t0 = time.perf_counter()
-    fit = aj.fit_inertia(t, omega)
+    fit = aj.fit(aj.History(t, omega=omega))
     cold = time.perf_counter() - t0  # compilation included
     t0 = time.perf_counter()
-    fit = aj.fit_inertia(t, omega)
+    fit = aj.fit(aj.History(t, omega=omega))
     seconds = time.perf_counter() - t0
     error = np.abs(fit.ratios - ratios)
     rows = {
@@ -474,7 +474,7 @@ def run_b5(n, n_samples, n_scipy):
         )
     }  # fmt: skip
     pick = np.linspace(0, n - 1, n_scipy).astype(int)
-    from attjax.fit._identify import initial_guess
+    from attjax.identification._identify import initial_guess
 
     starts = {
         "scipy least_squares + solve_ivp (attjax's data-driven start)": lambda i: initial_guess(t, omega[i]),
@@ -517,14 +517,14 @@ def b5b_problem(n, n_samples, seed=55):
 def b5b_peer_model(t, omega):
     """attjax's tensor model of the batch (its RK4 blocks, shape only, gyro bias), for a peer
     that fits one body at a time: ``(model, blocks)``, ``blocks = (grid, index)``."""
-    from attjax.fit._least_squares import model_step
-    from attjax.fit._telemetry import TensorModel
+    from attjax.identification._least_squares import model_step
+    from attjax.identification._telemetry import TensorProblem
     from attjax.solvers._integrate import time_blocks
 
     n, n_t = omega.shape[:2]
     step = min(model_step(omega, t[-1] - t[0], np.full(n, B5B_SIGMA)), t[-1] - t[0])
     every, starts, ends, index = time_blocks(t, float(step))
-    return TensorModel(n_t, 5, True, every), ((starts, ends), index)
+    return TensorProblem(n_t, 5, True, every), ((starts, ends), index)
 
 
 def scipy_tensor_fit(omega, theta0, model, blocks, residual, jac):
@@ -532,7 +532,7 @@ def scipy_tensor_fit(omega, theta0, model, blocks, residual, jac):
     forward-mode Jacobian of one body, from attjax's start."""
     from scipy.optimize import least_squares
 
-    from attjax.fit._telemetry import TensorData
+    from attjax.identification._telemetry import TensorData
 
     grid, index = blocks
     data = TensorData(jnp.asarray(omega[None]), jnp.full((1, *omega.shape), 1 / B5B_SIGMA), grid, index=index)
@@ -547,7 +547,7 @@ def scipy_ivp_tensor_fit(t, omega, theta0):
     from scipy.integrate import solve_ivp
     from scipy.optimize import least_squares
 
-    from attjax.fit._telemetry import theta_to_tensor
+    from attjax.identification._telemetry import theta_to_tensor
 
     def residual(x):
         J = np.asarray(theta_to_tensor(jnp.asarray(x[None, :5])))[0]
@@ -569,14 +569,14 @@ def b5b_shape_error(tensor, J):
 
 
 def run_b5b(n, n_samples, n_scipy, n_ivp):
-    from attjax.fit._telemetry import TensorModel, linear_start, theta_to_tensor
+    from attjax.identification._telemetry import TensorProblem, linear_start, theta_to_tensor
 
     t, J, omega, bias = b5b_problem(n, n_samples)
     t0 = time.perf_counter()
-    fit = aj.fit_inertia(t, omega, tensor=True, sigma=B5B_SIGMA)
+    fit = aj.fit(aj.History(t, omega=omega, sigma=B5B_SIGMA), aj.TensorModel())
     cold = time.perf_counter() - t0  # compilation included
     t0 = time.perf_counter()
-    fit = aj.fit_inertia(t, omega, tensor=True, sigma=B5B_SIGMA)
+    fit = aj.fit(aj.History(t, omega=omega, sigma=B5B_SIGMA), aj.TensorModel())
     seconds = time.perf_counter() - t0
     moments, frame = aj.principal_axes(aj.InertiaTensor(jnp.asarray(J)))  # the fit's labelling
     truth = np.asarray(moments.moments[:, 1:] / moments.moments[:, :1])
@@ -593,7 +593,7 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
         )
     }  # fmt: skip
     model, blocks = b5b_peer_model(t, omega)
-    layout = TensorModel(len(t), 5, True, 1)
+    layout = TensorProblem(len(t), 5, True, 1)
 
     @functools.partial(jax.jit, static_argnums=0)
     def residual(model, x, data):

@@ -54,13 +54,16 @@ if hasattr(aj, "enable_compile_cache"):  # attjax's own call (the command makes 
 """
 
 ROWS = {
-    "fit_inertia(tensor=True), 1 body": dict(
+    "fit(History, TensorModel()), 1 body": dict(
         setup="""
 data = np.loadtxt(sys.argv[1], delimiter=",", skiprows=1)
 t, omega = data[:, 0], data[:, 1:4]
 """,
         call="""
-fit = aj.fit_inertia(t, omega, tensor=True)
+if hasattr(aj, "fit"):
+    fit = aj.fit(aj.History(t, omega=omega), aj.TensorModel())
+else:  # a baseline from before the fit's objects
+    fit = aj.fit_inertia(t, omega, tensor=True)
 assert fit.converged, fit.message
 """,
     ),
@@ -145,11 +148,11 @@ def scipy_tensor_fit(csv_path):
     import bench
     import numpy as np
 
-    from attjax.fit._telemetry import TensorModel, linear_start
+    from attjax.identification._telemetry import TensorProblem, linear_start
 
     data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     t, omega = data[:, 0], data[:, 1:4]
-    theta0 = linear_start(TensorModel(len(t), 5, True, 1), t, omega, {})[0]
+    theta0 = linear_start(TensorProblem(len(t), 5, True, 1), t, omega, {})[0]
     return bench.scipy_ivp_tensor_fit(t, omega, theta0)
 
 

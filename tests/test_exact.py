@@ -234,7 +234,7 @@ def test_gradients_are_finite_for_axisymmetric_and_pure_spin_bodies():
 
 @pytest.mark.parametrize("carlson", [False, True])
 def test_derivative_rule_equals_automatic_differentiation(rng, exact_module, monkeypatch, carlson):
-    """The per-time forms' derivative rule (attjax.exact._exact_forms) against automatic
+    """The per-time forms' derivative rule (attjax.analytic._exact_forms) against automatic
     differentiation through the evaluation it replaces, in both evaluations, in forward and
     reverse mode (random directions in every input: moments, rates, with both regimes and
     near-axisymmetric bodies, and times); and the time derivative is Euler's equations and
@@ -292,7 +292,7 @@ def exact_module(monkeypatch):
     that patches its constants (they are read when its programs are traced)."""
     import importlib
 
-    module = importlib.import_module("attjax.exact._exact")
+    module = importlib.import_module("attjax.analytic._exact")
     module.clear_caches()
     yield module
     monkeypatch.undo()

@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from attjax.analytic._exact import free_flow
 from attjax.dynamics._rotations import quaternion_to_matrix
-from attjax.exact._exact import free_flow
 from attjax.solvers._free_step import DOUBLINGS, W_MAX, free_step, phase
 from conftest import random_unit_quaternions
 

@@ -17,13 +17,13 @@ ALLOWED = {
     "base": {"typing"},
     "elliptic": {"base"},
     "dynamics": {"base", "typing"},
-    "exact": {"base", "typing", "dynamics", "elliptic"},
-    "solvers": {"base", "typing", "dynamics", "exact", "elliptic"},
-    "fit": {"base", "typing", "dynamics", "exact", "elliptic", "solvers"},
-    "sweep": {"base", "typing", "dynamics", "exact", "elliptic", "solvers"},
-    "io": {"base", "typing", "dynamics"},
-    "paper": {"base", "typing", "dynamics", "exact"},
-    "plotting": {"base", "typing", "dynamics", "sweep"},
+    "analytic": {"base", "typing", "dynamics", "elliptic"},
+    "solvers": {"base", "typing", "dynamics", "analytic", "elliptic"},
+    "identification": {"base", "typing", "dynamics", "analytic", "elliptic", "solvers"},
+    "sweeps": {"base", "typing", "dynamics", "analytic", "elliptic", "solvers"},
+    "io": {"base", "typing", "dynamics", "identification"},
+    "paper": {"base", "typing", "dynamics", "analytic"},
+    "plotting": {"base", "typing", "dynamics", "sweeps"},
 }
 # Imported by any layer: they import nothing of attjax.
 EVERYWHERE = {"typing", "_version"}
@@ -163,7 +163,7 @@ def test_nothing_outside_the_core_imports_a_private_name(path):
 def test_the_checks_see_what_they_look_for():
     """The two readers find an upward import and a private name where there is one."""
     assert private_names("import attjax as aj\naj.solvers._integrate.run") == ["_integrate"]
-    assert private_names("from attjax.fit._telemetry import TensorModel") == ["_telemetry"]
+    assert private_names("from attjax.identification._telemetry import TensorModel") == ["_telemetry"]
     assert private_names("import attjax\nattjax.propagate") == []
     sample = PACKAGE / "dynamics" / "_rhs.py"
     assert all(target in ALLOWED["dynamics"] | {"dynamics"} for target, _ in imported_layers(sample))
@@ -171,3 +171,14 @@ def test_the_checks_see_what_they_look_for():
         ("solvers", 1)
     ]
     assert imported_layers(PACKAGE / "dynamics" / "_new.py", "from . import _state\n") == [("dynamics", 1)]
+
+
+def test_no_subpackage_is_shadowed_by_a_public_name():
+    """``attjax.X`` of a subpackage is that subpackage: no public function shares its name (a
+    function ``fit`` would hide a subpackage ``fit`` from ``attjax.fit._module``)."""
+    import importlib
+
+    attjax = importlib.import_module("attjax")
+    for path in sorted(p.parent for p in PACKAGE.glob("*/__init__.py")):
+        module = importlib.import_module(f"attjax.{path.name}")
+        assert getattr(attjax, path.name) is module, f"attjax.{path.name} is {getattr(attjax, path.name)!r}"

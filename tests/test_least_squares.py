@@ -1,11 +1,11 @@
-"""The fits' batched Levenberg-Marquardt (attjax.fit._least_squares)."""
+"""The fits' batched Levenberg-Marquardt (attjax.identification._least_squares)."""
 
 import dataclasses
 
 import jax.numpy as jnp
 import numpy as np
 
-from attjax.fit import _least_squares as least_squares
+from attjax.identification import _least_squares as least_squares
 
 
 @dataclasses.dataclass(frozen=True)

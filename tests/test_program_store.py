@@ -16,8 +16,8 @@ import pytest
 
 import attjax as aj
 from attjax.base import _program_store
-from attjax.fit._least_squares import _mask
-from attjax.fit._telemetry import TensorModel, theta_to_tensor
+from attjax.identification._least_squares import _mask
+from attjax.identification._telemetry import TensorProblem, theta_to_tensor
 
 THETA = np.array([[0.1, -0.2, 0.05, 0.3, -0.1]])
 
@@ -75,7 +75,7 @@ def test_the_key_tells_shapes_dtypes_static_arguments_and_precision_apart(store)
     theta_to_tensor(np.concatenate([[[0.5]], THETA], 1))  # (B, 6): the scale too
     layout = dict(n_t=4, n_tensor=5, bias=False, every=1)
     n_window = np.array([2])
-    for model in (TensorModel(**layout), TensorModel(**layout, attitude=True), TensorModel(**layout)):
+    for model in (TensorProblem(**layout), TensorProblem(**layout, attitude=True), TensorProblem(**layout)):
         same_as_traced(_mask, model, n_window)
     with jax.enable_x64(False):
         same_as_traced(theta_to_tensor, THETA)

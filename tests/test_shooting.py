@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import attjax as aj
-from attjax.fit import _identify as identify
-from attjax.fit import _telemetry as telemetry
-from attjax.fit._least_squares import jacobian
-from attjax.fit._shooting import segment_blocks, segmented
+from attjax.identification import _identify as identify
+from attjax.identification import _telemetry as telemetry
+from attjax.identification._least_squares import jacobian
+from attjax.identification._shooting import segment_blocks, segmented
 from attjax.solvers._integrate import time_blocks
 from conftest import as_state, random_unit_quaternions
 
@@ -56,7 +56,7 @@ def test_tensor_segments_jacobian_from_few_passes_equals_the_dense_one(monkeypat
     state0 = as_state(np.array([[0.02, 0.03, 0.01], [-0.01, 0.02, 0.03]]), random_unit_quaternions(rng, B))
     truth = aj.propagate(state0, aj.InertiaTensor(J_BODY), dt=0.5, saveat=aj.SaveAt(times=t)).ys
     every, starts, ends, index = time_blocks(t, 0.5)
-    model = telemetry.TensorModel(len(t), 5, True, every, attitude=True)
+    model = telemetry.TensorProblem(len(t), 5, True, every, attitude=True)
     omega, q = np.asarray(truth.omega), np.asarray(truth.q)
     weights = np.ones((B, len(t), 3))
     data = telemetry.TensorData(

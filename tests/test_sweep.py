@@ -21,7 +21,7 @@ from scipy.special import ellipk
 
 import attjax as aj
 from attjax.paper import polhode_period
-from attjax.sweep._sweep import device_bytes_per_body
+from attjax.sweeps._sweep import device_bytes_per_body
 from conftest import EPS32, SEED_IX, SEED_IZ, cpu_only
 
 IZ = SEED_IZ / SEED_IX

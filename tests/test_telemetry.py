@@ -8,7 +8,7 @@ import pytest
 
 import attjax as aj
 from attjax.base._spline import CubicSpline
-from attjax.fit import _telemetry as telemetry
+from attjax.identification import _telemetry as telemetry
 from conftest import as_state, dop853_reference, random_unit_quaternions, z_band
 
 EPS = float(np.finfo(float).eps)
@@ -85,7 +85,7 @@ def test_the_uncertaintys_coordinates_are_data_that_select_the_tensor_in_one_pro
     """Whether the parameters are the fit's or the uncertainty's (``components_to_tensor``'s) is
     a boolean of the data, selected at run time: each gives its own tensor and derivatives, and
     both run one compiled program (so a fit's information runs its normal equations' program)."""
-    model = telemetry.TensorModel(n_t=2, n_tensor=6, bias=True, every=1)
+    model = telemetry.TensorProblem(n_t=2, n_tensor=6, bias=True, every=1)
     theta = jnp.asarray(np.random.default_rng(4).normal(size=(3, 12)))
 
     def tensor(theta, components):
@@ -147,7 +147,7 @@ def test_noise_free_tensor_shape_from_uneven_samples_with_gaps_and_bias_needs_no
     """Torque-free and rotor-free only the shape is observable: five parameters, unit trace."""
     t = uneven_times(5, 400)
     clean = aj.exact(as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), t)
-    fit = aj.fit_inertia(t, np.asarray(clean.omega) + BIAS, tensor=True)
+    fit = aj.fit(aj.History(t, omega=np.asarray(clean.omega) + BIAS), aj.TensorModel())
     assert fit.converged and not fit.degenerate and not fit.scale_observable
     np.testing.assert_allclose(np.trace(fit.tensor), 1.0, rtol=1e-14)
     # noise-free data from the exact solution: the fit stops at rounding, measured 8.0e-14 in the
@@ -170,7 +170,7 @@ def test_sample_and_body_counts_within_a_bucket_share_the_fits_programs_and_padd
     compiles a new program of the fit's model. Unpadded, the same fits agree to rounding: the
     padding's zeros change the sums' blocking, measured 2 ulp in the estimates (of their own size;
     the bias of the rates') and 1e-12 in the standard errors (through the information's inverse)."""
-    from attjax.fit import _least_squares as least_squares
+    from attjax.identification import _least_squares as least_squares
 
     t = uneven_times(5, 400)  # 384 samples outside the gap
     clean = aj.exact(as_state(np.tile(OMEGA0, (10, 1)), [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), t)
@@ -185,13 +185,13 @@ def test_sample_and_body_counts_within_a_bucket_share_the_fits_programs_and_padd
     def compiled():
         return [p._fast._cache_size() for p in programs]
 
-    aj.fit_inertia(t, noisy, tensor=True)
+    aj.fit(aj.History(t, omega=noisy), aj.TensorModel())
     before = compiled()
-    fits = {"padded": aj.fit_inertia(t[:378], noisy[:9, :378], tensor=True)}
+    fits = {"padded": aj.fit(aj.History(t[:378], omega=noisy[:9, :378]), aj.TensorModel())}
     assert compiled() == before and len(t) == 384
     monkeypatch.setattr(telemetry, "bucket", lambda n: n)
-    monkeypatch.setattr(aj.fit._identify, "bucket", lambda n: n)
-    fits["unpadded"] = aj.fit_inertia(t[:378], noisy[:9, :378], tensor=True)
+    monkeypatch.setattr(aj.identification._identify, "bucket", lambda n: n)
+    fits["unpadded"] = aj.fit(aj.History(t[:378], omega=noisy[:9, :378]), aj.TensorModel())
     padded, unpadded = fits.values()
     np.testing.assert_array_equal(padded.iterations, unpadded.iterations)
     rates = np.abs(noisy).max()  # the bias is an offset of the rates: rounding of their size
@@ -215,7 +215,7 @@ def test_noise_free_tensor_shape_from_attitudes_alone_needs_no_guess():
     clean = aj.exact(as_state(OMEGA0, Q0), aj.InertiaTensor(J_TRUE), t)
     q = np.array(clean.q)
     q[1::3] *= -1
-    fit = aj.fit_inertia(t, None, q, tensor=True)
+    fit = aj.fit(aj.History(t, q=q), aj.TensorModel())
     assert fit.converged and not fit.degenerate and not fit.scale_observable, fit.message
     # noise-free, exact data: measured 1.5e-13 in the shape, 6.5e-13 in omega0, 2.7e-13 rad in
     # q0; each bound about 10x its measure
@@ -243,7 +243,7 @@ def test_noise_free_tensor_with_a_wheel_profile_is_absolute_with_gyro_scale_fact
     samples = (t_wheel, np.asarray(wheel(jnp.asarray(t_wheel))))
     scale_factors = np.array([2e-3, -1e-3, 5e-4])
     measured = (1 + scale_factors) * np.asarray(clean.omega) + BIAS
-    fit = aj.fit_inertia(t, measured, tensor=True, rotor_momentum=samples, gyro_scale_factors=True)
+    fit = aj.fit(aj.History(t, omega=measured, rotor_momentum=samples), aj.TensorModel(scale_factors=True))
     assert fit.converged and not fit.degenerate and fit.scale_observable
     # the fit's wheel is a spline through 2 s samples of the data's: its interpolation error
     # sets the recovery, measured 2.7e-10 in the tensor, 2.1e-10 in the bias (of |omega|) and
@@ -272,10 +272,8 @@ def test_noise_free_tensor_with_a_known_torque_and_an_unknown_disturbance_is_abs
         as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(J_TRUE), dt=0.05, saveat=aj.SaveAt(times=t),
         torque=[known, aj.ConstantTorque(body=DISTURBANCE)],
     ).ys  # fmt: skip
-    fit = aj.fit_inertia(
-        t, np.asarray(clean.omega) + BIAS, tensor=True, torque=(t_tau, torque_history(t_tau)),
-        disturbance_torque=True,
-    )  # fmt: skip
+    history = aj.History(t, omega=np.asarray(clean.omega) + BIAS, torque=(t_tau, torque_history(t_tau)))
+    fit = aj.fit(history, aj.TensorModel(disturbance=True))
     assert fit.converged and not fit.degenerate and fit.scale_observable
     # the data's torque is the fit's own spline: measured 6.4e-14 in the tensor, 2.1e-12 in the
     # disturbance and 3.8e-14 in the bias (of |omega|); each bound about 10x its measure
@@ -300,8 +298,8 @@ def test_an_unknown_disturbance_torque_is_estimated_calibrated_and_ignoring_it_b
     noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(8).normal(size=clean.omega.shape)
     moments, _ = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
-    fitted = aj.fit_inertia(t, noisy, tensor=True, disturbance_torque=True)
-    ignored = aj.fit_inertia(t, noisy, tensor=True)
+    fitted = aj.fit(aj.History(t, omega=noisy), aj.TensorModel(disturbance=True))
+    ignored = aj.fit(aj.History(t, omega=noisy), aj.TensorModel())
     assert fitted.converged.all() and ignored.converged.all() and ignored.disturbance_torque is None
     z = np.concatenate(
         [
@@ -341,7 +339,7 @@ def test_noise_free_tensor_shape_under_gravity_gradient_from_rates_and_attitudes
     """Gravity gradient (``torque_model``, on its orbit) scales with the tensor, so only the
     shape is seen: from rates with a bias and attitudes at uneven times with a gap, no guess."""
     t, omega, q = under_gravity()
-    fit = aj.fit_inertia(t, omega + BIAS, q, tensor=True, torque_model=GRAVITY)
+    fit = aj.fit(aj.History(t, omega=omega + BIAS, q=q), aj.TensorModel(torque_model=GRAVITY))
     assert fit.converged and not fit.degenerate and not fit.scale_observable, fit.message
     # against DOP853 at rtol 2.5e-14: measured 2.0e-13 in the shape, 1.8e-13 in the bias (of
     # |omega|), 8.6e-13 rad in q0; each bound about 10x its measure
@@ -356,7 +354,7 @@ def test_noise_free_tensor_under_gravity_gradient_with_a_wheel_from_attitudes_al
     components from star-tracker attitudes alone."""
     t, _, q = under_gravity(rotor=WHEEL)
     wheel_samples = (t[[0, -1]], np.stack([WHEEL, WHEEL]))
-    fit = aj.fit_inertia(t, None, q, tensor=True, torque_model=GRAVITY, rotor_momentum=wheel_samples)
+    fit = aj.fit(aj.History(t, q=q, rotor_momentum=wheel_samples), aj.TensorModel(torque_model=GRAVITY))
     assert fit.converged and not fit.degenerate and fit.scale_observable, fit.message
     # against DOP853 at rtol 2.5e-14, from attitudes alone: measured 6.7e-12 in the tensor and
     # 1.3e-12 in omega0; each bound about 10x its measure
@@ -376,7 +374,7 @@ def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
     rates = omega + BIAS + 1e-5 * rng.normal(size=(n, *omega.shape))
     turn = aj.dynamics._rotations.small_rotation(jnp.asarray(1e-4 * rng.normal(size=(n, len(t), 3))))
     attitudes = np.asarray(aj.dynamics._rotations.quaternion_multiply(turn, jnp.asarray(q)))
-    fit = aj.fit_inertia(t, rates, attitudes, tensor=True, torque_model=GRAVITY)
+    fit = aj.fit(aj.History(t, omega=rates, q=attitudes), aj.TensorModel(torque_model=GRAVITY))
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
     axes = np.asarray(aj.attitude_error(jnp.asarray(fit.principal_axes), frame))
@@ -387,7 +385,7 @@ def test_gravity_gradient_fit_is_calibrated_and_ignoring_it_is_flagged():
     error = fit.ratios - truth
     assert np.all(np.abs(error.mean(0)) < 3 * error.std(0) / np.sqrt(n))  # measured t: 0.7, 0.9
     assert abs(np.mean(fit.sigma) / 1e-5 - 1) < 0.05 and abs(np.mean(fit.sigma_attitude) / 1e-4 - 1) < 0.05
-    ignored = aj.fit_inertia(t, rates[:8], attitudes[:8], tensor=True)
+    ignored = aj.fit(aj.History(t, omega=rates[:8], q=attitudes[:8]), aj.TensorModel())
     assert not ignored.converged.any()
     assert all(m.startswith("the fit does not explain the data") for m in ignored.message)
     assert np.all(np.abs(ignored.ratios - truth) > 10 * ignored.ratio_errors)  # measured 13-24
@@ -407,8 +405,9 @@ def test_a_wheel_too_weak_to_fix_the_scale_is_flagged_never_confidently_wrong():
                             dt=0.05, saveat=aj.SaveAt(times=t), rotor_momentum=weak).ys  # fmt: skip
     noisy = np.asarray(clean.omega) + BIAS + 1e-5 * np.random.default_rng(8).normal(size=clean.omega.shape)
     t_wheel = np.arange(0.0, t[-1] + 2.0, 2.0)
-    fit = aj.fit_inertia(
-        t, noisy, tensor=True, rotor_momentum=(t_wheel, np.asarray(weak(jnp.asarray(t_wheel))))
+    fit = aj.fit(
+        aj.History(t, omega=noisy, rotor_momentum=(t_wheel, np.asarray(weak(jnp.asarray(t_wheel))))),
+        aj.TensorModel(),
     )
     moments, _ = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
@@ -441,8 +440,8 @@ def noisy_trials():
     return (
         t,
         noisy,
-        aj.fit_inertia(t, noisy, tensor=True),
-        aj.fit_inertia(t, noisy, tensor=True, gyro_bias=False),
+        aj.fit(aj.History(t, omega=noisy), aj.TensorModel()),
+        aj.fit(aj.History(t, omega=noisy), aj.TensorModel(gyro_bias=False)),
     )
 
 
@@ -494,7 +493,7 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
     spiked[hit, axis[hit]] += rng.choice([-1, 1], hit.sum()) * rng.uniform(20, 100, hit.sum()) * 1e-5
     moments, frame = aj.principal_axes(aj.InertiaTensor(J_TRUE))
     truth = np.asarray(moments.moments[1:] / moments.moments[0])
-    robust = aj.fit_inertia(t, spiked, tensor=True, loss="huber")
+    robust = aj.fit(aj.History(t, omega=spiked), aj.TensorModel(loss=aj.Huber()))
     angles = np.asarray(aj.attitude_error(jnp.asarray(robust.principal_axes), frame))
     z = np.concatenate(
         [(robust.ratios - truth) / robust.ratio_errors, angles / robust.principal_axis_errors], 1
@@ -504,7 +503,7 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
     assert robust.outliers.shape == hit.shape and (robust.outliers | ~hit).all()  # every spike found
     assert (robust.outliers & ~hit).sum() <= 3 and robust.converged.all()
     np.testing.assert_allclose(robust.sigma, 1e-5, rtol=0.1)
-    squared = aj.fit_inertia(t, spiked, tensor=True)
+    squared = aj.fit(aj.History(t, omega=spiked), aj.TensorModel())
     assert squared.outliers is None
     assert np.abs(squared.ratios - truth).mean() > 3 * np.abs(robust.ratios - truth).mean()
 
@@ -512,7 +511,7 @@ def test_huber_loss_finds_the_outliers_and_keeps_the_errors_calibrated(noisy_tri
 @pytest.mark.xdist_group("noisy_trials")
 def test_batched_tensor_fit_equals_single_fits(noisy_trials):
     t, noisy, fit, _ = noisy_trials
-    one = aj.fit_inertia(t, noisy[3], tensor=True)
+    one = aj.fit(aj.History(t, omega=noisy[3]), aj.TensorModel())
     # the batch shares its model's step (chosen from all its bodies), here the single fit's too:
     # measured 1.0e-11 of the largest standard error apart, the errors 6.8e-13 (relative); each
     # bound about 10x its measure
@@ -536,7 +535,8 @@ def attitude_trials():
     )
     q = np.asarray(aj.dynamics._rotations.quaternion_multiply(turn, clean.q))
     omega = np.asarray(clean.omega) + BIAS + sigma * rng.normal(size=clean.omega.shape)
-    return aj.fit_inertia(t, None, q, tensor=True), aj.fit_inertia(t, omega, q, tensor=True)
+    attitudes_only = aj.fit(aj.History(t, q=q), aj.TensorModel())
+    return attitudes_only, aj.fit(aj.History(t, omega=omega, q=q), aj.TensorModel())
 
 
 def _attitude_z_scores(fit):
@@ -583,7 +583,7 @@ def test_degenerate_tensor_fits_say_why():
     axisymmetric = turned([0.010, 0.020, 0.020], [0.3, -0.5, 0.8], 0.5)
     clean = aj.exact(as_state(OMEGA0, [0, 0, 0, 1.0]), aj.InertiaTensor(axisymmetric), t)
     noise = 1e-6 * np.random.default_rng(10).normal(size=(2, len(t), 3))
-    fit = aj.fit_inertia(t, np.stack([spin, np.asarray(clean.omega)]) + noise, tensor=True)
+    fit = aj.fit(aj.History(t, omega=np.stack([spin, np.asarray(clean.omega)]) + noise), aj.TensorModel())
     assert fit.degenerate.all()
     assert "pure spin" in fit.message[0]
     assert fit.message[1].startswith("an axisymmetric body: principal moments 0.39"), fit.message[1]
@@ -606,11 +606,11 @@ def test_tensor_local_minima_near_the_separatrix_are_left_by_multiple_shooting()
     tensor's components, agree with the principal fit's (measured: to 0.4%)."""
     t, clean = near_separatrix()
     noisy = np.asarray(clean.omega) + 1e-5 * np.random.default_rng(3).normal(size=clean.omega.shape)
-    fit = aj.fit_inertia(t, noisy, tensor=True, gyro_bias=False)
+    fit = aj.fit(aj.History(t, omega=noisy), aj.TensorModel(gyro_bias=False))
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", ""), fit.message
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
     np.testing.assert_allclose(fit.residual_rms, 1e-5, rtol=0.03, atol=0)
-    principal = aj.fit_inertia(t, noisy)
+    principal = aj.fit(aj.History(t, omega=noisy))
     np.testing.assert_allclose(fit.ratio_errors, principal.ratio_errors, rtol=0.02)
 
 
@@ -624,7 +624,9 @@ def test_tensor_local_minima_with_a_bias_and_attitudes_are_left_by_multiple_shoo
     bias = np.array([2e-4, -1e-4, 5e-5])
     omega = np.asarray(clean.omega) + bias + 1e-5 * rng.normal(size=clean.omega.shape)
     q = np.asarray(clean.q) + 0.5e-4 * rng.normal(size=clean.q.shape)
-    fit = aj.fit_inertia(t, omega, q / np.linalg.norm(q, axis=-1, keepdims=True), tensor=True)
+    fit = aj.fit(
+        aj.History(t, omega=omega, q=q / np.linalg.norm(q, axis=-1, keepdims=True)), aj.TensorModel()
+    )
     assert fit.recovered.all() and fit.converged.all() and fit.message == ("", ""), fit.message
     assert np.all(np.abs(fit.ratios - (2.0, 3.0)) < 3 * fit.ratio_errors), (fit.ratios, fit.ratio_errors)
     assert np.all(np.abs(fit.gyro_bias - bias) < 3 * fit.gyro_bias_errors)

@@ -19,7 +19,7 @@ def test_the_public_signatures_carry_shapes():
         aj.zxz_to_quaternion: ("angles",),
         aj.propagate: ("dt", "t0", "times"),
         aj.exact: ("t",),
-        aj.fit_inertia: ("t", "omega_obs", "q_obs"),
+        aj.History: ("t", "omega", "q"),
         aj.jacobi_integral: ("t",),
     }
     for function, names in hints.items():
@@ -37,8 +37,8 @@ def test_a_shape_mistake_fails_loudly_naming_the_parameter():
     with pytest.raises(TypeCheckError, match="parameter 'b'"):
         aj.quaternion_multiply(jnp.ones((2, 4)), jnp.ones((3, 4)))  # batches that do not broadcast
     t = np.linspace(0.0, 10.0, 11)
-    with pytest.raises(TypeCheckError, match="parameter 'omega_obs'"):
-        aj.fit_inertia(t, np.ones((10, 3)))  # one sample short of the times
+    with pytest.raises(TypeCheckError, match="parameter 'omega'"):
+        aj.History(t, np.ones((10, 3)))  # one sample short of the times
     with pytest.raises(TypeCheckError, match="parameter 'dt'"):
         aj.propagate(
             aj.QuaternionState([0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]),

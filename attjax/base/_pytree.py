@@ -86,8 +86,7 @@ def _merge_functions(dynamic, static):
 def unchecked(cls, **fields):
     """An instance of ``cls`` with the given fields, built without ``__post_init__``."""
     obj = object.__new__(cls)
-    for name, value in fields.items():
-        object.__setattr__(obj, name, value)
+    obj.__dict__.update(fields)  # frozen: not through __setattr__ (half the cost of object.__setattr__)
     return obj
 
 

@@ -21,7 +21,6 @@ scaling the inertia changes nothing observable.
 """
 
 import argparse
-import csv
 import pathlib
 import sys
 
@@ -30,86 +29,6 @@ import numpy as np
 
 import attjax as aj
 from attjax.cli import add_cache_option, enable_x64, use_cache
-
-RATE_COLUMNS = ("t", "p", "q", "r")
-QUATERNION_COLUMNS = ("q1", "q2", "q3", "q4")
-ROTOR_COLUMNS = ("h1", "h2", "h3")
-TORQUE_COLUMNS = ("tau1", "tau2", "tau3")
-
-
-class DataError(ValueError):
-    """Malformed input, with the file, line or column it is about."""
-
-
-def read_history(path):
-    """``(t, omega (n, 3), q (n, 4) or None, h (n, 3) or None, tau (n, 3) or None)`` from a CSV
-    file, checked line by line."""
-    path = pathlib.Path(path)
-    try:
-        handle = path.open(newline="")
-    except OSError as error:
-        raise DataError(f"{path}: cannot read ({error.strerror})") from None
-    with handle:
-        reader = csv.reader(handle)
-        header = [h.strip() for h in next(reader, [])]
-        required = RATE_COLUMNS if not set(QUATERNION_COLUMNS) <= set(header) else ("t",)
-        missing = [c for c in required if c not in header]
-        if missing:
-            raise DataError(
-                f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header) or 'empty'})"
-            )
-        optional = {}
-        groups = {
-            "rate": RATE_COLUMNS[1:],
-            "quaternion": QUATERNION_COLUMNS,
-            "rotor momentum": ROTOR_COLUMNS,
-            "torque": TORQUE_COLUMNS,
-        }
-        for name, group in groups.items():
-            present = [c for c in group if c in header]
-            if present and len(present) < len(group):
-                absent = [c for c in group if c not in header]
-                raise DataError(f"{path}: {name} columns are incomplete: missing {', '.join(absent)}")
-            optional[name] = bool(present)
-        columns = ("t",) + sum((groups[name] for name in groups if optional[name]), ())
-        index = [header.index(c) for c in columns]
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            if not row or all(not cell.strip() for cell in row):
-                continue
-            if len(row) < len(header):
-                raise DataError(f"{path}, line {line}: {len(row)} values for {len(header)} columns")
-            values = []
-            for name, i in zip(columns, index, strict=True):
-                try:
-                    value = float(row[i])
-                except ValueError:
-                    raise DataError(f"{path}, line {line}, column {name}: not a number: {row[i]!r}") from None
-                if not np.isfinite(value):
-                    raise DataError(f"{path}, line {line}, column {name}: not finite: {row[i]!r}")
-                values.append(value)
-            rows.append((line, values))
-    if len(rows) < 10:
-        raise DataError(f"{path}: {len(rows)} samples; a fit needs at least 10")
-    lines = np.array([line for line, _ in rows])
-    data = np.array([values for _, values in rows])
-    t = data[:, 0]
-    back = np.flatnonzero(~(np.diff(t) > 0))
-    if back.size:
-        i = back[0] + 1
-        raise DataError(f"{path}, line {lines[i]}: t = {t[i]:g} does not increase (previous {t[i - 1]:g})")
-    parts, at = {}, 1
-    for name in groups:
-        parts[name] = data[:, at : at + len(groups[name])] if optional[name] else None
-        at += len(groups[name]) if optional[name] else 0
-    q = parts["quaternion"]
-    if q is not None:
-        norm = np.linalg.norm(q, axis=1)
-        bad = np.abs(norm - 1) > 1e-6
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise DataError(f"{path}, line {lines[k]}: quaternion norm {norm[k]:.9g} is not 1")
-    return t, parts["rate"], q, parts["rotor momentum"], parts["torque"]
 
 
 def report(fit):
@@ -330,23 +249,21 @@ def main(argv=None):
             radius, *angles = args.orbit
             gravity = aj.GravityGradient(aj.CircularOrbit(radius, *np.radians(angles)))
         tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors or gravity
-        t, omega, q, h, tau = read_history(args.data)
-        if tensor_options or h is not None or tau is not None or omega is None:
+        history = aj.read_history(args.data, sigma=args.sigma, sigma_attitude=args.sigma_attitude)
+        model = aj.default_model(history)
+        if tensor_options or isinstance(model, aj.TensorModel):
             if args.guess is not None:
-                raise DataError("the tensor fit takes no --guess (it needs none)")
-            fit = aj.fit_inertia(t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude,
-                                 tensor=True, gyro_bias=not args.no_bias and omega is not None,
-                                 rotor_momentum=None if h is None else (t, h),
-                                 torque=None if tau is None else (t, tau),
-                                 disturbance_torque=args.disturbance,
-                                 loss="huber" if args.huber else "squared",
-                                 gyro_scale_factors=args.scale_factors, torque_model=gravity)  # fmt: skip
+                raise ValueError("the tensor fit takes no --guess (it needs none)")
+            model = aj.TensorModel(gyro_bias=not args.no_bias and history.has_rates,
+                                   scale_factors=args.scale_factors, disturbance=args.disturbance,
+                                   loss=aj.Huber() if args.huber else None, torque_model=gravity)  # fmt: skip
         else:
-            fit = aj.fit_inertia(
-                t, omega, q, sigma=args.sigma, sigma_attitude=args.sigma_attitude, ratios_guess=args.guess
-            )
+            model = aj.PrincipalModel(ratios_guess=args.guess)
+        fit = aj.fit(history, model)
     except ValueError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
+    t, omega, q = history.t, history.omega, history.q
+    h, tau = (None if x is None else x[1] for x in (history.rotor_momentum, history.torque))
     print(
         f"{args.data}: {len(t)} samples over {t[-1] - t[0]:g} s{' with attitudes' if q is not None else ''}"
     )

@@ -22,6 +22,7 @@ import numpy as np
 from ..base._checkpoint import atomic_write_text
 from ..base._checks import check_finite, check_increasing
 from ..dynamics._quaternion import check_unit_quaternions
+from ..identification._history import History
 
 VERSION = "2.0"
 _EPOCH = re.compile(r"^(\d{4})-(?:(\d{2})-(\d{2})|(\d{3}))T(\d{2}):(\d{2}):(\d{2})(\.\d+)?Z?$")
@@ -46,6 +47,17 @@ class AemSegment:
     epoch: datetime.datetime
     t: np.ndarray
     q: np.ndarray
+
+    def history(self, sigma_attitude=None):
+        """The segment's attitudes as a ``History`` (``t`` from its first epoch), for ``fit``.
+
+        Arguments:
+            sigma_attitude: the attitudes' noise, rad, if known.
+
+        Returns:
+            A ``History`` of attitudes alone (an AEM of quaternions carries no rates).
+        """
+        return History(self.t, q=self.q, sigma_attitude=sigma_attitude)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,12 +1,12 @@
 """The exact free rigid-body flow over one step, by the addition theorems (for splittings).
 
-``attjax.exact`` computes per-body constants (complete integrals, the initial phase
+``attjax.analytic`` computes per-body constants (complete integrals, the initial phase
 ``u0 = F(phi0 | k^2)``, theta series) and then evaluates many times cheaply. A splitting
 needs the opposite: one time per state, and a new state (a new ``|G|``, energy, modulus)
 after every kick. So this step needs no per-body constant and no iteration:
 
 - the current phase ``u`` is never computed: ``sn u = m2 / b``, ``cn u = m1 / a`` and
-  ``dn u = m3 / c`` are read off the body momentum (in the labels of ``attjax.exact._exact``);
+  ``dn u = m3 / c`` are read off the body momentum (in the labels of ``attjax.analytic._exact``);
 - ``sn, cn, dn`` of the step's phase ``v = lambda h`` and the third-kind integral
   ``Pi(v) = int_0^v dw / (1 + n sn^2 w)`` come from their Taylor series at ``v / 2^N``
   (generated from ``sn' = cn dn``, ``cn' = -sn dn``, ``dn' = -k^2 sn cn``), doubled ``N``
@@ -23,7 +23,7 @@ Rational operations, three square roots and one ``atan2`` per doubling, and only
 doublings as the batch's largest phase needs (none for a short step): no modulus-dependent
 iteration, and no loss at the separatrix (``k -> 1``, where ``sn -> tanh``). The series is
 accurate while ``|v| sqrt(1 + n + k^2) <= 2^N W_MAX``; a larger phase (a step of many
-periods) takes ``attjax.exact``'s map instead, for the whole batch.
+periods) takes ``attjax.analytic``'s map instead, for the whole batch.
 """
 
 import functools
@@ -31,9 +31,9 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from ..analytic._exact import _half_angle, _zxz_quaternion
 from ..base._numerics import safe_div, safe_sqrt
 from ..dynamics._rotations import multiply_components
-from ..exact._exact import _half_angle, _zxz_quaternion
 
 DOUBLINGS = 6  # N: the series is evaluated at v / 2^N and doubled N times
 SERIES_ORDER = 13  # sn, cn, dn and Pi to w^13 (truncation below 2e-17 at W_MAX)
@@ -109,7 +109,7 @@ def renormalised(q):
 
 
 def _phase(omega, moments, h):
-    """The labelled momentum and the step's coefficients (see ``attjax.exact._exact``)."""
+    """The labelled momentum and the step's coefficients (see ``attjax.analytic._exact``)."""
     m = tuple(J * w for J, w in zip(moments, omega, strict=True))
     I1, I2, I3 = moments
     d_mid = m[0] * m[0] * (I1 - I2) / I1 + m[2] * m[2] * (I3 - I2) / I3

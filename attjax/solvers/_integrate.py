@@ -3,7 +3,7 @@
 ``integrate`` advances component rows (see ``_state``) by ``observer.every`` solver steps
 between two samples (unrolled, see ``_compile``) inside one ``lax.scan`` over the samples,
 and hands each sample to the observer: ``propagate`` keeps every k-th state
-(``SaveEvery``), ``sweep`` accumulates its summaries (``SweepSummaries``), ``fit_inertia``
+(``SaveEvery``), ``sweep`` accumulates its summaries (``SweepSummaries``), ``fit``
 calls ``propagate``. Between steps the state is carried as ``_compile.carry_layout`` packs
 it. Right-hand sides are ``field(t, y, args)``; the loop-invariant terms
 (inertia coefficients, the laid-out torques) are prepared once, before the loop.

@@ -6,7 +6,7 @@ each sample into the observer's carry; ``finish`` turns the carry and the stacke
 outputs into the run's result.
 
 - ``SaveEvery(k)``: every ``k``-th state, ``t0`` included (``propagate``).
-- ``SweepSummaries(k)`` (``attjax.sweep``): per-body summaries accumulated on the fly.
+- ``SweepSummaries(k)`` (``attjax.sweeps``): per-body summaries accumulated on the fly.
 """
 
 import abc

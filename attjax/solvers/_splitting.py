@@ -6,7 +6,7 @@ Zanna, SIAM J. Sci. Comput. 30(4), 2008):
 - the free flow, ``J omega' = -omega x J omega`` with ``q' = Omega(omega) q / 2``, solved
   exactly in Jacobi elliptic functions, in the principal frame with the moments sorted: by
   the addition theorems from the current state (``attjax.solvers._free_step``: no per-body
-  constants, 8-10x the cost of an RK4 step), or by ``attjax.exact``'s map for a step beyond
+  constants, 8-10x the cost of an RK4 step), or by ``attjax.analytic``'s map for a step beyond
   that series' reach (an elliptic phase over ``4 / sqrt(1 + n + k^2)`` rad, several tumbling
   periods). The time ``t`` advances with it, as nothing in it depends on ``t``;
 - the kick, ``omega' = J^-1 (tau(t, q) - omega x h - h'(t))`` at fixed attitude and fixed
@@ -25,10 +25,10 @@ Schemes (``A`` the kick, ``B`` the free flow; each symmetric):
   an error constant hundreds of times smaller than Yoshida's, six free flows per step.
 
 Torque-free and rotor-free, every scheme is one exact free flow per step: it equals
-``attjax.exact`` to rounding at any step size.
+``attjax.analytic`` to rounding at any step size.
 
 A first call at top level runs a smaller program first (``Splitting.first_try``): the
-addition-theorem series alone, without ``attjax.exact``'s map, where every body's first step is
+addition-theorem series alone, without ``attjax.analytic``'s map, where every body's first step is
 within half of the series' reach. A step beyond it after all is flagged, and the run repeated
 with the full program (tested). Measured: the first torqued Blanes-Moan ``propagate`` of one
 body takes 3.2 s instead of 8.4 s, at equal speed (2,000 bodies x 200 steps in 402-414 ms
@@ -154,7 +154,7 @@ class Splitting(AbstractSolver):
         return omega, q, fits
 
     def first_try(self, state0, inertia, dt):
-        """This splitting without ``attjax.exact``'s map for steps beyond the series' reach (a
+        """This splitting without ``attjax.analytic``'s map for steps beyond the series' reach (a
         program that compiles in 0.4x the time) where every body's first step needs at most
         half the reach (a margin for the rates that torques add), else ``None``. ``run`` then
         takes the full program only if a step went beyond the reach after all."""

@@ -16,12 +16,12 @@ rows are the state type with each field a tuple of ``(n,)`` arrays, one per comp
 import jax
 import jax.numpy as jnp
 
+from ..analytic._exact import free_flow
 from ..base._pytree import unchecked
 from ..dynamics._quaternion import QuaternionState
 from ..dynamics._rotations import components, matrix_to_quaternion, multiply_components, quaternion_to_matrix
 from ..dynamics._tensor import principal_axes
 from ..elliptic import reduce_half_turns, sincos_reduced
-from ..exact._exact import free_flow
 from ._free_step import free_step, phase, renormalised
 from ._rk4 import rk4_step
 
@@ -64,7 +64,7 @@ class FreeRigidBody:
     ``flow(omega, q, h, method)`` maps body rates and attitude over ``h``:
 
     - ``"exact"``: the exact flow, by the addition theorems (``attjax.solvers._free_step``) where the
-      batch's phase is within their series' reach, else by ``attjax.exact``'s map;
+      batch's phase is within their series' reach, else by ``attjax.analytic``'s map;
     - ``"series"``: the addition theorems alone (a smaller program), with ``fits`` telling
       whether every body was within reach;
     - ``"rotations"``: the flow split into exact rotations about the principal axes (order 2).
@@ -147,7 +147,7 @@ def terms_for(structure, field):
 
 def _elliptic_flow(omega, q, moments, h):
     """The exact free flow: the free step of ``attjax.solvers._free_step`` where it reaches, else
-    ``attjax.exact``'s map (which makes most of the program: measured, the torqued Blanes-Moan
+    ``attjax.analytic``'s map (which makes most of the program: measured, the torqued Blanes-Moan
     loop compiles in 5.9 s with it and 2.3 s without)."""
 
     def exact_map(omega, q):

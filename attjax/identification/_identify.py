@@ -27,18 +27,15 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ..base._checks import check_finite, check_increasing, first_bad, where_text
+from ..analytic._exact import exact
 from ..base._compile import bucket, jit
 from ..base._pytree import unchecked
 from ..dynamics._inertia import Inertia
-from ..dynamics._quaternion import QuaternionState, check_unit_quaternions
+from ..dynamics._quaternion import QuaternionState
 from ..dynamics._rotations import attitude_error, quaternion_multiply, small_rotation
 from ..dynamics._state import from_rows
-from ..dynamics._torques import as_torque
 from ..dynamics._vector_field import unchecked_dynamics
-from ..exact._exact import exact
-from ..solvers._integrate import on_grid, positive_int, time_blocks
-from ..typing import Samples3, Samples4, SampleTimes
+from ..solvers._integrate import on_grid, time_blocks
 from ._fit_result import RATE_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._least_squares import (
     covariance_from_information,
@@ -51,6 +48,7 @@ from ._least_squares import (
     window_mask,
     windows_of,
 )
+from ._models import Adam
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial, padded_samples
 
@@ -248,150 +246,22 @@ def initial_guess(t, omega):
 
 
 # --- the fit -------------------------------------------------------------------------
-def _validate(t, omega_obs, q_obs, sigma, sigma_attitude, tensor=False):
-    t = np.asarray(t, float)
-    if t.ndim != 1:
-        raise ValueError(f"t must be a 1-D array of times, got shape {t.shape}")
-    if len(t) < MIN_SAMPLES:
-        raise ValueError(f"t has {len(t)} samples; a fit needs at least {MIN_SAMPLES}")
-    check_finite("t", t)
-    check_increasing("t", "t", t)
-    if tensor and len(t) < TENSOR_MIN_SAMPLES:
-        raise ValueError(
-            f"t has {len(t)} samples; the tensor fit needs at least {TENSOR_MIN_SAMPLES} (its start "
-            "fits a cubic through each sample's neighbours)"
-        )
-    if omega_obs is None and (q_obs is None or not tensor):
-        raise ValueError("omega_obs is missing: fits from attitudes alone take tensor=True and q_obs")
-    if omega_obs is not None:
-        omega = np.asarray(omega_obs)
-        if omega.ndim not in (2, 3) or omega.shape[-2:] != (len(t), 3):
-            raise ValueError(
-                f"omega_obs must have shape ({len(t)}, 3) or (n, {len(t)}, 3), got {omega.shape}"
-            )
-        check_finite("omega_obs", omega)
-    if q_obs is not None:
-        q = np.asarray(q_obs)
-        shape = omega.shape[:-1] + (4,) if omega_obs is not None else None
-        if shape is None and (q.ndim not in (2, 3) or q.shape[-2:] != (len(t), 4)):
-            raise ValueError(f"q_obs must have shape ({len(t)}, 4) or (n, {len(t)}, 4), got {q.shape}")
-        if shape is not None and q.shape != shape:
-            raise ValueError(f"q_obs must have shape {shape}, got {q.shape}")
-        check_finite("q_obs", q)
-        check_unit_quaternions("q_obs", q)
-    for name, value in (("sigma", sigma), ("sigma_attitude", sigma_attitude)):
-        if value is not None:
-            value = np.asarray(value, float)
-            check_finite(name, value)
-            if (value <= 0).any():
-                raise ValueError(f"{name} must be positive, got {value[first_bad(value <= 0)]}")
-    return t
+def fit_principal(history, model, solver, max_relative_error):
+    """The principal model's fit (``fit`` with a ``PrincipalModel``) of a ``History`` with rates
+    and no inputs: an ``InertiaFit``.
 
-
-def fit_inertia(
-    t: SampleTimes,
-    omega_obs: Samples3 | None,
-    q_obs: Samples4 | None = None,
-    *,
-    sigma=None,
-    sigma_attitude=None,
-    ratios_guess=None,
-    method="lm",
-    model="rk4",
-    substeps=None,
-    max_iterations=100,
-    max_relative_error=0.1,
-    adam_steps=3000,
-    learning_rate=1e-3,
-    tensor=False,
-    rotor_momentum=None,
-    gyro_bias=None,
-    torque=None,
-    disturbance_torque=False,
-    loss="squared",
-    gyro_scale_factors=False,
-    torque_model=None,
-):
-    """Fit ``(Iy/Ix, Iz/Ix)`` and ``omega0`` (and ``q0``) to measured rates (and attitudes).
-
-    ``t``: sample times ``(n_t,)``, s, increasing at any spacing (gaps included).
-    ``omega_obs``: body rates ``(n_t, 3)`` rad/s, or ``(n, n_t, 3)`` for ``n`` spacecraft
-    fitted in one call (same times). ``q_obs``
-    (optional): scalar-last attitude quaternions of the same samples. ``sigma`` (rad/s) and
-    ``sigma_attitude`` (rad) are the measurement noise; when omitted they are estimated
-    from the residuals. Only the ratios are identifiable: scaling the inertia changes
-    nothing observable.
-
-    The default needs no initial guess: ``initial_guess`` (Euler's equations on locally
-    fitted, differentiated rates) starts a Levenberg-Marquardt fit whose Jacobian is
-    ``jax.jvp`` through the model (``"rk4"``: ``propagate`` at the times ``t``, ``substeps``
-    equal steps per median spacing, by default enough for the model error to stay under 1%
-    of the noise; or ``"exact"``). The fitted horizon
-    grows from a quarter of the rates' oscillation period, doubling, to the whole history, so that long,
-    multi-modal misfits are approached from a basin that contains the answer.
-    ``ratios_guess`` replaces the start's ratios; ``method="adam"`` uses optax's Adam instead.
-    The times are data to the compiled fit: a later fit with as many samples, laid out alike
-    (evenly spaced, and the same ``substeps``), reuses its programs (measured: 0.1 s instead
-    of 5 s for a second fit of two bodies, 200 samples, at another spacing).
-
-    The covariance is the inverse Fisher information (Gauss-Newton) at the optimum, in units
-    of the given or estimated noise. A ratio is ``identifiable`` when its standard error is
-    finite and below ``max_relative_error`` of its value; otherwise the fit is
-    ``degenerate`` and ``message`` says why (a pure spin, an axisymmetric uniform rotation,
-    too short a history). The fit computes in the default float precision (float64 with
-    ``jax_enable_x64``); float32 data are promoted.
-
-    ``tensor=True`` fits the whole inertia tensor in the gyro (body) frame instead (see
-    ``_telemetry``): a constant gyro bias is estimated unless ``gyro_bias=False``;
-    ``rotor_momentum=(t_h, h)`` gives the known wheel momentum as samples ``(n_h,)``,
-    ``(n_h, 3)`` (or ``(n, n_h, 3)``), interpolated by a not-a-knot cubic spline, which makes
-    the tensor's scale observable (without it the tensor is at unit trace); ``torque=(t_tau,
-    tau)`` a known body torque history the same way (so does it); ``disturbance_torque=True``
-    also fits an unknown constant body torque. The
-    result adds ``tensor``, ``principal_moments``, ``principal_axes``, ``gyro_bias`` (and
-    ``disturbance_torque``) with their errors; ``gyro_scale_factors=True`` fits the gyro's
-    scale factors ``s`` too (measured rates ``(1 + s) omega + bias``, per axis);
-    ``loss="huber"`` uses Huber's loss (iteratively reweighted, the noise from the inliers)
-    and reports the ``outliers``, samples beyond 4.5 standard deviations; a principal axis
-    whose angle error exceeds ``max_relative_error`` rad also makes the fit degenerate.
-    Attitudes ``q_obs`` may join the rates, or stand alone (``omega_obs=None``: star-tracker
-    quaternions with no gyro, so no bias); each group is weighted by its noise, given
-    (``sigma``, ``sigma_attitude``) or from its residuals, and the result adds ``q0`` (with
-    the errors of its rotation ``delta``). ``torque_model`` (with attitudes) adds a torque of
-    the attitude, one for all bodies of the call, e.g. ``GravityGradient(CircularOrbit(...))``
-    on the absolute times ``t``: gravity gradient scales with the tensor, so by itself it
-    leaves the scale unobservable (a torque that is not zero at ``J = 0`` makes it
-    observable). The tensor fit uses the RK4 model and Levenberg-Marquardt.
-
-    >>> import jax.numpy as jnp, attjax as aj
-    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
-    >>> t = jnp.arange(1000.0)
-    >>> data = aj.exact(s0, aj.Inertia(1.0, 0.95, 0.26), t)
-    >>> fit = aj.fit_inertia(t, data.omega)
-    >>> [round(float(x), 9) for x in fit.ratios], bool(fit.converged), bool(fit.degenerate)
-    ([0.95, 0.26], True, False)
-    """
-    if loss not in ("squared", "huber"):
-        raise ValueError(f"loss must be 'squared' or 'huber', got {loss!r}")
-    if tensor:
-        inputs = dict(rotor_momentum=rotor_momentum, torque=torque, disturbance=bool(disturbance_torque),
-                      huber=loss == "huber", scale_factors=bool(gyro_scale_factors),
-                      torque_model=torque_model)  # fmt: skip
-        return _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method,
-                           model, substeps, ratios_guess, max_iterations, max_relative_error)  # fmt: skip
-    for name, value in (("rotor_momentum", rotor_momentum), ("gyro_bias", gyro_bias), ("torque", torque),
-                        ("disturbance_torque", disturbance_torque or None),
-                        ("loss='huber'", None if loss == "squared" else loss),
-                        ("gyro_scale_factors", gyro_scale_factors or None),
-                        ("torque_model", torque_model)):  # fmt: skip
-        if value is not None:
-            raise ValueError(f"{name} needs the tensor fit (tensor=True)")
-    t = _validate(t, omega_obs, q_obs, sigma, sigma_attitude)
-    if method not in ("lm", "adam"):
-        raise ValueError(f"method must be 'lm' or 'adam', got {method!r}")
-    if model not in ("rk4", "exact"):
-        raise ValueError(f"model must be 'rk4' or 'exact', got {model!r}")
-    max_iterations = positive_int("max_iterations", max_iterations)
+    The start (``initial_guess``: Euler's equations on locally fitted, differentiated rates, or
+    the model's ``ratios_guess``) begins a fit whose fitted horizon grows from a quarter of the
+    rates' oscillation period, doubling, to the whole history, so that long, multi-modal misfits
+    are approached from a basin that contains the answer. A fit that stops in a local minimum is
+    refitted by multiple shooting. With attitudes, the rates are fitted first, then both groups,
+    each weighted by its noise."""
+    t, omega_obs, q_obs = history.t, history.omega, history.q
+    sigma, sigma_attitude = history.sigma, history.sigma_attitude
+    method = "adam" if isinstance(solver, Adam) else "lm"
+    max_iterations = getattr(solver, "max_iterations", 100)
+    adam_steps, learning_rate = (solver.steps, solver.learning_rate) if method == "adam" else (0, 0)
+    ratios_guess, substeps, kind = model.ratios_guess, model.substeps, model.propagator
     omega = np.asarray(omega_obs, float)
     single = omega.ndim == 2
     omega = omega[None] if single else omega
@@ -401,17 +271,10 @@ def fit_inertia(
 
     guesses = [initial_guess(t, w) for w in omega]
     ratios0 = np.array([g[0] for g in guesses])
-    if ratios_guess is not None:
-        ratios0 = np.broadcast_to(np.asarray(ratios_guess, float), (B, 2)).copy()
-        bad = ~(
-            (ratios0 > 0).all(-1)
-            & (ratios0[:, 0] <= 1 + ratios0[:, 1])
-            & (ratios0[:, 1] <= 1 + ratios0[:, 0])
-            & (1 <= ratios0[:, 0] + ratios0[:, 1])
-        )
-        if bad.any():
-            i = first_bad(bad)
-            raise ValueError(f"ratios_guess {ratios0[i].tolist()} is not a physical body{where_text(i)}")
+    if ratios_guess is not None:  # physical, checked by the model
+        if ratios_guess.ndim == 2 and len(ratios_guess) != B:
+            raise ValueError(f"ratios_guess has {len(ratios_guess)} rows for {B} spacecraft")
+        ratios0 = np.broadcast_to(ratios_guess, (B, 2)).copy()
     omega0 = np.array([g[1] for g in guesses])
     period = np.array([g[2] for g in guesses])
     noise = np.array([g[3] for g in guesses])
@@ -419,7 +282,6 @@ def fit_inertia(
         substeps = _model_substeps(
             omega, np.median(np.diff(t)), t[-1] - t[0], noise if sigma is None else np.asarray(sigma, float)
         )
-    substeps = positive_int("substeps", substeps)
 
     data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))  # per body: the scale of the rates
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)
@@ -433,7 +295,7 @@ def fit_inertia(
     )
     windows = windows_of(n_t, (t[-1] - t[0]) / (n_t - 1), period)
 
-    rate_model, clock = model_and_clock(t, substeps, model)
+    rate_model, clock = model_and_clock(t, substeps, kind)
     full_model = dataclasses.replace(rate_model, attitude=attitude)
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
     unit = (jnp.ones(B), jnp.ones(B))
@@ -644,33 +506,38 @@ def _result(
     )
 
 
-def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, method, model,
-                substeps, ratios_guess, max_iterations, max_relative_error):  # fmt: skip
-    """``fit_inertia(..., tensor=True)``: validated, fitted, wrapped as an ``InertiaFit``."""
-    unsupported = {"substeps": substeps, "ratios_guess": ratios_guess}
-    given = [name for name, value in unsupported.items() if value is not None]
-    if method != "lm" or model != "rk4":
-        given.append(f"method={method!r}" if method != "lm" else f"model={model!r}")
-    if given:
-        raise ValueError(f"the tensor fit does not take {', '.join(given)} yet (an RK4 model, LM)")
-    t = _validate(t, omega_obs, q_obs, sigma, sigma_attitude, tensor=True)
-    max_iterations = positive_int("max_iterations", max_iterations)
+def fit_tensor_model(history, model, solver, max_relative_error):
+    """The tensor model's fit (``fit`` with a ``TensorModel``) of a ``History``: an ``InertiaFit``
+    (see ``_telemetry.fit_tensor``)."""
+    t, omega_obs, q_obs = history.t, history.omega, history.q
+    sigma, sigma_attitude = history.sigma, history.sigma_attitude
+    if len(t) < TENSOR_MIN_SAMPLES:
+        raise ValueError(
+            f"t has {len(t)} samples; the tensor fit needs at least {TENSOR_MIN_SAMPLES} (its start "
+            "fits a cubic through each sample's neighbours)"
+        )
+    if isinstance(solver, Adam):
+        raise ValueError("the tensor model is fitted by LevenbergMarquardt(), not Adam")
+    max_iterations, gyro_bias = solver.max_iterations, model.gyro_bias
     rates = omega_obs is not None
     if not rates:
-        asked = {"gyro_bias": gyro_bias or None, "gyro_scale_factors": inputs["scale_factors"] or None,
-                 "sigma": sigma}  # fmt: skip
+        asked = {"gyro_bias": gyro_bias or None, "scale_factors": model.scale_factors or None}
         for name, value in asked.items():
             if value is not None:
-                raise ValueError(f"{name} needs measured rates (omega_obs); this fit has attitudes only")
-    torque_model = _torque_model(inputs["torque_model"], q_obs is not None)
+                raise ValueError(
+                    f"TensorModel's {name} needs measured rates (omega); this history has attitudes only"
+                )
+    torque_model = model.torque_model
+    if torque_model is not None and q_obs is None:
+        raise ValueError(
+            "the torque_model needs the attitude: give the History's q (star-tracker quaternions), whose "
+            "local fits start the fit and whose first sample starts its attitude"
+        )
     omega, q = (None if x is None else np.asarray(x, float) for x in (omega_obs, q_obs))
     single = (omega if rates else q).ndim == 2
     omega, q = (x[None] if single and x is not None else x for x in (omega, q))
     n_bodies = (omega if rates else q).shape[0]
-    rotor, torque = (
-        None if inputs[name] is None else _input_samples(name, inputs[name], n_bodies)
-        for name in ("rotor_momentum", "torque")
-    )
+    rotor, torque = history.rotor_momentum, history.torque
     # the bodies padded to a bucket (each fit is its body's own), so that other counts in the
     # bucket share the compiled programs; the padding bodies are the last one again, cut below
     n_padded = bucket(n_bodies) if bucket(n_bodies) * len(t) <= MAX_PADDED_SAMPLES else n_bodies
@@ -686,54 +553,11 @@ def _fit_tensor(t, omega_obs, q_obs, sigma, sigma_attitude, inputs, gyro_bias, m
         t, omega, sigma=sigma, rotor_momentum=rotor,
         gyro_bias=rates if gyro_bias is None else bool(gyro_bias),
         max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
-        disturbance=inputs["disturbance"], huber=inputs["huber"], scale_factors=inputs["scale_factors"],
+        disturbance=model.disturbance, huber=None if model.loss is None else model.loss.threshold,
+        scale_factors=model.scale_factors,
         q_obs=q, sigma_attitude=sigma_attitude, torque_model=torque_model,
     )  # fmt: skip
     pick = (lambda x: x[0]) if single else (lambda x: x[:n_bodies])
     shared = ("parameters", "scale_observable")
     fields = {k: v if k in shared or v is None else pick(v) for k, v in fields.items()}
     return InertiaFit(**(dict(q0=None, sigma_attitude=None, attitude_rms=None) | fields))
-
-
-def _torque_model(torque_model, attitude):
-    """The tensor fit's ``torque_model`` as one ``TorqueSum`` (or ``None``), validated: it needs
-    the attitudes, and is one model for all bodies of the call."""
-    if torque_model is None:
-        return None
-    if not attitude:
-        raise ValueError(
-            "torque_model needs the attitude: give q_obs (star-tracker quaternions), whose local "
-            "fits start the fit and whose first sample starts its attitude"
-        )
-    total = as_torque(torque_model)
-    batch = total.batch_shape if total is not None else ()
-    if batch != ():
-        raise ValueError(
-            f"torque_model must be one model for all bodies of the fit, got batch shape {batch}: "
-            "fit bodies on different orbits in separate calls"
-        )
-    return total
-
-
-_SAMPLES = {"rotor_momentum": ("t_h", "h", "momenta"), "torque": ("t_tau", "tau", "torques")}
-
-
-def _input_samples(name, samples, n_bodies):
-    """Validated samples of a known input ``(t_k (n_k,), y (n_k, 3) or (B, n_k, 3))``."""
-    t_name, y_name, what = _SAMPLES[name]
-    try:
-        t_k, y = samples
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be samples ({t_name}, {y_name}): times (n,) and {what} (n, 3)"
-        ) from None
-    t_k, y = np.asarray(t_k, float), np.asarray(y, float)
-    if t_k.ndim != 1 or len(t_k) < 2:
-        raise ValueError(f"{name}'s times must be 1-D with at least 2 samples, got shape {t_k.shape}")
-    check_finite(f"{name} times", t_k)
-    check_increasing(f"{name}'s times", t_name, t_k)
-    if y.shape not in ((len(t_k), 3), (n_bodies, len(t_k), 3)):
-        shapes = f"({len(t_k)}, 3) or ({n_bodies}, {len(t_k)}, 3)"
-        raise ValueError(f"{name}'s {what} must have shape {shapes}, got {y.shape}")
-    check_finite(name, y)
-    return t_k, y

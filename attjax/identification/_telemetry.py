@@ -28,6 +28,7 @@ physical region where the Cholesky factor's log diagonal runs off to infinity.
 """
 
 import dataclasses
+import functools
 import itertools
 import typing
 
@@ -56,6 +57,7 @@ from ._least_squares import (
     window_mask,
     windows_of,
 )
+from ._models import HUBER
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 
 TENSOR_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
@@ -82,8 +84,9 @@ def local_polynomial(t, y, window, order=3):
     first = np.clip(np.arange(n) - window // 2, 0, n - window)
     centred = np.arange(n) - first == window // 2
     gaps = np.diff(t)
-    if np.ptp(gaps) > 1e-9 * gaps.mean() or centred.sum() < 2:
-        return _local_fits(t, y, first, np.arange(n), window, order)
+    if np.ptp(gaps) > 1e-9 * gaps.mean() or centred.sum() < 2:  # one set of weights per sample
+        near, w_value, w_slope, leverage = _local_weights(t.tobytes(), window, order)
+        return np.einsum("rw,rwm->rm", w_value, y[near]), np.einsum("rw,rwm->rm", w_slope, y[near]), leverage
     value, slope = np.empty((n, y.shape[1])), np.empty((n, y.shape[1]))
     leverage = np.empty(n)
     ends = np.flatnonzero(~centred)
@@ -113,6 +116,28 @@ def _local_fits(t, y, first, rows, window, order):
     # the sample itself sits at offset 0, where V's row is (1, 0, ...): its leverage is the
     # first entry of (V^T V)^-1
     return c[:, 0, :-1], c[:, 1, :-1] / width[:, None], c[:, 0, -1]
+
+
+@functools.lru_cache(maxsize=16)
+def _local_weights(t_bytes, window, order):
+    """``(near, w_value, w_slope, leverage)`` of ``local_polynomial`` at every sample of the
+    times ``t`` (given as their bytes, the cache's key): the ``window`` samples ``near`` each
+    fit ``(n, window)``, and the fit's weights on them for its value and its slope. The
+    weights depend on the times alone, so every history sampled at them (every body of a
+    batch) shares them."""
+    t = np.frombuffer(t_bytes)
+    n = len(t)
+    near = np.clip(np.arange(n) - window // 2, 0, n - window)[:, None] + np.arange(window)
+    offset = t[near] - t[:, None]
+    width = np.abs(offset).max(axis=1)
+    powers = [np.ones_like(offset)]
+    for _ in range(2 * order):
+        powers.append(powers[-1] * offset / width[:, None])
+    k = np.arange(order + 1)
+    normal = np.stack([x.sum(axis=1) for x in powers], -1)[:, k[:, None] + k]  # V^T V
+    first_unit = np.broadcast_to(np.eye(order + 1)[:, :1], (n, order + 1, 1))
+    c = np.linalg.solve(normal, np.concatenate([np.stack(powers[: order + 1], 1), first_unit], -1))
+    return near, c[:, 0, :-1], c[:, 1, :-1] / width[:, None], c[:, 0, -1]
 
 
 def fastest_period(t, omega):
@@ -258,7 +283,7 @@ def tensor_components(J):
 
 # --- the model --------------------------------------------------------------------
 # Fits of up to this many body-samples are padded to buckets (``padded_layout``, and the bodies
-# in ``fit_inertia``): a single satellite's history, where a new count would cost a compile of
+# in ``fit``): a single satellite's history, where a new count would cost a compile of
 # seconds and padding adds under 25% to a run of under a second. Larger fits are batches, run
 # as they are: padded, 100 bodies x 2,000 samples ran at 0.70-0.84x, and 100 x 285 in 0.7-0.8 s
 # against 0.4-0.6 s.
@@ -339,11 +364,15 @@ class TensorData(typing.NamedTuple):
         )
 
 
+# Levenberg-Marquardt's first damping for the tensor: its parameters are strongly correlated, and
+# Marquardt-scaled damping of 1e-3 (the default) holds their weak directions back for several
+# iterations (6.3 instead of 9.9 per body, measured on 100 tumbling bodies)
+TENSOR_DAMPING = 1e-6
 VECTORS = ("delta", "bias", "scale", "torque")  # the tensor fit's optional 3-vectors
 
 
 @dataclasses.dataclass(frozen=True)
-class TensorModel:
+class TensorProblem:
     """The forward model of a tensor fit: its static layout (``n_t`` samples, padded to a
     bucket, on blocks of ``every`` steps: ``TensorData.grid`` and ``index``, see
     ``padded_layout``), and what is measured (``rates``, ``attitude``) and fitted.
@@ -466,7 +495,7 @@ class TensorSegments:
     are ``Shots``. Residuals: every sample's misfit, then the jumps from each segment's end to
     the next one's start (rates, then attitudes), over their noise and times ``continuity``."""
 
-    shot: TensorModel
+    shot: TensorProblem
     n_segments: int
     length: int
     every: int
@@ -604,7 +633,7 @@ def torque_model_terms(torque, t, omega, q):
     return at(jnp.zeros_like(unit)), jax.jacfwd(at)(unit)
 
 
-HUBER = 1.345  # Huber's threshold, in noise standard deviations: 95% efficiency on Gaussian noise
+INLIER_WEIGHT = 0.3  # Huber's weight above which a sample is an inlier: |r| < k / 0.3 noises (4.5 at HUBER)
 OUTLIER = 4.5  # a sample is reported an outlier beyond this many (robust) standard deviations
 ROBUST_PASSES = 3  # reweighting passes of the Huber fit
 
@@ -615,10 +644,10 @@ def robust_sigma(r):
     return 1.4826 * np.median(np.abs(r - np.median(r, axis=1, keepdims=True)), axis=1)
 
 
-def huber_weights(r, sigma):
-    """Huber's weights ``min(1, k sigma / |r|)`` of residuals ``(B, n, 3)`` (``k = HUBER``)."""
+def huber_weights(r, sigma, threshold=HUBER):
+    """Huber's weights ``min(1, k sigma / |r|)`` of residuals ``(B, n, 3)`` (``k``: the ``threshold``)."""
     with np.errstate(divide="ignore"):
-        return np.minimum(1.0, HUBER * sigma[:, None, None] / np.abs(r))
+        return np.minimum(1.0, threshold * sigma[:, None, None] / np.abs(r))
 
 
 ATTITUDE_NOISE = 4 / np.sqrt(3)  # attitude noise (rad per axis) over its quaternion components
@@ -669,7 +698,7 @@ def linear_start(layout, t, omega, known, robust=False):
     >>> truth = aj.InertiaTensor(jnp.array([[2.0, 0.1, 0.0], [0.1, 3.0, 0.2], [0.0, 0.2, 4.0]]))
     >>> state = aj.QuaternionState(jnp.array([0.05, 0.02, 0.03]), jnp.array([0.0, 0, 0, 1]))
     >>> omega = np.asarray(aj.exact(state, truth, t).omega)
-    >>> theta, *_ = linear_start(TensorModel(400, 5, False, 1), t, omega, {})
+    >>> theta, *_ = linear_start(TensorProblem(400, 5, False, 1), t, omega, {})
     >>> J = np.asarray(theta_to_tensor(jnp.asarray(theta[None, :5])))[0]  # the shape: unit trace
     >>> bool(np.abs(9 * J - truth.matrix).max() < 1e-4)  # the local fits' own error: 3e-5
     True
@@ -685,13 +714,14 @@ def linear_start(layout, t, omega, known, robust=False):
 
 
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
-               torque=None, disturbance=False, huber=False, scale_factors=False, q_obs=None,
+               torque=None, disturbance=False, huber=None, scale_factors=False, q_obs=None,
                sigma_attitude=None, torque_model=None):  # fmt: skip
-    """The tensor fit of ``fit_inertia(..., tensor=True)``: a dict of ``InertiaFit``'s fields,
+    """The tensor fit of ``fit(history, TensorModel(...))``: a dict of ``InertiaFit``'s fields,
     on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and/or attitudes ``q_obs`` ``(B, n_t,
     4)`` (one may be ``None``), and rotor and torque samples ``(t_k, y_k)`` or ``None``;
     ``disturbance`` fits a constant body torque too, ``scale_factors`` the gyro's, and
-    ``huber`` uses Huber's loss (iteratively reweighted), reporting the outliers;
+    ``huber`` (``None`` or Huber's threshold) uses Huber's loss (iteratively reweighted),
+    reporting the outliers;
     ``torque_model`` (a ``TorqueSum`` shared by the bodies, with attitudes) is a torque of the
     attitude (gravity gradient on its orbit): the start evaluates it on the attitudes' local fits.
 
@@ -736,7 +766,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     scaled_torque = model_tau is not None and bool(np.any(model_tau != 0))
     scale_observable = rotor_momentum is not None or torque is not None or scaled_torque
     n_tensor = 6 if scale_observable else 5
-    layout = TensorModel(n_t, n_tensor, bool(gyro_bias), 1, disturbance, scale_factors, rates, attitude)
+    layout = TensorProblem(n_t, n_tensor, bool(gyro_bias), 1, disturbance, scale_factors, rates, attitude)
     starts = []
     for b in range(B):
         known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
@@ -790,13 +820,14 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
 
     def refit(model, theta, data, windows):
         theta, more, converged = solve(
-            "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True
-        )
+            "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True,
+            compact=True, damping=TENSOR_DAMPING,
+        )  # fmt: skip
         r = _misfits(model, theta, data, n_t)
         return theta, more, converged, r
 
     def residual_rms(r):
-        inlier = (robust > 0.3) if huber else np.ones(r.shape, bool)  # beyond OUTLIER / HUBER sigmas
+        inlier = (robust > INLIER_WEIGHT) if huber else np.ones(r.shape, bool)
         return np.sqrt(np.sum(np.where(inlier, r, 0) ** 2, axis=(2, 3)) / np.sum(inlier, axis=(2, 3)))
 
     # The model's step is set by the noise. Residuals far below the noise estimate (data
@@ -816,7 +847,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         iterations = iterations + more
         for _ in range(ROBUST_PASSES if huber else 0):  # iteratively reweighted least squares
             spread = np.maximum(np.stack([robust_sigma(x) for x in r]), 1e-6 * floor)
-            robust = np.stack([huber_weights(x, s) for x, s in zip(r, spread, strict=True)])
+            robust = np.stack([huber_weights(x, s, huber) for x, s in zip(r, spread, strict=True)])
             data = weighted(data, robust / spread[..., None, None])
             theta, more, converged, r = refit(model, theta, data, windows[-1:])
             iterations = iterations + more
@@ -859,7 +890,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     sigmas = noise_of(rms)
     if len(groups) == 2 and None in given:  # again, each group weighted by its own noise
         if huber:
-            robust = np.stack([huber_weights(x, s) for x, s in zip(r, sigmas, strict=True)])
+            robust = np.stack([huber_weights(x, s, huber) for x, s in zip(r, sigmas, strict=True)])
         theta, more, converged, r = refit(
             model, theta, weighted(data, robust / sigmas[..., None, None]), windows[-1:]
         )
@@ -867,7 +898,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         rms = residual_rms(r)
         sigmas = noise_of(rms)
     if huber:
-        robust = np.stack([huber_weights(x, s) for x, s in zip(r, sigmas, strict=True)])
+        robust = np.stack([huber_weights(x, s, huber) for x, s in zip(r, sigmas, strict=True)])
     data = weighted(data, robust / sigmas[..., None, None])
     fit = dict(iterations=iterations, scale_observable=scale_observable, recovered=recovered)
     fit |= dict(residual_rms=rms[0], sigma=sigmas[0]) if rates else dict(residual_rms=None, sigma=None)
@@ -895,7 +926,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
 
 
 def _misfits(model, theta, data, n_t):
-    """``TensorModel.misfits`` of the first ``n_t`` samples (the padding cut off) as one numpy
+    """``TensorProblem.misfits`` of the first ``n_t`` samples (the padding cut off) as one numpy
     array ``(G, B, n_t, 3)``: the residuals at unit weights, from the fit's compiled
     ``residuals`` (not a program of their own)."""
     unit = {name: None if w is None else np.ones(w.shape) for name, w in

@@ -15,7 +15,7 @@ RATE_NAMES = ("omega0_x", "omega0_y", "omega0_z")  # not p0, q0, r0: q0 is the i
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class InertiaFit:
-    """Result of ``fit_inertia``; leading axes are the batch of histories (none for one).
+    """Result of ``fit``; leading axes are the batch of histories (none for one).
 
     ``ratios`` ``(..., 2)``: ``(Iy/Ix, Iz/Ix)``; ``omega0`` ``(..., 3)``; ``q0`` ``(..., 4)`` or
     ``None``. ``covariance`` ``(..., P, P)`` over ``parameters`` (the ratios, the rates
@@ -28,7 +28,7 @@ class InertiaFit:
     ``recovered``: whether the first fit stopped in a local minimum (residuals significantly
     above the data's noise) and multiple shooting found the answer.
 
-    A tensor fit (``fit_inertia(..., tensor=True)``) also gives the ``tensor`` ``(..., 3, 3)`` in
+    A tensor fit (``fit(history, TensorModel(...))``) also gives the ``tensor`` ``(..., 3, 3)`` in
     the gyro frame (at unit trace unless ``scale_observable``) and ``tensor_covariance``
     ``(..., 6, 6)`` over ``(xx, yy, zz, xy, xz, yz)``; the ``principal_moments`` ``(..., 3)`` and
     ``principal_axes`` (the quaternion from the gyro frame to the principal frame, as

@@ -108,14 +108,16 @@ def _lm_verdict(theta, trial, step, r_new, mask, lam, cost, active, scale, gain_
     damping, and which bodies are done."""
     mask = mask.astype(theta.dtype)
     cost_new = _cost(r_new, mask)
-    accept = active & jnp.isfinite(cost_new) & (cost_new < cost)
     small_step = jnp.max(jnp.abs(step) / scale, axis=1) < 1e-3 * gain_tolerance
     tiny_gain = (cost - cost_new) <= gain_tolerance * cost
     # statistically done: the step is under 1% of the parameters' standard errors, i.e.
-    # step^T H step under 1e-4 of the residual variance 2 cost / (m - P)
+    # step^T H step under 1e-4 of the residual variance 2 cost / (m - P). Such a step is taken
+    # even when the cost rises: it changes the cost by about its rounding, which would otherwise
+    # decide (and make the fit depend on the batch's size, through the sums' blocking)
     m = jnp.sum(mask, axis=1)
     variance = 2 * cost / jnp.maximum(m - theta.shape[1], 1)
     insignificant = jnp.einsum("bp,bpq,bq->b", step, H, step) <= 1e-4 * variance
+    accept = active & jnp.isfinite(cost_new) & ((cost_new < cost) | insignificant)
     done = active & ((accept & (small_step | tiny_gain | insignificant)) | (cost == 0) | (lam > 1e10))
     theta = jnp.where(accept[:, None], trial, theta)
     cost = jnp.where(accept, cost_new, cost)
@@ -184,8 +186,79 @@ def stalled(costs, explained, iterations_left):
     return now - (before - now) * iterations_left / STALL_WINDOW > explained
 
 
+COMPACT_BELOW = 2  # a working batch shrinks when at most half of its bodies still iterate
+MIN_COMPACT = 8  # to a power of two of at least 8 bodies: few compiled sizes, none for small fits
+
+
+def compact_size(n):
+    """The working batch of ``n`` iterating bodies: the power of two at or above, at least ``MIN_COMPACT``."""
+    return max(MIN_COMPACT, 1 << max(n - 1, 0).bit_length())
+
+
+def _lm_stage(model, theta, lam, scale, data, n_window, gain_tolerance, max_iterations, explained,
+              iterations, compact):  # fmt: skip
+    """Levenberg-Marquardt on one horizon, ``n_window`` samples per body, until every body is
+    done, stuck (``stalled``, with ``explained``, the cost that explains the horizon) or out of
+    ``max_iterations``: ``(theta, lam, finished, stuck)``, ``iterations`` counted in place.
+
+    With ``compact``, the iterations run on a working batch (``rows`` of the whole, padded to
+    ``compact_size`` with its last row, whose copies never move): when at most a quarter of it
+    still iterates, those bodies move to a batch of their own size, with their data
+    (``data.take``), and the others keep their results."""
+    B = len(theta)
+    theta, lam, host_scale = theta.copy(), lam.copy(), np.asarray(scale)
+    cost = np.array(total_cost(model, jax.device_put(theta), data, n_window))
+    stuck = np.zeros(B, bool)
+    lam = np.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
+    costs = [cost.copy()]
+    rows, n_real = np.arange(B), B
+
+    def working(rows):
+        taken = (theta[rows], lam[rows], cost[rows], host_scale[rows], n_window[rows])
+        part = data if len(rows) == B and (rows == np.arange(B)).all() else data.take(rows)
+        return (*jax.device_put(taken), part)
+
+    w_theta, w_lam, w_cost, w_scale, w_window, w_data = working(rows)
+    w_active = np.ones(B, bool)
+    normal, mask = _normal_equations(model, w_theta, w_data, w_window), _mask(model, w_window)
+    for k in range(max_iterations):
+        w_theta, w_lam, w_cost, w_done, accept = _lm_step(
+            model, w_theta, w_lam, w_cost, w_active, w_scale, w_data, mask, gain_tolerance, *normal
+        )
+        real = rows[:n_real]
+        iterations[real] += w_active[:n_real]
+        w_active = w_active & ~np.asarray(w_done)
+        cost[real] = np.asarray(w_cost)[:n_real]
+        if explained is not None:
+            costs = [*costs[-STALL_WINDOW:], cost.copy()]
+            if len(costs) > STALL_WINDOW:
+                active = np.zeros(B, bool)
+                active[real] = w_active[:n_real]
+                stop = active & stalled(costs, explained, max_iterations - 1 - k)
+                stuck |= stop
+                w_active[:n_real] &= ~stop[real]
+        if not w_active.any():
+            break
+        n_left = int(w_active[:n_real].sum())
+        if compact and n_left * COMPACT_BELOW <= len(rows) and compact_size(n_left) < len(rows):
+            theta[real], lam[real] = np.asarray(w_theta)[:n_real], np.asarray(w_lam)[:n_real]
+            left = real[w_active[:n_real]]
+            rows = np.concatenate([left, np.full(compact_size(n_left) - n_left, left[-1])])
+            n_real = n_left
+            w_theta, w_lam, w_cost, w_scale, w_window, w_data = working(rows)
+            w_active = np.arange(len(rows)) < n_real
+            normal, mask = _normal_equations(model, w_theta, w_data, w_window), _mask(model, w_window)
+        elif np.asarray(accept).any():  # after steps all rejected, the Jacobian is the same
+            normal = _normal_equations(model, w_theta, w_data, w_window)
+    real = rows[:n_real]
+    theta[real], lam[real] = np.asarray(w_theta)[:n_real], np.asarray(w_lam)[:n_real]
+    active = np.zeros(B, bool)
+    active[real] = w_active[:n_real]
+    return theta, lam, ~active, stuck
+
+
 def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None,
-          whole_first=False):  # fmt: skip
+          whole_first=False, compact=False, damping=1e-3):  # fmt: skip
     """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn (``method`` "lm" or
     "adam"). A body whose current fit already explains the whole history (the residuals' rms
     within ``EXPLAINED`` times ``noise``, the data's own in the residuals' units) skips to the
@@ -200,6 +273,11 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     the others alone take the growing horizon from their start (``data.take(rows)`` gives
     their data).
 
+    ``damping`` is Levenberg-Marquardt's first, relative to Marquardt's scaling. With
+    ``compact`` (a ``data`` with ``take(rows)``), the bodies still iterating leave the
+    finished ones behind (``_lm_stage``), so that a batch does not pay for its slowest body's
+    iterations at its full size.
+
     The last horizon is the whole history: ``windows[-1]`` its count of samples, which the
     model's ``n_t`` may exceed (samples padded to a bucket, with zero weights)."""
     # on the device once (device_put compiles nothing, where jnp.asarray compiles a program per
@@ -211,18 +289,20 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     converged = np.zeros(B, bool)
     if whole_first and noise is not None and method == "lm" and len(windows) > 1:
         limit = min(max_iterations, WHOLE_FIRST_ITERATIONS)
-        trial, iterations, converged = solve(method, model, theta, scale, data, windows[-1:], limit, 0, 0)
+        trial, iterations, converged = solve(
+            method, model, theta, scale, data, windows[-1:], limit, 0, 0, compact=compact, damping=damping
+        )
         trial, noise = np.array(trial), np.asarray(noise)
         done = converged & explains_history(model, trial, data, noise, n_t)
         if not done.all():
             rows = np.flatnonzero(~done)
             trial[rows], more, converged[rows] = solve(
                 method, model, theta[rows], scale[rows], data.take(rows), windows[:, rows], max_iterations,
-                0, 0, noise[rows],
+                0, 0, noise[rows], compact=compact,
             )  # fmt: skip
             iterations[rows] += more
         return trial, iterations, converged
-    lam = np.full(B, 1e-3, theta.dtype)  # strongly typed, as the other calls of the step
+    lam = np.full(B, damping, theta.dtype)  # strongly typed, as the other calls of the step
     for stage in range(len(windows)):
         last = stage == len(windows) - 1
         if noise is not None and not last:
@@ -237,28 +317,12 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
             iterations += adam_steps
             converged[:] = settled
             continue
-        cost = total_cost(model, theta, data, n_window)
-        lam = np.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
-        active, stuck = np.ones(B, bool), np.zeros(B, bool)
-        normal, mask = _normal_equations(model, theta, data, n_window), _mask(model, n_window)
-        if noise is not None:
-            explained, costs = explained_cost(model, n_window, noise), [np.asarray(cost)]
-        for k in range(max_iterations):
-            theta, lam, cost, done, accept = _lm_step(
-                model, theta, lam, cost, active, scale, data, mask, gain_tolerance, *normal
-            )
-            iterations += active
-            active = active & ~np.asarray(done)
-            if noise is not None:
-                costs = [*costs[-STALL_WINDOW:], np.asarray(cost)]
-                if len(costs) > STALL_WINDOW:
-                    stop = active & stalled(costs, explained, max_iterations - 1 - k)
-                    stuck, active = stuck | stop, active & ~stop
-            if not active.any():
-                break
-            if np.asarray(accept).any():  # after steps all rejected, the Jacobian is the same
-                normal = _normal_equations(model, theta, data, n_window)
-        converged = ~active & ~stuck
+        theta, lam, done_here, stuck = _lm_stage(
+            model, np.asarray(theta), np.asarray(lam), scale, data, n_window, gain_tolerance, max_iterations,
+            None if noise is None else explained_cost(model, n_window, noise), iterations, compact,
+        )  # fmt: skip
+        converged = done_here & ~stuck
+        theta = jax.device_put(theta)  # as the steps' own results: one compiled program per shape
     return np.asarray(theta), iterations, converged
 
 

@@ -30,7 +30,7 @@ elementary operations only, no iteration. Bodies within ``k'^2 < elliptic.M1_MIN
 of the separatrix take the AGM and Carlson's ``RJ`` per time instead (a chunk at a time).
 The attitude is assembled from half-angle cosines and sines, with no inverse trigonometry.
 Derivatives (both modes) take the per-time functions' derivative rule of
-``attjax.exact._exact_forms``, and the per-body integrals' rules of ``elliptic`` (``RF`` and the
+``attjax.analytic._exact_forms``, and the per-body integrals' rules of ``elliptic`` (``RF`` and the
 complete ``Pi(-n | m)``), so no iteration is differentiated; the assembly (omega, the
 quaternion) is differentiated automatically.
 
@@ -343,7 +343,7 @@ def _evaluate_any(body, t):
 
 @_evaluate_any.defjvp
 def _evaluate_any_jvp(primals, tangents):
-    """The per-time forms' tangent from their partial derivatives (``attjax.exact._exact_forms``),
+    """The per-time forms' tangent from their partial derivatives (``attjax.analytic._exact_forms``),
     computed in the same conditional as plain values; the rest by automatic differentiation."""
     (body, t), (body_dot, t_dot) = primals, tangents
     forms, partials = jax.lax.cond(

@@ -1,6 +1,0 @@
-"""The sweep layer: Monte Carlo ensembles with on-the-fly summaries, chunked and resumable.
-
-It imports the solver layer and those below it, never ``attjax.fit`` or ``attjax.io``.
-Its modules are private: the public names are re-exported flat by ``attjax``
-(``attjax.X``), and are imported from there.
-"""
