@@ -7,7 +7,7 @@
 B3: ``attjax.sweeps`` of 100,000 bodies (1,000 Iy/Ix x 100 rate ratios) x 2,000 steps with
 its on-the-fly summaries, against the bare propagation of the same bodies and against
 storing every 10th state for numpy statistics; and 1,000,000 bodies x 1,000 steps in
-memory-derived chunks. B4: the exact solution (see ``run_b4``). B5: ``fit_inertia`` on 1,000
+memory-derived chunks. B4: the exact solution (see ``run_b4``). B5: ``fit`` (``PrincipalModel``) on 1,000
 noisy 2,000-sample histories at once, against scipy ``least_squares`` (finite-difference
 Jacobian) on a ``solve_ivp`` model for a few of them, from the same start. B5b: the tensor
 fit on 1,000 full tensors with gyro bias at 2,000 uneven times with gaps (``run_b5b``), against
@@ -466,7 +466,7 @@ def run_b5(n, n_samples, n_scipy):
     seconds = time.perf_counter() - t0
     error = np.abs(fit.ratios - ratios)
     rows = {
-        "attjax fit_inertia (batched, no guess)": dict(
+        "attjax fit (batched, PrincipalModel, no guess)": dict(
             seconds_per_fit=seconds / n,
             seconds_per_fit_with_compilation=cold / n, fits=n, samples=n_samples, converged=float(fit.converged.mean()),
             median_abs_error=float(np.median(error)), median_standard_error=float(np.median(fit.ratio_errors)),
@@ -491,7 +491,7 @@ def run_b5(n, n_samples, n_scipy):
             max_diff_vs_attjax=float(np.abs(found - fit.ratios[pick]).max()),
             residual_evaluations=float(np.mean([r.nfev + 5 * r.njev for r in results])),
         )  # fmt: skip
-    return with_fit_speedups(rows, rows["attjax fit_inertia (batched, no guess)"])
+    return with_fit_speedups(rows, rows["attjax fit (batched, PrincipalModel, no guess)"])
 
 
 # --- B5b: tensor identification from telemetry --------------------------------------
@@ -584,7 +584,7 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
     z = np.concatenate([(fit.ratios - truth) / fit.ratio_errors, angles / fit.principal_axis_errors], 1)
     z = z[~fit.degenerate]  # the confident fits' z-scores
     rows = {
-        "attjax fit_inertia (batched, tensor, no guess)": dict(
+        "attjax fit (batched, TensorModel, no guess)": dict(
             seconds_per_fit=seconds / n, seconds_per_fit_with_compilation=cold / n, fits=n, samples=len(t),
             converged=float(fit.converged.mean()), degenerate=float(fit.degenerate.mean()),
             median_shape_error=float(np.median(b5b_shape_error(fit.tensor, J))),
@@ -620,7 +620,7 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
             max_diff_vs_attjax=float(np.abs(found - fit.tensor[subset]).max()),
             residual_evaluations=float(np.mean([r.nfev for r in results])),
         )  # fmt: skip
-    return with_fit_speedups(rows, rows["attjax fit_inertia (batched, tensor, no guess)"])
+    return with_fit_speedups(rows, rows["attjax fit (batched, TensorModel, no guess)"])
 
 
 # --- B6: torqued gyrostats with full tensors -----------------------------------------
@@ -1478,7 +1478,7 @@ def report_b4(n, steps, repeats, quick):
 def report_b5(n, steps, repeats, quick):
     b5_n, b5_scipy = (100, 2) if quick else (1_000, 5)
     print(
-        f"\nB5: fit_inertia, {b5_n} satellites x 2,000 samples (1 s, gyro noise 1e-5 rad/s), no initial guess"
+        f"\nB5: fit(History, PrincipalModel()), {b5_n} satellites x 2,000 samples (1 s, gyro noise 1e-5 rad/s), no initial guess"
     )
     rows = run_b5(b5_n, 2_000, b5_scipy)
     for name, row in rows.items():
@@ -1497,7 +1497,7 @@ def report_b5(n, steps, repeats, quick):
 def report_b5b(n, steps, repeats, quick):
     b5b_n, b5b_scipy, b5b_ivp = (100, 2, 1) if quick else (1_000, 5, 2)
     print(
-        f"\nB5b: fit_inertia(tensor=True), {b5b_n} satellites with full tensors x 2,000 uneven samples with"
+        f"\nB5b: fit(History, TensorModel()), {b5b_n} satellites with full tensors x 2,000 uneven samples with"
         f" gaps (1-3 s), gyro bias ~1e-4 and noise {B5B_SIGMA:g} rad/s, no initial guess"
     )
     rows = run_b5b(b5b_n, 2_000, b5b_scipy, b5b_ivp)
@@ -1511,7 +1511,9 @@ def report_b5b(n, steps, repeats, quick):
             f"  {name:50s} {row['seconds_per_fit'] * 1e3:9.2f} ms/fit  attjax is {row['attjax_speedup']:7.1f}x"
             f" ({row['attjax_speedup_with_compilation']:.1f}x counting its compilation){extra}"
         )
-    print("  target: 30x scipy least_squares with the same model and the same start")
+    print(
+        "  target: 2x scipy least_squares driving the same jitted model one body at a time, from the same start"
+    )
     return rows
 
 

@@ -1,6 +1,7 @@
 """The fits' batched Levenberg-Marquardt (attjax.identification._least_squares)."""
 
 import dataclasses
+import typing
 
 import jax.numpy as jnp
 import numpy as np
@@ -107,3 +108,45 @@ def test_a_model_is_compiled_into_its_residuals_and_normal_equations_and_the_ste
     assert np.subtract(after, before).tolist() == [1, 1, 0, 0, 0]
     for a, b in zip(first, second, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+class Valleys(typing.NamedTuple):
+    """Rosenbrock's data per body, ``take``-able: the bodies of a compacted batch take theirs."""
+
+    a: np.ndarray
+    c: np.ndarray
+
+    def take(self, rows):
+        return Valleys(self.a[rows], self.c[rows])
+
+
+def test_bodies_still_iterating_leave_the_finished_ones_behind(monkeypatch):
+    """40 Rosenbrock valleys, a few narrow ones (c = 100: hundreds of steps) among quick ones
+    (c = 1): with ``compact`` the late iterations run on 8 bodies, not 40, and every body ends
+    where it ends alone in the whole batch, to rounding, in as many iterations."""
+    rng = np.random.default_rng(4)
+    B = 40
+    narrow = np.zeros(B, bool)
+    narrow[[3, 17, 30]] = True
+    data = Valleys(rng.uniform(0.5, 1.5, B), np.where(narrow, 100.0, 1.0))
+    theta = np.stack([rng.uniform(-2, -1, B), rng.uniform(1, 3, B)], 1)
+    model, scale, windows = Rosenbrock(), np.ones((B, 2)), [np.ones(B, int)]
+    sizes = []
+    normal_equations = least_squares._normal_equations
+
+    def sized(model, theta, data, n_window):
+        sizes.append(len(theta))
+        return normal_equations(model, theta, data, n_window)
+
+    monkeypatch.setattr(least_squares, "_normal_equations", sized)
+    whole = least_squares.solve("lm", model, theta, scale, data, windows, 500, 0, 0)
+    assert set(sizes) == {B}
+    sizes.clear()
+    compacted = least_squares.solve("lm", model, theta, scale, data, windows, 500, 0, 0, compact=True)
+    assert sizes[0] == B and sizes[-1] == least_squares.MIN_COMPACT and sorted(set(sizes)) == [8, B]
+    assert whole[2].all() and compacted[2].all()
+    np.testing.assert_array_equal(compacted[1], whole[1])  # the iterations, body by body
+    assert whole[1][narrow].min() > 2 * whole[1][~narrow].max()  # 76-157 iterations against 22-31
+    np.testing.assert_allclose(compacted[0], whole[0], rtol=1e-14, atol=0)
+    minimum = np.stack([data.a, data.a**2], 1)
+    np.testing.assert_allclose(whole[0][~narrow], minimum[~narrow], rtol=1e-9)
