@@ -88,7 +88,7 @@ def run_attjax(Iy, y0, steps, save_every, repeats):
         )
 
     t0 = time.perf_counter()
-    _, traj = call()
+    traj = call().ys
     first = time.perf_counter() - t0
     seconds = best_time(call, repeats)
     final = np.concatenate([traj.omega[:, -1], traj.q[:, -1]], axis=-1)
@@ -345,7 +345,7 @@ def run_b4(n, n_times, repeats):
         )
 
     seconds = best_time(rk4, repeats)
-    _, traj = rk4()
+    traj = rk4().ys
     diff = float(jnp.abs(aj.attitude_matrix(traj) - aj.attitude_matrix(exact)).max())
     rows["attjax RK4 (dt = 1 s)"] = dict(
         rate=n * n_times / seconds, seconds=seconds, max_attitude_diff_vs_exact=diff
@@ -712,7 +712,7 @@ def run_b6(n, steps, repeats, subsets):
         return jax.block_until_ready(out)
 
     t0 = time.perf_counter()
-    _, traj = call()
+    traj = call().ys
     first = time.perf_counter() - t0
     seconds = best_time(call, repeats)
     reference = np.concatenate([traj.omega[:, -1], traj.q[:, -1]], -1)
@@ -1191,12 +1191,12 @@ def wp_timed(state, inertia, dt, n_steps, torque, solver):
     body (a run of two saved samples: its first call less its second) subtracted."""
     every = max(1, n_steps // 100)
     run = functools.partial(
-        aj.propagate, state, inertia, dt=dt, torque=torque, solver=solver, save_every=every
+        aj.propagate, state, inertia, dt=dt, torque=torque, solver=solver, saveat=aj.SaveAt(every=every)
     )
 
     def timed(n):
         t0 = time.perf_counter()
-        _, traj = jax.block_until_ready(run(n_steps=n))
+        traj = jax.block_until_ready(run(n_steps=n)).ys
         return traj, time.perf_counter() - t0
 
     traj, first = timed(n_steps)
