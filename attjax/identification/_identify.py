@@ -51,6 +51,7 @@ from ._least_squares import (
 from ._models import Adam
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial, padded_samples
+from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
 
 MIN_SAMPLES = 3
 # the tensor fit's start differentiates each sample's local cubic, a least-squares fit through
@@ -316,8 +317,8 @@ def fit_principal(history, model, solver, max_relative_error):
     # Perhaps a local minimum: residuals significantly above the noise the data show by
     # themselves (4 standard deviations of a rms over 3 n_t residuals). Multiple shooting
     # (Levenberg-Marquardt's) tries again, and the better fit is kept.
-    significant = 4 / np.sqrt(3 * n_t)
-    suspect = (rms[0] > (1 + significant) * np.maximum(noise, 1e-9 * data_rms)) & (method == "lm")
+    significant = local_minimum_margin(n_t)
+    suspect = (rms[0] > (1 + significant) * np.maximum(noise, rate_floor(data_rms))) & (method == "lm")
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
         at = np.flatnonzero(suspect)
@@ -390,7 +391,7 @@ def _noise(model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_
     rms_rates, *rms_attitude = np.sqrt(np.mean(np.asarray(r).reshape(B, -1, n_t * 3) ** 2, axis=2)).T
     m = n_t * (6 if model.attitude else 3)
     dof = max(m - P, 1) / m
-    floor = 1e-9 * data_rms
+    floor = rate_floor(data_rms)
     s_rate = (
         np.broadcast_to(np.asarray(sigma, float), (B,))
         if sigma is not None
@@ -402,7 +403,7 @@ def _noise(model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_
     s_att = (
         np.broadcast_to(np.asarray(sigma_attitude, float), (B,))
         if sigma_attitude is not None
-        else np.maximum(att_rms / np.sqrt(dof), 1e-9)
+        else np.maximum(att_rms / np.sqrt(dof), MODEL_FLOOR)
     )
     return (s_rate, s_att), (rms_rates, att_rms)
 
@@ -462,8 +463,9 @@ def _result(
     rate_rms, attitude_rms = rms
     # The optimiser may stop in a wrong minimum: the fit must also explain the data, to
     # within twice the noise the data show by themselves (plus the model's floor).
-    floor = 1e-9 * data_rms
-    explains = rate_rms <= 2 * np.maximum(noise, floor)
+    floor = rate_floor(data_rms)
+    explained = explains(rate_rms, np.maximum(noise, floor))
+    tried = f"a local minimum, also after multiple shooting over {n_segments} segments; try ratios_guess"
     messages = tuple(
         explain_degeneracy(
             omega[b],
@@ -475,15 +477,11 @@ def _result(
         )
         if degenerate[b]
         else ""
-        if explains[b]
-        else (
-            f"the fit does not explain the data: residual rms {rate_rms[b]:.3g} rad/s against a noise of "
-            f"{noise[b]:.3g} rad/s (a local minimum, also after multiple shooting over {n_segments} "
-            "segments; try ratios_guess)"
-        )
+        if explained[b]
+        else unexplained_message(rate_rms[b], noise[b], "rad/s", after=tried)
         for b in range(B)
     )
-    converged = converged & (explains | degenerate)
+    converged = converged & (explained | degenerate)
     names = ("Iy/Ix", "Iz/Ix") + RATE_NAMES + (("delta_x", "delta_y", "delta_z") if model.attitude else ())
     pick = (lambda x: None if x is None else x[0]) if single else (lambda x: x)
     return InertiaFit(

@@ -59,6 +59,7 @@ from ._least_squares import (
 )
 from ._models import HUBER
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
+from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
 
 TENSOR_NAMES = ("xx", "yy", "zz", "xy", "xz", "yz")
 _TRIANGLE = ((0, 0), (1, 1), (2, 2), (1, 0), (2, 0), (2, 1))  # L's entries, in theta's order
@@ -803,7 +804,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         return (x / per_span).min(axis=0)
 
     given = [sigma if g == "rates" else sigma_attitude for g in groups]
-    floor = np.stack([1e-9 * data_rms if g == "rates" else np.full(B, 1e-9) for g in groups])
+    floor = np.stack([rate_floor(data_rms) if g == "rates" else np.full(B, MODEL_FLOOR) for g in groups])
     sigmas = np.stack([noise[k] if s is None else np.broadcast_to(np.asarray(s, float), (B,))
                        for k, s in enumerate(given)])  # fmt: skip
     accuracy = rate_equivalent(sigmas)
@@ -867,7 +868,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     # Perhaps a local minimum: residuals significantly above the noise the data show by
     # themselves (4 standard deviations of a rms over 3 n_t residuals). Multiple shooting tries
     # again, weighted as the first fits, and the better fit is kept.
-    significant = 4 / np.sqrt(3 * n_t)
+    significant = local_minimum_margin(n_t)
     suspect = (rms > (1 + significant) * np.maximum(noise, floor)).any(axis=0)
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
@@ -908,15 +909,16 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     noise = np.maximum(noise, floor)
     units = {"rates": "rad/s", "attitude": "rad"}
     tried = f"also after multiple shooting over {n_segments} segments, " if n_segments else ""
+    after = f"a local minimum, {tried}or a torque or an input that the model lacks"
     unexplained = [
-        next((f"the fit does not explain the data: {'' if g == 'rates' else 'attitude '}residual rms "
-              f"{rms[k, b]:.3g} {units[g]} against a noise of {noise[k, b]:.3g} {units[g]} (a local minimum, "
-              f"{tried}or a torque or an input that the model lacks)"
-              for k, g in enumerate(groups) if rms[k, b] > 2 * noise[k, b]), "")
+        next((unexplained_message(rms[k, b], noise[k, b], units[g], group="" if g == "rates" else "attitude ",
+                                  after=after)
+              for k, g in enumerate(groups) if not explains(rms[k, b], noise[k, b])), "")
         for b in range(B)
     ]  # fmt: skip
-    verdict = dict(seen=seen, rate_noise=np.maximum(rate_noise, 1e-9 * data_rms), unexplained=unexplained,
-                   period=period, t=t, max_relative_error=max_relative_error)  # fmt: skip
+    rate_noise = np.maximum(rate_noise, rate_floor(data_rms))
+    verdict = dict(seen=seen, rate_noise=rate_noise, unexplained=unexplained, period=period, t=t,
+                   max_relative_error=max_relative_error)  # fmt: skip
     fit |= _uncertainty(model, theta, scale, data, converged, **verdict)
     if attitude:
         fit["q0"] = np.asarray(quaternion_multiply(small_rotation(jnp.asarray(fit.pop("delta"))), data.q_ref))
