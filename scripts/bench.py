@@ -1451,7 +1451,7 @@ def report_b3(n, steps, repeats, quick):
         )
         print(f"  {name:36s} {row['rate']:11.3e} body-steps/s  sweep is {row['sweep_speedup']:5.2f}x{extra}")
     print(
-        f"  summaries cost {rows['attjax sweep (summaries)']['cost_vs_bare']:.2f}x the bare propagation (target <= 1.5x)"
+        f"  summaries cost {rows['attjax sweep (summaries)']['cost_vs_bare']:.2f}x the bare propagation (target <= 1.3x)"
     )
     return rows
 
