@@ -70,8 +70,9 @@ assert fit.converged, fit.message
     "attjax fit DATA.csv --tensor (whole command)": dict(
         command=True,
         call="""
-from attjax.cli import main
-main(["fit", sys.argv[1], "--tensor", "--plot", sys.argv[2]])
+import importlib.util
+command = "attjax.cli" if importlib.util.find_spec("attjax.cli") else "attjax._cli"  # a baseline's
+importlib.import_module(command).main(["fit", sys.argv[1], "--tensor", "--plot", sys.argv[2]])
 """,
     ),
     "first exact (1 body, 100 times)": dict(
