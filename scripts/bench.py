@@ -55,7 +55,6 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import attjax as aj  # noqa: E402
-from attjax.base._pytree import unchecked  # noqa: E402  (solvers' states, |q| != 1 included)
 
 IX, IZ = 0.39499, 0.10307
 OMEGA0 = (0.0246, 0.01, 0.0)
@@ -1181,7 +1180,7 @@ def wp_diffrax(state, inertia, torque, horizon, name, rtol, bodies):
     jax.block_until_ready(solve(*args, jnp.asarray(horizon / 1000)))
     t0 = time.perf_counter()
     omega, q, steps = jax.block_until_ready(solve(*args, jnp.asarray(horizon)))
-    return unchecked(aj.QuaternionState, omega=omega, q=q), time.perf_counter() - t0, int(np.max(steps))
+    return state.replace(omega=omega, q=q), time.perf_counter() - t0, int(np.max(steps))  # |q| != 1 kept
 
 
 def wp_timed(state, inertia, dt, n_steps, torque, solver):
@@ -1206,7 +1205,7 @@ def wp_timed(state, inertia, dt, n_steps, torque, solver):
         compile_and_run, run_only = timed(2 * every)[1], timed(2 * every)[1]
         seconds = first - (compile_and_run - run_only)
     ends = slice(None, None, traj.q.shape[1] - 1)
-    return unchecked(aj.QuaternionState, omega=traj.omega[:, ends], q=traj.q[:, ends]), seconds
+    return traj.replace(omega=traj.omega[:, ends], q=traj.q[:, ends]), seconds
 
 
 def wp_row(traj, seconds, bodies, inertia, orbit, horizon, A_ref, steps):
