@@ -82,9 +82,7 @@ class History:
                 raise ValueError(f"q must have shape {shape}, like omega's, got {q.shape}")
             check_finite("q", q)
             check_unit_quaternions("q", q)
-        n_bodies = (
-            1 if (omega if omega is not None else q).ndim == 2 else len(omega if omega is not None else q)
-        )
+        n_bodies = _n_bodies(omega if omega is not None else q)
         noises = {}
         for name in ("sigma", "sigma_attitude"):
             value = getattr(self, name)
@@ -117,7 +115,7 @@ class History:
     @property
     def n_bodies(self):
         """The number of spacecraft."""
-        return 1 if self.single else len(self.omega if self.omega is not None else self.q)
+        return _n_bodies(self.omega if self.omega is not None else self.q)
 
     @property
     def n_samples(self):
@@ -131,6 +129,11 @@ class History:
     @property
     def has_attitudes(self):
         return self.q is not None
+
+
+def _n_bodies(samples):
+    """The spacecraft of samples ``(n_t, k)`` (one) or ``(n, n_t, k)``."""
+    return 1 if samples.ndim == 2 else len(samples)
 
 
 def _input_samples(name, samples, n_bodies):

@@ -257,18 +257,16 @@ def fit_principal(history, model, solver, max_relative_error):
     are approached from a basin that contains the answer. A fit that stops in a local minimum is
     refitted by multiple shooting. With attitudes, the rates are fitted first, then both groups,
     each weighted by its noise."""
-    t, omega_obs, q_obs = history.t, history.omega, history.q
-    sigma, sigma_attitude = history.sigma, history.sigma_attitude
+    t, sigma, sigma_attitude, single = history.t, history.sigma, history.sigma_attitude, history.single
     method = "adam" if isinstance(solver, Adam) else "lm"
-    max_iterations = getattr(solver, "max_iterations", 100)
+    # Adam counts its steps, and Levenberg-Marquardt its iterations (multiple shooting is LM's only)
+    max_iterations = 0 if method == "adam" else solver.max_iterations
     adam_steps, learning_rate = (solver.steps, solver.learning_rate) if method == "adam" else (0, 0)
     ratios_guess, substeps, kind = model.ratios_guess, model.substeps, model.propagator
-    omega = np.asarray(omega_obs, float)
-    single = omega.ndim == 2
-    omega = omega[None] if single else omega
+    omega = history.omega[None] if single else history.omega
     B, n_t = omega.shape[:2]
-    attitude = q_obs is not None
-    q = np.asarray(q_obs, float).reshape(B, n_t, 4) if attitude else np.zeros((B, n_t, 4))
+    attitude = history.has_attitudes
+    q = history.q.reshape(B, n_t, 4) if attitude else np.zeros((B, n_t, 4))
 
     guesses = [initial_guess(t, w) for w in omega]
     ratios0 = np.array([g[0] for g in guesses])
@@ -507,7 +505,7 @@ def _result(
 def fit_tensor_model(history, model, solver, max_relative_error):
     """The tensor model's fit (``fit`` with a ``TensorModel``) of a ``History``: an ``InertiaFit``
     (see ``_telemetry.fit_tensor``)."""
-    t, omega_obs, q_obs = history.t, history.omega, history.q
+    t, omega, q = history.t, history.omega, history.q
     sigma, sigma_attitude = history.sigma, history.sigma_attitude
     if len(t) < TENSOR_MIN_SAMPLES:
         raise ValueError(
@@ -517,7 +515,7 @@ def fit_tensor_model(history, model, solver, max_relative_error):
     if isinstance(solver, Adam):
         raise ValueError("the tensor model is fitted by LevenbergMarquardt(), not Adam")
     max_iterations, gyro_bias = solver.max_iterations, model.gyro_bias
-    rates = omega_obs is not None
+    rates = history.has_rates
     if not rates:
         asked = {"gyro_bias": gyro_bias or None, "scale_factors": model.scale_factors or None}
         for name, value in asked.items():
@@ -526,15 +524,13 @@ def fit_tensor_model(history, model, solver, max_relative_error):
                     f"TensorModel's {name} needs measured rates (omega); this history has attitudes only"
                 )
     torque_model = model.torque_model
-    if torque_model is not None and q_obs is None:
+    if torque_model is not None and q is None:
         raise ValueError(
             "the torque_model needs the attitude: give the History's q (star-tracker quaternions), whose "
             "local fits start the fit and whose first sample starts its attitude"
         )
-    omega, q = (None if x is None else np.asarray(x, float) for x in (omega_obs, q_obs))
-    single = (omega if rates else q).ndim == 2
+    single, n_bodies = history.single, history.n_bodies
     omega, q = (x[None] if single and x is not None else x for x in (omega, q))
-    n_bodies = (omega if rates else q).shape[0]
     rotor, torque = history.rotor_momentum, history.torque
     # the bodies padded to a bucket (each fit is its body's own), so that other counts in the
     # bucket share the compiled programs; the padding bodies are the last one again, cut below

@@ -202,16 +202,21 @@ def _lm_stage(model, theta, lam, scale, data, n_window, gain_tolerance, max_iter
     ``max_iterations``: ``(theta, lam, finished, stuck)``, ``iterations`` counted in place.
 
     With ``compact``, the iterations run on a working batch (``rows`` of the whole, padded to
-    ``compact_size`` with its last row, whose copies never move): when at most a quarter of it
-    still iterates, those bodies move to a batch of their own size, with their data
+    ``compact_size`` with its last row, whose copies never move): when at most half of it
+    still iterates (``COMPACT_BELOW``), those bodies move to a batch of their own size, with their data
     (``data.take``), and the others keep their results."""
     B = len(theta)
-    theta, lam, host_scale = theta.copy(), lam.copy(), np.asarray(scale)
+    theta, host_scale = theta.copy(), np.asarray(scale)
     cost = np.array(total_cost(model, jax.device_put(theta), data, n_window))
     stuck = np.zeros(B, bool)
     lam = np.maximum(lam, 1e-6)  # the damping carries over from the previous horizon
     costs = [cost.copy()]
     rows, n_real = np.arange(B), B
+
+    def keep():
+        """The working batch's parameters and damping back into the whole batch's rows."""
+        real = rows[:n_real]
+        theta[real], lam[real] = np.asarray(w_theta)[:n_real], np.asarray(w_lam)[:n_real]
 
     def working(rows):
         taken = (theta[rows], lam[rows], cost[rows], host_scale[rows], n_window[rows])
@@ -241,7 +246,7 @@ def _lm_stage(model, theta, lam, scale, data, n_window, gain_tolerance, max_iter
             break
         n_left = int(w_active[:n_real].sum())
         if compact and n_left * COMPACT_BELOW <= len(rows) and compact_size(n_left) < len(rows):
-            theta[real], lam[real] = np.asarray(w_theta)[:n_real], np.asarray(w_lam)[:n_real]
+            keep()
             left = real[w_active[:n_real]]
             rows = np.concatenate([left, np.full(compact_size(n_left) - n_left, left[-1])])
             n_real = n_left
@@ -250,10 +255,9 @@ def _lm_stage(model, theta, lam, scale, data, n_window, gain_tolerance, max_iter
             normal, mask = _normal_equations(model, w_theta, w_data, w_window), _mask(model, w_window)
         elif np.asarray(accept).any():  # after steps all rejected, the Jacobian is the same
             normal = _normal_equations(model, w_theta, w_data, w_window)
-    real = rows[:n_real]
-    theta[real], lam[real] = np.asarray(w_theta)[:n_real], np.asarray(w_lam)[:n_real]
+    keep()
     active = np.zeros(B, bool)
-    active[real] = w_active[:n_real]
+    active[rows[:n_real]] = w_active[:n_real]
     return theta, lam, ~active, stuck
 
 

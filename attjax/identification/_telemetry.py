@@ -100,10 +100,10 @@ def local_polynomial(t, y, window, order=3):
     return value, slope, leverage
 
 
-def _local_fits(t, y, first, rows, window, order):
-    """``local_polynomial``'s fits at the samples ``rows``, each through the ``window`` samples
-    from ``first[row]``, by their normal equations (well conditioned on offsets scaled to [-1, 1])."""
-    rows = np.asarray(rows)
+def _local_design(t, first, rows, window, order):
+    """``(near, V, normal, width)`` of the local fits at the samples ``rows``, each through the
+    ``window`` samples ``near`` it from ``first[row]``: the powers ``V`` ``(rows, order + 1,
+    window)`` of the offsets scaled to [-1, 1] by ``width`` (well conditioned), and ``V V^T``."""
     near = first[rows, None] + np.arange(window)
     offset = t[near] - t[rows, None]
     width = np.abs(offset).max(axis=1)
@@ -112,11 +112,23 @@ def _local_fits(t, y, first, rows, window, order):
         powers.append(powers[-1] * offset / width[:, None])
     k = np.arange(order + 1)
     normal = np.stack([x.sum(axis=1) for x in powers], -1)[:, k[:, None] + k]  # V^T V
-    first_unit = np.broadcast_to(np.eye(order + 1)[:, :1], (len(rows), order + 1, 1))
-    c = np.linalg.solve(normal, np.concatenate([np.stack(powers[: order + 1], 1) @ y[near], first_unit], -1))
-    # the sample itself sits at offset 0, where V's row is (1, 0, ...): its leverage is the
-    # first entry of (V^T V)^-1
+    return near, np.stack(powers[: order + 1], 1), normal, width
+
+
+def _solve_local(normal, rhs, width):
+    """``(value, slope, leverage)`` from the normal equations of the local fits and their
+    right-hand sides ``rhs`` ``(rows, order + 1, m)``. The sample itself sits at offset 0, where
+    V's row is (1, 0, ...): its leverage is the first entry of (V^T V)^-1."""
+    first_unit = np.broadcast_to(np.eye(normal.shape[-1])[:, :1], (*normal.shape[:2], 1))
+    c = np.linalg.solve(normal, np.concatenate([rhs, first_unit], -1))
     return c[:, 0, :-1], c[:, 1, :-1] / width[:, None], c[:, 0, -1]
+
+
+def _local_fits(t, y, first, rows, window, order):
+    """``local_polynomial``'s fits at the samples ``rows``, each through the ``window`` samples
+    from ``first[row]``, by their normal equations."""
+    near, V, normal, width = _local_design(t, first, np.asarray(rows), window, order)
+    return _solve_local(normal, V @ y[near], width)
 
 
 @functools.lru_cache(maxsize=16)
@@ -128,17 +140,9 @@ def _local_weights(t_bytes, window, order):
     batch) shares them."""
     t = np.frombuffer(t_bytes)
     n = len(t)
-    near = np.clip(np.arange(n) - window // 2, 0, n - window)[:, None] + np.arange(window)
-    offset = t[near] - t[:, None]
-    width = np.abs(offset).max(axis=1)
-    powers = [np.ones_like(offset)]
-    for _ in range(2 * order):
-        powers.append(powers[-1] * offset / width[:, None])
-    k = np.arange(order + 1)
-    normal = np.stack([x.sum(axis=1) for x in powers], -1)[:, k[:, None] + k]  # V^T V
-    first_unit = np.broadcast_to(np.eye(order + 1)[:, :1], (n, order + 1, 1))
-    c = np.linalg.solve(normal, np.concatenate([np.stack(powers[: order + 1], 1), first_unit], -1))
-    return near, c[:, 0, :-1], c[:, 1, :-1] / width[:, None], c[:, 0, -1]
+    first = np.clip(np.arange(n) - window // 2, 0, n - window)
+    near, V, normal, width = _local_design(t, first, np.arange(n), window, order)
+    return near, *_solve_local(normal, V, width)
 
 
 def fastest_period(t, omega):
