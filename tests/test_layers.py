@@ -31,7 +31,11 @@ EVERYWHERE = {"typing", "_version"}
 TOP = {"__init__", "__main__", "_version", "cli"}
 # Outside files that still read private names, until the fit's objects are public (issue 37);
 # strict: the test fails as soon as one of them no longer does, so that it leaves this list.
-PENDING = {"scripts/bench.py", "scripts/first_call.py"}
+PENDING = {
+    "scripts/benchmarks/b05_principal_fit.py",
+    "scripts/benchmarks/b05b_tensor_fit.py",
+    "scripts/benchmarks/b12_first_call.py",
+}
 
 
 def layer_of(path):
