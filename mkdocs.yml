@@ -6,6 +6,7 @@ strict: true
 exclude_docs: |
   hooks.py
   doctest_blocks.py
+  benchmark_tables.py
 validation:
   omitted_files: warn
   absolute_links: warn
@@ -60,6 +61,7 @@ nav:
       - Identification: identification.md
       - Sweeps: sweeps.md
   - Extending attjax: extending.md
+  - Design notes: design.md
   - First call and compile time: first_call.md
   - Benchmarks: benchmarks.md
   - Notebooks:

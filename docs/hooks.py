@@ -2,8 +2,8 @@
 
 - ``figures/frames.svg``: the inertial, body and orbit frames, drawn by attjax itself
   (``attitude_matrix``, ``CircularOrbit.frame``), so the figure follows the conventions it shows.
-- ``figures/benchmarks.svg``: the README's B1/B2 table as a chart, parsed from the table itself,
-  so figure and table cannot disagree.
+- ``figures/benchmarks.svg`` and the benchmark page's tables: drawn from ``docs/bench.json``
+  (``benchmark_tables.py``), so that no figure of a run is copied by hand.
 - ``notebooks/*.ipynb``: the executed copies the test suite writes (``build/notebooks``); a
   notebook with no copy newer than its source is executed here, once.
 """
@@ -11,9 +11,13 @@
 import io
 import pathlib
 import re
+import sys
 
 import mkdocs.plugins
 from mkdocs.structure.files import File
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import benchmark_tables  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 EXECUTED = ROOT / "build" / "notebooks"
@@ -87,52 +91,40 @@ def frames_figure():
     return svg
 
 
-def _rates(cell):
-    """'7.3e7-7.7e7' or '**1.2e6**' -> (low, high); None for cells without a rate."""
-    numbers = [float(x) for x in re.findall(r"\d+(?:\.\d+)?e\d+", cell)]
-    return (min(numbers), max(numbers)) if numbers else None
+def benchmark_markdown(markdown, bench):
+    """The benchmark page with its placeholders filled from ``bench`` (``docs/bench.json``):
+    ``{{ table:CASE }}``, ``{{ machine }}`` and the few figures its prose quotes."""
+    cases = bench["cases"]
+    b4, b6 = cases["B4"]["attjax exact"], cases["B6"]
+    astrojax = next(v for k, v in b6.items() if k.startswith("astrojax"))
+    b9 = cases["B9"]
+    values = {
+        "machine": benchmark_tables.machine(bench),
+        "b4_derivatives": (
+            f"A gradient over all rates costs {b4['gradient_cost_vs_forward']:.2g} forward evaluations,"
+            f" over the whole state {b4['state_gradient_cost_vs_forward']:.2g},"
+            f" a `jvp` {b4['jvp_cost_vs_forward']:.2g}."
+        ),
+        "b6_fraction_of_b1": benchmark_tables.percent(b6["attjax"]["fraction_of_b1"]),
+        "astrojax_wrong": f"{astrojax['torque_diff_as_documented']:.2g}",
+        "astrojax_right": f"{astrojax['torque_diff_conjugate']:.1e}",
+        "b9_table": "\n".join(
+            ["| B9 | seconds | x forward | memory (XLA buffers) |", "|---|---|---|---|"]
+            + [
+                f"| {name} | {row['seconds']:.3g} | {row['cost_vs_forward']:.3g}x |"
+                f" {row['memory_bytes'] / 2**20:.3g} MiB |"
+                for name, row in b9.items()
+            ]
+        ),  # fmt: skip
+    }
 
+    def fill(match):
+        key = match.group(1)
+        if key.startswith("table:"):
+            return benchmark_tables.case_table(bench, key.split(":", 1)[1])
+        return values[key]
 
-def benchmark_rows(readme):
-    """The rows of the README's B1/B2 table: (implementation, B1 range, B2 range)."""
-    lines = readme.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith("| implementation | B1"))
-    rows = []
-    for line in lines[start + 2 :]:
-        if not line.startswith("|"):
-            break
-        cells = [c.strip() for c in line.strip("|").split("|")]
-        name = re.sub(r"[*`]", "", cells[0]).split(",")[0].split("(")[0].strip()
-        rows.append((name, _rates(cells[1]), _rates(cells[3])))
-    if not rows:
-        raise ValueError("README: the B1/B2 table has no rows")
-    return rows
-
-
-def benchmarks_figure():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    rows = benchmark_rows((ROOT / "README.md").read_text())
-    fig, ax = plt.subplots(figsize=(8, 3.6))
-    y = np.arange(len(rows))
-    for k, (case, offset, color) in enumerate((("B1", -0.18, "tab:blue"), ("B2", 0.18, "tab:orange"))):
-        low = np.array([r[1 + k][0] for r in rows])
-        high = np.array([r[1 + k][1] for r in rows])
-        ax.barh(y + offset, high, height=0.34, color=color, alpha=0.35)
-        ax.barh(y + offset, low, height=0.34, color=color, label=f"{case} (bar: the range measured)")
-    ax.set_xscale("log")
-    ax.set_yticks(y, [r[0] for r in rows])
-    ax.invert_yaxis()
-    ax.set_xlabel("body-steps per second (float64, 2 cores)")
-    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=8, frameon=False)
-    ax.grid(axis="x", which="both", alpha=0.3)
-    svg = _svg(fig)
-    plt.close(fig)
-    return svg
+    return re.sub(r"\{\{ ([\w:]+) \}\}", fill, markdown)
 
 
 def execute_notebook(source):
@@ -165,7 +157,9 @@ def executed_notebook(source):
 @mkdocs.plugins.event_priority(100)  # before mkdocs-jupyter turns .ipynb files into pages
 def on_files(files, config):
     files.append(File.generated(config, "figures/frames.svg", content=frames_figure()))
-    files.append(File.generated(config, "figures/benchmarks.svg", content=benchmarks_figure()))
+    bench = benchmark_tables.load()
+    figure = benchmark_tables.rates_figure(bench)
+    files.append(File.generated(config, "figures/benchmarks.svg", content=figure))
     for source in sorted((ROOT / "notebooks").glob("*.ipynb")):
         copy = executed_notebook(source)  # a real file (mkdocs-jupyter reads src_dir), in build/
         files.append(
@@ -174,3 +168,9 @@ def on_files(files, config):
             )
         )
     return files
+
+
+def on_page_markdown(markdown, page, config, files):
+    if page.file.src_uri == "benchmarks.md":
+        return benchmark_markdown(markdown, benchmark_tables.load())
+    return markdown

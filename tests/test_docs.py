@@ -1,5 +1,5 @@
-"""The docs site's sources: every page's README section exists, the benchmark figure reads the
-README's table, and the API reference shows each doctest as code. ``make docs`` builds the site
+"""The docs site's sources: every page's README section exists, the benchmark tables and figure
+come from ``docs/bench.json``, and the API reference shows each doctest as code. ``make docs`` builds the site
 itself, in strict mode."""
 
 import pathlib
@@ -43,12 +43,25 @@ def test_every_page_and_notebook_is_in_the_navigation():
     assert nav == pages | notebooks
 
 
-def test_the_benchmark_figure_reads_the_readme_table(docs_module):
-    rows = docs_module("hooks").benchmark_rows(README)
-    names = [name for name, _, _ in rows]
-    assert names[0] == "attjax" and len(rows) >= 4
-    for name, b1, b2 in rows:
-        assert b1 is not None and b2 is not None and 0 < b1[0] <= b1[1] and 0 < b2[0] <= b2[1], name
+def test_the_readme_benchmark_table_is_the_one_drawn_from_bench_json(docs_module):
+    tables = docs_module("benchmark_tables")
+    bench = tables.load()
+    assert tables.readme_with_headline(README, bench) == README, (
+        "README's benchmark table differs from docs/bench.json: python docs/benchmark_tables.py --readme"
+    )
+    table = README.split(tables.START)[1].split(tables.END)[0]
+    assert table.count("\n| B") == 5 and "nan" not in table
+
+
+def test_the_benchmark_page_fills_every_placeholder_from_bench_json(docs_module):
+    tables = docs_module("benchmark_tables")
+    bench = tables.load()
+    page = docs_module("hooks").benchmark_markdown((ROOT / "docs" / "benchmarks.md").read_text(), bench)
+    assert "{{" not in page and "nan" not in page
+    for case in ("B1", "B2", "B3", "B4", "B5", "B5b", "B6", "B7", "B9"):
+        assert f"| {case} |" in page, case
+    svg = tables.rates_figure(bench)
+    assert svg.startswith("<?xml") and "<svg" in svg
 
 
 def test_doctests_are_fenced_and_prose_is_left_alone(docs_module):

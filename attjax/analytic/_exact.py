@@ -151,7 +151,7 @@ MIN_STATES = 4096  # an eager evaluation is padded to at least this many states 
 # times padded to 10,240 x 1,024 ran at 0.65x the unpadded rate, measured), and a larger
 # evaluation does work enough (over 5 ms) that its own compilation is less out of proportion.
 # A larger one is compiled with XLA's default (fusion) emitters: at 10,000 x 1,000 the
-# elemental ones ran at 0.93x their rate (1.13-1.17e7 against 1.19-1.28e7 states/s, measured)
+# elemental ones ran a few per cent slower there
 MAX_PADDED_STATES = 65_536
 
 
@@ -167,7 +167,7 @@ def _padded(bodies, t):
         return tuple(np.zeros((n_bodies, n_times, size), t.dtype) for size in (3, 4))
     if not at_top_level((bodies, t)):
         return _exact(*bodies, t)
-    if n_bodies * n_times > MAX_PADDED_STATES:  # XLA's default emitters: 7% faster at B4's size
+    if n_bodies * n_times > MAX_PADDED_STATES:  # XLA's default emitters: faster for large evaluations
         return _exact_at_top_level(*bodies, t, default_options=True)
     padded_bodies = bucket(n_bodies)
     padded_times = bucket(max(n_times, -(-MIN_STATES // padded_bodies)))
@@ -182,16 +182,15 @@ def _padded(bodies, t):
 def _exact_at_top_level(omega0, q0, moments, t, default_options=False):
     """``_exact`` as two programs: the per-body constants, then the states at ``t`` from them by
     the elementary forms alone where every body allows them (the usual case), else with both
-    forms under ``lax.cond``. Measured: the first call of one body at 100 times takes 1.7 s
-    instead of 2.9 s, as the Carlson forms are not compiled, and 500 bodies x 100 times run at
-    1.1-1.4x the rate. With ``default_options`` (XLA's fusion emitters, for large evaluations) the
-    conditional is kept: those emitters ran the elementary forms alone at 0.53x its rate
-    (10,000 bodies x 1,000 times: 6.4e6 against 1.2e7 states/s)."""
+    forms under ``lax.cond``: the Carlson forms are then not compiled, which shortens a first
+    call, and the elementary forms alone run faster. With ``default_options`` (XLA's fusion
+    emitters, for large evaluations) the conditional is kept: those emitters run the
+    elementary forms alone at about half its rate."""
     constants, evaluate = _constants, _evaluate_times
     if default_options:
         constants, evaluate = _constants.plain, _evaluate_times.plain
     body = constants(omega0, q0, moments)
-    # XLA's default emitters fuse the elementary forms alone badly: 0.53x the rate at B4's size
+    # XLA's default emitters fuse the elementary forms alone badly: half the rate of the conditional
     elementary = not default_options and np.all(np.asarray(body["fast"]))
     return evaluate(body, t, forms="theta" if elementary else "any")
 

@@ -4,17 +4,13 @@ the loop carries the state (``carry_layout``).
 
 Every program but the loop is compiled with XLA:CPU's elemental emitters
 (``FAST_COMPILE_OPTIONS``): they compile in about half the time of its fusion emitters and run
-as fast there (measured: the first ``exact`` of one body at 100 times compiles in 1.86 s
-instead of 3.34 s and evaluates 1,000 bodies x 100 times in 10.1 ms against 10.6 ms; a first
-tensor fit of one body takes 3.8-4.6 s instead of 5.0-5.6 s, a second 0.21-0.24 s against
-0.21 s). The loop keeps the fusion emitters: saving every 10th state (B2) ran at 0.7x their
-speed with the elemental ones (3.5-3.9e7 body-steps/s against 5.0-5.8e7; B1 equal). So does an
-``exact`` of over 65,536 states (``Program.plain``, see ``_exact._padded``): 0.93x at B4's size.
+as fast there. The loop keeps the fusion emitters, which run a loop that saves samples
+faster; so does an ``exact`` of over 65,536 states (``Program.plain``, see ``_exact._padded``).
+The design notes of the docs give the measurements.
 
-Measured on a 2-core AVX-512 CPU with B1/B2 of scripts/bench.py: letting XLA use 512-bit
-vectors and unrolling the steps between two samples take RK4 from 6.3e7 to 1.1e8
-body-steps/s. Unrolling the scan that stacks samples, or differentiating unrolled loops,
-multiplies compile time by 30 (0.3 s -> 9 s), so neither is done. XLA accepts compiler
+Letting XLA use 512-bit vectors and unrolling the steps between two samples make RK4 much
+faster on a CPU. Unrolling the scan that stacks samples, or differentiating unrolled loops,
+multiplies compile time many times over, so neither is done. XLA accepts compiler
 options only on a top-level jit: under the caller's ``jit``, ``grad`` or ``vmap`` (any
 traced input) the plain program runs, without unrolling.
 """
@@ -164,11 +160,11 @@ def carry_layout(y):
     XLA's CPU backend compiles each array the loop body returns into its own loop over the
     bodies, and each such loop recomputes, for its one output, every step unrolled before it.
     Carried two by two as the real and imaginary parts of complex numbers, each field's
-    components make half as many loops: 4 instead of 7 for a ``QuaternionState`` (measured in
-    scripts/bench.py: B1 1.6x, B6 1.5-1.9x). Exact: only the storage changes. Pairs stay within a
+    components make half as many loops: 4 instead of 7 for a ``QuaternionState``. Exact: only
+    the storage changes. Pairs stay within a
     field, so that a torque-free body's rates, which need no attitude, stay cheap to update.
     Leaves that are not all real floats of one shape are carried as they are, and so is every
-    state off a CPU (not measured there)."""
+    state off a CPU."""
     fields, tree = jax.tree_util.tree_flatten(y, is_leaf=_is_field)
     kinds = {(jnp.shape(x), jnp.result_type(x)) for x in jax.tree_util.tree_leaves(fields)}
     if jax.default_backend() != "cpu" or len(kinds) != 1 or not jnp.issubdtype(kinds.pop()[1], jnp.floating):

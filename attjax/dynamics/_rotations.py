@@ -1,6 +1,6 @@
 """Attitude conversions: quaternion <-> attitude matrix <-> ZXZ Euler angles.
 
-Conventions (see the README): the attitude matrix ``A`` maps inertial components to
+Conventions (see the docs' conventions page): the attitude matrix ``A`` maps inertial components to
 body components, ``v_B = A v_I``; the quaternion is scalar-last,
 ``q = (sin(Phi/2) n, cos(Phi/2))``, with
 ``A(q) = (q4^2 - |v|^2) I + 2 v v^T - 2 q4 [v x]``; ZXZ angles ``(phi, theta, psi)``

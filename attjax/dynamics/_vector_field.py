@@ -230,7 +230,7 @@ class TorqueTerms:
 def unroll_cap(dynamics, representation):
     """The most steps the loop may unroll for these dynamics: no cap torque-free and rotor-free
     with principal moments; else the representation's ``driven_unroll`` (2 for quaternions and
-    ZXZ angles, measured on B6: 10-20% faster than 1 at twice the compile time, while 5 gains
+    ZXZ angles, 10-20% faster than 1 on torqued tensors at twice the compile time, while 5 gains
     1% more and 10 takes minutes to compile); 1 with a ``vmap``-ed torque."""
     if dynamics.torque is None and dynamics.rotor_momentum is None and isinstance(dynamics.inertia, Inertia):
         return None

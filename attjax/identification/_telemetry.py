@@ -74,7 +74,7 @@ def local_polynomial(t, y, window, order=3):
     ``t`` ``(n,)`` increasing at any spacing, ``y`` ``(n, m)``. ``leverage`` ``(n,)`` is the
     fit's weight on the sample itself (the hat matrix's diagonal), for the noise estimate. On
     a uniform grid the fits centred on their sample share one set of weights, a Savitzky-Golay
-    filter, applied as one (measured 6x faster on 2,000 samples).
+    filter, applied as one (several times faster).
 
     >>> t = np.array([0.0, 1.0, 3.0, 4.5, 7.0, 8.0, 11.0])
     >>> value, slope, _ = local_polynomial(t, (t**3 - t)[:, None], 5)

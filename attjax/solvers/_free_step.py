@@ -186,7 +186,7 @@ def _doubled(v, k2, n, rho, doublings):
     ``N = doublings`` (traced). The series is evaluated once, at the traced scale; the doublings
     take one compiled branch per count (a ``lax.switch``, which reverse mode differentiates,
     where a loop of traced length would not), as each doubling costs about a tenth of the
-    step: measured, 0 instead of 6 doublings cut a Blanes-Moan step by 30-50%.
+    step, so a short step skips them.
 
     ``1 - cn`` and ``1 - dn`` are carried instead of ``cn`` and ``dn``: their duplication
     formulas, ``1 - cn(2w) = 2 sn^2 dn^2 / (1 - k^2 sn^4)`` and

@@ -139,7 +139,7 @@ def segment_length(count):
     """Steps per checkpointed segment of a block of ``count`` steps: ``ceil(sqrt(count))``
     above ``SEGMENT_MIN`` steps (else the whole block). Reverse mode then stores one carry per
     segment and one segment's intermediates at a time, ``O(sqrt(count))`` in all, for one
-    extra forward pass (measured in scripts/bench.py, B9)."""
+    extra forward pass."""
     return count if count <= SEGMENT_MIN else math.isqrt(count - 1) + 1
 
 

@@ -83,7 +83,7 @@ class SaveEvery(AbstractObserver):
     flagged sample of a body on) and the flags ``(n_saved, n)`` (or ``None``)."""
 
     every: int
-    max_unroll: ClassVar[int] = 5  # measured on B1/B2: 5 as fast as 10, at half the compile time
+    max_unroll: ClassVar[int] = 5  # 5 runs as fast as 10, at half the compile time
 
     def init(self, t0, y0, field):
         return ()

@@ -30,9 +30,8 @@ Torque-free and rotor-free, every scheme is one exact free flow per step: it equ
 A first call at top level runs a smaller program first (``Splitting.first_try``): the
 addition-theorem series alone, without ``attjax.analytic``'s map, where every body's first step is
 within half of the series' reach. A step beyond it after all is flagged, and the run repeated
-with the full program (tested). Measured: the first torqued Blanes-Moan ``propagate`` of one
-body takes 3.2 s instead of 8.4 s, at equal speed (2,000 bodies x 200 steps in 402-414 ms
-either way).
+with the full program (tested). A first torqued ``propagate`` then compiles about half as
+much, and runs at the same speed.
 
 ``free_flow="rotations"`` replaces the exact free flow by its splitting into rotations about
 the principal axes (McLachlan 1993; Touma and Wisdom 1994), ``R_a(h/2) R_b(h/2) R_c(h)

@@ -169,7 +169,7 @@ def _series_flow(omega, q, moments, h):
 # The palindrome R_a(h/2) R_b(h/2) R_c(h) R_b(h/2) R_a(h/2) of the rotation splitting, in the
 # labels of the sorted moments (J_0 <= J_1 <= J_2). Its error depends on the order (Fassò,
 # J. Comput. Phys. 189, 2003). Measured torque-free over 400 steps, as the attitude error
-# relative to the best of the six orders: 1.0 on B8's tumbler and 2.1 on its libration body
+# relative to the best of the six orders: 1.0 on a fast tumbler and 2.1 on a gravity-gradient libration
 # for (1, 2, 0); the best on the libration body, (0, 1, 2), is 6.4 times worse on the tumbler.
 ROTATION_ORDER = (1, 2, 0)
 

@@ -14,9 +14,8 @@ and its extremes from the same Hermite rule applied to ``theta`` itself.
 
 The loop stores each sampled state before the summaries read it (``materialize``): otherwise
 XLA's CPU backend fuses every accumulator's update with the steps before it and recomputes
-those steps once per accumulator. Measured on 20,000 bodies x 500 steps: 1.32-1.37x the bare
-propagation with it, 2.15-2.21x without; and with it, 5 unrolled steps per sample (1.23-1.26x)
-beat 10 (1.39-1.44x).
+those steps once per accumulator, which made the summaries cost more than the propagation
+itself. With it, 5 unrolled steps per sample beat 10.
 """
 
 import dataclasses
