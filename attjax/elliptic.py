@@ -12,7 +12,8 @@ Iteration counts were checked against scipy.special in float64 (tests/test_ellip
 For many arguments of one parameter, the per-argument forms at the end of this module
 need no iteration at all: ``sncndn_landen`` (Gauss's transformation, DLMF 22.7) and
 ``pi_periodic`` (Jacobi's theta form of the third kind), with their constants computed
-once per parameter; ``exact`` evaluates torque-free motion with them.
+once per parameter; ``exact`` evaluates torque-free motion with them. They and the other
+building blocks are importable, but the documented API is ``__all__``.
 
 References: B. C. Carlson, "Numerical computation of real or complex elliptic integrals",
 Numer. Algorithms 10 (1995); DLMF 19.25 (Legendre forms from Carlson's) and 22.20 (AGM);
@@ -24,6 +25,18 @@ import jax.numpy as jnp
 from jax.custom_derivatives import SymbolicZero
 
 from .base._numerics import safe_sqrt
+
+__all__ = [
+    "carlson_rd",
+    "carlson_rf",
+    "carlson_rj",
+    "ellipf",
+    "ellipj",
+    "ellipk",
+    "ellippi",
+    "ellippi_inc",
+    "ellippi_minus",
+]
 
 RF_STEPS = 10
 RJ_STEPS = 16
@@ -43,10 +56,19 @@ def _duplicate(*args):
 
 
 def carlson_rf(x, y, z):
-    """``RF(x, y, z) = (1/2) int_0^inf dt / sqrt((t+x)(t+y)(t+z))``; ``x, y, z >= 0``, at most one zero.
+    """Carlson's symmetric integral ``RF(x, y, z) = (1/2) int_0^inf dt / sqrt((t+x)(t+y)(t+z))``.
 
-    Differentiable by its known partials, ``d RF / dx = -RD(y, z, x) / 6`` (DLMF 19.18.1, by
-    symmetry), not through the duplication steps.
+    By duplication with a fixed trip count. Differentiable by its known partials,
+    ``d RF / dx = -RD(y, z, x) / 6`` (DLMF 19.18.1, by symmetry), not through the duplication.
+
+    Arguments:
+        x, y, z: ``>= 0``, at most one of them zero; arrays broadcasting together.
+
+    Returns:
+        ``RF``, of the broadcast shape.
+
+    >>> round(float(carlson_rf(1.0, 2.0, 3.0)), 14)
+    0.72694593546891
     """
     return _rf(*_as_arrays(x, y, z))
 
@@ -75,7 +97,18 @@ _rf.defjvp(_rf_jvp, symbolic_zeros=True)
 
 
 def carlson_rd(x, y, z):
-    """``RD(x, y, z) = RJ(x, y, z, z)``, for ``x, y >= 0`` (at most one zero) and ``z > 0``."""
+    """Carlson's integral ``RD(x, y, z) = RJ(x, y, z, z)``.
+
+    Arguments:
+        x, y: ``>= 0``, at most one of them zero.
+        z: ``> 0``.
+
+    Returns:
+        ``RD``, of the broadcast shape.
+
+    >>> round(float(carlson_rd(1.0, 2.0, 3.0)), 14)
+    0.29046028102899
+    """
     x, y, z = _as_arrays(x, y, z)
 
     def step(carry, _):
@@ -113,7 +146,18 @@ def _rc_one(e):
 
 
 def carlson_rj(x, y, z, p):
-    """``RJ(x, y, z, p) = (3/2) int_0^inf dt / ((t+p) sqrt((t+x)(t+y)(t+z)))`` for ``p > 0``."""
+    """Carlson's integral ``RJ(x, y, z, p) = (3/2) int_0^inf dt / ((t+p) sqrt((t+x)(t+y)(t+z)))``.
+
+    Arguments:
+        x, y, z: ``>= 0``, at most one of them zero.
+        p: ``> 0`` (no principal value).
+
+    Returns:
+        ``RJ``, of the broadcast shape.
+
+    >>> round(float(carlson_rj(1.0, 2.0, 3.0, 4.0)), 14)
+    0.23984809974957
+    """
     x, y, z, p = _as_arrays(x, y, z, p)
 
     def step(carry, _):
@@ -143,13 +187,36 @@ def carlson_rj(x, y, z, p):
 
 
 def ellipk(m, m1=None):
-    """Complete integral of the first kind ``K(m) = RF(0, 1 - m, 1)``; pass ``m1 = 1 - m`` near 1."""
+    """The complete elliptic integral of the first kind, ``K(m) = RF(0, 1 - m, 1)``.
+
+    Arguments:
+        m: the parameter, ``m < 1``.
+        m1: ``1 - m``, to pass near ``m = 1``, where ``1 - m`` loses digits.
+
+    Returns:
+        ``K``, of ``m``'s shape.
+
+    >>> round(float(ellipk(0.5)), 14)
+    1.85407467730137
+    """
     m1 = 1 - jnp.asarray(m) if m1 is None else m1
     return carlson_rf(0.0, m1, 1.0)
 
 
 def ellippi(n, m, m1=None):
-    """Complete integral of the third kind ``Pi(n | m)``, for ``n < 1``."""
+    """The complete elliptic integral of the third kind ``Pi(n | m)``.
+
+    Arguments:
+        n: the characteristic, ``n < 1``.
+        m: the parameter, ``m < 1``.
+        m1: ``1 - m``, to pass near ``m = 1``.
+
+    Returns:
+        ``Pi``, of the broadcast shape.
+
+    >>> round(float(ellippi(0.3, 0.5)), 12)
+    2.250376821944
+    """
     m1 = 1 - jnp.asarray(m) if m1 is None else m1
     return _third_kind_complete(n, m1)[0]
 
@@ -162,13 +229,21 @@ def _third_kind_complete(n, m1):
 
 @jax.custom_jvp
 def ellippi_minus(n, m, m1):
-    """``Pi(-n | m)`` for ``n >= 0`` (the torque-free precession integral's), with ``m1 = 1 - m``.
+    """``Pi(-n | m)`` for ``n >= 0``: the torque-free precession integral's complete integral.
 
     Differentiable by its known partials (DLMF 19.4.4), written with ``D = RD(0, m1, 1) / 3``
     and ``P = RJ(0, m1, 1, 1 + n) / 3`` so that nothing cancels as ``m, n -> 0``:
     ``d/dn = ((n^2 - m) P - m D - n K) / (2 (m + n)(1 + n))`` and
-    ``d/dm = (m (K - D) / m1 + n P) / (2 (m + n))``, with the limits ``-pi / 4`` and
-    ``pi / 8`` at ``m = n = 0``.
+    ``d/dm = (m (K - D) / m1 + n P) / (2 (m + n))``, with the limits ``-pi / 4`` and ``pi / 8``
+    at ``m = n = 0``.
+
+    Arguments:
+        n: ``>= 0``.
+        m: the parameter.
+        m1: ``1 - m``.
+
+    Returns:
+        ``Pi(-n | m)``, of the broadcast shape.
 
     >>> round(float(ellippi_minus(0.5, 0.3, 0.7)), 12) == round(float(ellippi(-0.5, 0.3)), 12)
     True
@@ -218,25 +293,55 @@ def _legendre(phi, m, m1, n=None, K=None, Pi_complete=None):
 
 
 def ellipf(phi, m, m1=None):
-    """Incomplete integral of the first kind ``F(phi|m)``, any real amplitude ``phi``."""
+    """The incomplete elliptic integral of the first kind ``F(phi | m)``, for any real amplitude.
+
+    Arguments:
+        phi: the amplitude, rad (any real: whole half-turns add ``2 K``).
+        m: the parameter, ``m < 1``.
+        m1: ``1 - m``, to pass near ``m = 1``.
+
+    Returns:
+        ``F``, of the broadcast shape.
+
+    >>> round(float(ellipf(1.0, 0.5)), 14)
+    1.08321677284517
+    """
     return _legendre(phi, m, 1 - jnp.asarray(m) if m1 is None else m1)
 
 
 def ellippi_inc(n, phi, m, m1=None):
-    """Incomplete integral of the third kind ``Pi(n; phi|m)``.
+    """The incomplete elliptic integral of the third kind
+    ``Pi(n; phi | m) = int_0^phi dt / ((1 - n sin^2 t) sqrt(1 - m sin^2 t))``.
 
-    ``Pi = int_0^phi dt / ((1 - n sin^2 t) sqrt(1 - m sin^2 t))``, any real amplitude,
-    ``n < 1`` (attjax uses ``n <= 0``, with no principal value).
+    Arguments:
+        n: the characteristic, ``n < 1`` (attjax uses ``n <= 0``, with no principal value).
+        phi: the amplitude, rad, any real.
+        m: the parameter, ``m < 1``.
+        m1: ``1 - m``, to pass near ``m = 1``.
+
+    Returns:
+        ``Pi``, of the broadcast shape.
+
+    >>> round(float(ellippi_inc(-0.3, 1.0, 0.5)), 12)
+    1.000949920349
     """
     return _legendre(phi, m, 1 - jnp.asarray(m) if m1 is None else m1, n)[1]
 
 
 def ellipj(u, m, m1=None, K=None):
-    """Jacobi elliptic functions ``(sn, cn, dn, am)`` of ``u`` and parameter ``m`` in ``[0, 1)``.
+    """Jacobi's elliptic functions ``(sn, cn, dn, am)`` of ``u`` and the parameter ``m``.
 
-    ``am`` is continuous in ``u`` (``am(u + 2K) = am(u) + pi``). Pass ``m1 = 1 - m`` near
-    ``m = 1``: accuracy then holds down to ``m1 ~ 1e-10`` and beyond. ``K(m)`` may be passed
-    in when known.
+    ``am`` is continuous in ``u`` (``am(u + 2K) = am(u) + pi``). Accurate near ``m = 1`` down
+    to ``m1 ~ 1e-10`` and beyond when ``m1`` is passed.
+
+    Arguments:
+        u: the argument.
+        m: the parameter, in ``[0, 1)``.
+        m1: ``1 - m``, to pass near ``m = 1``.
+        K: ``K(m)``, when known.
+
+    Returns:
+        ``(sn, cn, dn, am)``, each of the broadcast shape.
 
     >>> [round(float(x), 12) for x in ellipj(0.7, 0.0)]
     [0.644217687238, 0.764842187284, 1.0, 0.7]

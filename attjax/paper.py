@@ -20,7 +20,21 @@ SEED_ASYMMETRY = 0.95  # Iy / Ix of the seed's asymmetric case
 
 
 def seed_case(asymmetric=False, r0=None, dtype=None):
-    """``(QuaternionState, Inertia)`` of the seed's case; ``r0`` overrides its ``r0 = 0``."""
+    """The seed paper's test case: the body and initial state behind its figures 1-4.
+
+    Arguments:
+        asymmetric: ``False`` for the axisymmetric body (``Ix = Iy``), ``True`` for
+            ``Iy = 0.95 Ix``.
+        r0: overrides the seed's ``r0 = 0``, rad/s.
+        dtype: the float dtype (the default float's when None).
+
+    Returns:
+        ``(QuaternionState, Inertia)``.
+
+    >>> state, inertia = seed_case(asymmetric=True)
+    >>> round(float(inertia.Iy / inertia.Ix), 12), state.omega.tolist()
+    (0.95, [0.0246, 0.01, 0.0])
+    """
     dtype = dtype or jnp.result_type(float)
     p0, q0, seed_r0 = SEED_OMEGA0
     omega0 = jnp.array([p0, q0, seed_r0 if r0 is None else r0], dtype)
@@ -29,9 +43,20 @@ def seed_case(asymmetric=False, r0=None, dtype=None):
 
 
 def period_and_amplitude(t, x):
-    """Period (mean spacing of upward mean-crossings, interpolated) and half peak-to-peak of ``x(t)``.
+    """The period and half peak-to-peak amplitude of a record ``x(t)``.
 
-    Returns ``(nan, amplitude)`` when fewer than two crossings are seen.
+    Arguments:
+        t: ``(n,)`` increasing times, s.
+        x: ``(n,)`` the record.
+
+    Returns:
+        ``(period, amplitude)``: the mean spacing of upward mean-crossings (interpolated), NaN
+        with fewer than two, and half of ``max(x) - min(x)``.
+
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1000.0, 10_001)
+    >>> [round(float(v), 3) for v in period_and_amplitude(t, 2.0 * np.sin(2 * np.pi * t / 100.0))]
+    [100.0, 2.0]
     """
     t, x = np.asarray(t, float), np.asarray(x, float)
     y = x - 0.5 * (x.max() + x.min())
@@ -42,10 +67,26 @@ def period_and_amplitude(t, x):
 
 
 def linear_plus_periodic(t, x, period):
-    """Split ``x(t)`` into a secular rate and a periodic part: ``(rate, (period, amplitude))``.
+    """Split a record ``x(t)`` into a secular rate and a periodic part.
 
-    The rate is measured over the whole number of ``period`` in the record (so the periodic
-    part does not bias it, as a least-squares line would); the periodic part is what is left.
+    The rate is measured over the whole number of ``period`` in the record, so that the
+    periodic part does not bias it (as a least-squares line would); the periodic part is what
+    is left.
+
+    Arguments:
+        t: ``(n,)`` increasing times, s.
+        x: ``(n,)`` the record.
+        period: its period, s.
+
+    Returns:
+        ``(rate, (period, amplitude))``: the rate per second and ``period_and_amplitude`` of the
+        remainder.
+
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1000.0, 10_001)
+    >>> rate, _ = linear_plus_periodic(t, 0.01 * t + np.sin(2 * np.pi * t / 100.0), 100.0)
+    >>> round(float(rate), 6)
+    0.01
     """
     t, x = np.asarray(t, float), np.asarray(x, float)
     span = np.floor((t[-1] - t[0]) / period) * period

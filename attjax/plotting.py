@@ -15,7 +15,29 @@ from .sweeps._sweep import rate_ratio_grid
 def plot_components(
     t, values, labels, *, ylabel, reference=None, reference_label="closed form", title=None, ax=None
 ):
-    """Each column of ``values`` (shape ``(n_t, k)``) against ``t`` in seconds."""
+    """Each column of ``values`` against ``t``, in seconds, with an optional reference.
+
+    Arguments:
+        t: ``(n_t,)`` times, s.
+        values: ``(n_t, k)``.
+        labels: the ``k`` columns' names.
+        ylabel: the axis label.
+        reference: ``(n_t, k)`` values drawn dashed beside them, or None.
+        reference_label: the reference's name in the legend.
+        title: the axes' title.
+        ax: the matplotlib axes to draw on; a new figure's when None.
+
+    Returns:
+        The matplotlib ``Axes``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import jax.numpy as jnp, attjax as aj, attjax.plotting as ap
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(0.39499, 0.37, 0.10307), dt=1.0, n_steps=100)
+    >>> ap.plot_components(sol.ts, sol.ys.omega, ["p", "q", "r"], ylabel="rad/s").get_ylabel()
+    'rad/s'
+    """
     if ax is None:
         _, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
     values = np.asarray(values)
@@ -41,7 +63,26 @@ def plot_components(
 
 
 def plot_quaternion(t, states, *, reference=None, title=None, ax=None):
-    """Quaternion components ``q1..q4`` (scalar last) of a trajectory."""
+    """The quaternion components ``q1..q4`` (scalar last) of a trajectory against time.
+
+    Arguments:
+        t: ``(n_t,)`` times, s.
+        states: a ``QuaternionState`` trajectory (``q`` of shape ``(n_t, 4)``).
+        reference: another one, drawn dashed (a closed form), or None.
+        title: the axes' title.
+        ax: the matplotlib axes to draw on; a new figure's when None.
+
+    Returns:
+        The matplotlib ``Axes``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import jax.numpy as jnp, attjax as aj, attjax.plotting as ap
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(0.39499, 0.37, 0.10307), dt=1.0, n_steps=100)
+    >>> len(ap.plot_quaternion(sol.ts, sol.ys).get_lines())
+    4
+    """
     return plot_components(
         t,
         states.q,
@@ -54,7 +95,26 @@ def plot_quaternion(t, states, *, reference=None, title=None, ax=None):
 
 
 def plot_rates(t, states, *, reference=None, title=None, ax=None):
-    """Body rates ``p, q, r`` of a trajectory, in rad/s."""
+    """The body rates ``p, q, r`` of a trajectory against time, in rad/s.
+
+    Arguments:
+        t: ``(n_t,)`` times, s.
+        states: any state trajectory with rates ``(n_t, 3)``.
+        reference: another one, drawn dashed, or None.
+        title: the axes' title.
+        ax: the matplotlib axes to draw on; a new figure's when None.
+
+    Returns:
+        The matplotlib ``Axes``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import jax.numpy as jnp, attjax as aj, attjax.plotting as ap
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(0.39499, 0.37, 0.10307), dt=1.0, n_steps=100)
+    >>> len(ap.plot_rates(sol.ts, sol.ys).get_lines())
+    3
+    """
     return plot_components(
         t,
         states.omega,
@@ -67,7 +127,24 @@ def plot_rates(t, states, *, reference=None, title=None, ax=None):
 
 
 def plot_precession(states, *, title=None, ax=None):
-    """The spin axis in the body frame: ``(p, q)`` traces a circle as it precesses about z."""
+    """The spin axis in the body frame: ``(p, q)`` traces a circle as it precesses about z.
+
+    Arguments:
+        states: a trajectory with rates ``(n_t, 3)``.
+        title: the axes' title.
+        ax: the matplotlib axes to draw on; a new figure's when None.
+
+    Returns:
+        The matplotlib ``Axes``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import jax.numpy as jnp, attjax as aj, attjax.plotting as ap
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(0.39499, 0.37, 0.10307), dt=1.0, n_steps=100)
+    >>> ap.plot_precession(sol.ys).get_aspect()
+    1.0
+    """
     if ax is None:
         _, ax = plt.subplots(figsize=(4.6, 4.2), layout="constrained")
     omega = np.asarray(states.omega)
@@ -84,7 +161,26 @@ def plot_precession(states, *, title=None, ax=None):
 
 
 def plot_andoyer(t, states, *, reference=None, title=None):
-    """Andoyer variables of a trajectory: metric ``G, L, H`` above, angles ``g, l, h`` below."""
+    """The Andoyer variables of a trajectory: ``G, L, H`` above, the angles ``g, l, h`` below.
+
+    Arguments:
+        t: ``(n_t,)`` times, s.
+        states: an ``AndoyerState`` trajectory.
+        reference: another one, drawn dashed, or None.
+        title: the figure's title.
+
+    Returns:
+        The matplotlib ``Figure``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import jax.numpy as jnp, attjax as aj, attjax.plotting as ap
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(0.39499, 0.37, 0.10307), dt=1.0, n_steps=100)
+    >>> andoyer = aj.to_andoyer(sol.ys, aj.Inertia(0.39499, 0.37, 0.10307))
+    >>> len(ap.plot_andoyer(sol.ts, andoyer).axes)
+    2
+    """
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True, layout="constrained")
     panels = (("GLH", "momentum [kg km^2 rad/s]", title), ("glh", "angle [rad]", None))
     for ax, (names, ylabel, heading) in zip(axes, panels, strict=True):
@@ -128,10 +224,33 @@ def _finish_map(ax, result, iz_index, mark, title):
 
 def plot_sweep_map(result, field, *, iz_index=0, scale=1.0, label=None, mark=SEED_MARK, title=None,
                    cmap="viridis", ax=None):  # fmt: skip
-    """Heatmap of a summary (a name such as ``"nutation_amplitude"`` or ``"r_period"``, or an
-    array of the sweep's shape) against ``Iy/Ix`` and the rate ratio; values are multiplied
-    by ``scale``. Initial conditions that are not a sorted grid of rate ratios are drawn as
-    points. ``mark`` (default: the seed's case) is starred."""
+    """A heatmap of one summary of a sweep against ``Iy/Ix`` and the rate ratio.
+
+    Initial conditions that are not a sorted grid of rate ratios are drawn as points.
+
+    Arguments:
+        result: a ``SweepResult``.
+        field: a summary's name (``"nutation_amplitude"``, ``"r_period"``, ...) or an array of
+            the sweep's shape.
+        iz_index: which ``Iz/Ix`` of the grid to draw.
+        scale: the values are multiplied by it (units).
+        label: the colour bar's label.
+        mark: the ``(Iy/Ix, rate ratio)`` starred (default: the seed's case), or None.
+        title: the axes' title.
+        cmap: the matplotlib colour map.
+        ax: the matplotlib axes to draw on; a new figure's when None.
+
+    Returns:
+        The matplotlib ``Axes``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import numpy as np, attjax as aj, attjax.plotting as ap
+    >>> omega0 = aj.rate_ratio_grid(np.linspace(0, 1, 3))
+    >>> res = aj.sweep(np.linspace(0.8, 1.2, 3), 0.26, omega0, dt=1.0, n_steps=500)
+    >>> ap.plot_sweep_map(res, "nutation_max").get_xlabel()
+    'Iy / Ix'
+    """
     ax = _axes(ax)
     iy, rho, values = _sweep_plane(result, field, iz_index)
     values = values * scale
@@ -154,10 +273,29 @@ REGIME_CLASSES = (  # (regime, flips) -> label, color
 
 
 def plot_regime_map(result, *, iz_index=0, mark=SEED_MARK, title=None, ax=None):
-    """The regime each body showed (rotation about the major or minor axis, flipping or not)
-    against ``Iy/Ix`` and the rate ratio, with the analytic separatrix ``|G|^2 = 2 T I_mid``
-    over it when the initial rates share ``(p0, q0)`` (as from ``rate_ratio_grid``): it is
-    then evaluated exactly on a fine grid."""
+    """The regime each body of a sweep showed (rotation about the major or the minor axis,
+    flipping or not) against ``Iy/Ix`` and the rate ratio, with the analytic separatrix
+    ``|G|^2 = 2 T I_mid`` over it when the initial rates share ``(p0, q0)`` (as from
+    ``rate_ratio_grid``): it is then evaluated exactly on a fine grid.
+
+    Arguments:
+        result: a ``SweepResult``.
+        iz_index: which ``Iz/Ix`` of the grid to draw.
+        mark: the ``(Iy/Ix, rate ratio)`` starred (default: the seed's case), or None.
+        title: the axes' title.
+        ax: the matplotlib axes to draw on; a new figure's when None.
+
+    Returns:
+        The matplotlib ``Axes``.
+
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import numpy as np, attjax as aj, attjax.plotting as ap
+    >>> omega0 = aj.rate_ratio_grid(np.linspace(0, 1, 3))
+    >>> res = aj.sweep(np.linspace(0.8, 1.2, 3), 0.26, omega0, dt=1.0, n_steps=500)
+    >>> ap.plot_regime_map(res).get_xlabel()
+    'Iy / Ix'
+    """
 
     ax = _axes(ax)
     iy, rho, regime = _sweep_plane(result, "regime", iz_index)

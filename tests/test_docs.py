@@ -84,3 +84,32 @@ def test_the_extending_page_runs():
     for block in blocks:
         exec(compile(block, "docs/extending.md", "exec"), namespace)
     assert namespace["errors"][1] < namespace["errors"][0]
+
+
+def test_every_public_docstring_has_its_sections_and_an_example():
+    """Public functions say their Arguments and Returns, classes their Arguments or Attributes
+    (abstract bases describe their methods, warnings and errors need neither), and every one
+    has an example, which the doctests run."""
+    import inspect
+
+    import attjax
+    import attjax.elliptic
+    import attjax.paper
+    import attjax.plotting
+
+    missing = []
+    for module in (attjax, attjax.elliptic, attjax.paper, attjax.plotting):
+        for name in module.__all__ if hasattr(module, "__all__") else dir(module):
+            obj = getattr(module, name)
+            if not (inspect.isfunction(obj) or inspect.isclass(obj)) or name.startswith("_"):
+                continue
+            if getattr(obj, "__module__", "").split(".")[0] != "attjax":
+                continue
+            doc = inspect.getdoc(obj) or ""
+            needs = [">>>"]
+            if inspect.isfunction(obj):
+                needs += ["Returns:"] + (["Arguments:"] if inspect.signature(obj).parameters else [])
+            elif not (name.startswith("Abstract") or issubclass(obj, Warning | Exception) or name == "RK4"):
+                needs += ["Arguments:" if "Arguments:" in doc else "Attributes:"]
+            missing += [f"{module.__name__}.{name}: {n}" for n in needs if n not in doc]
+    assert not missing, missing

@@ -46,10 +46,18 @@ def _prepare(omega0, inertia, t):
 
 
 def axisymmetric_omega(omega0: Vector3, inertia, t: Times) -> Vector3Out:
-    """Body rates of an axisymmetric body (seed eqs. 4-5, with ``w0 = atan2(-q0, p0)``).
+    """The body rates of an axisymmetric body (``Ix = Iy``) at any times (seed eqs. 4-5).
 
-    ``p = wp cos(k t + w0)``, ``q = -wp sin(k t + w0)``, ``r = r0`` with
-    ``k = (Ix - Iz) r0 / Ix``. ``omega0`` has shape ``(*batch, 3)``.
+    ``p = wp cos(k t + w0)``, ``q = -wp sin(k t + w0)``, ``r = r0`` with ``k = (Ix - Iz) r0 / Ix``
+    and ``w0 = atan2(-q0, p0)`` (the seed's ``atan`` is wrong in half the quadrants).
+
+    Arguments:
+        omega0: initial body rates ``(*batch, 3)``, rad/s.
+        inertia: an ``Inertia`` with ``Ix = Iy``, broadcasting against the batch.
+        t: times of any shape, s from the initial state.
+
+    Returns:
+        ``(*batch, *t.shape, 3)``, rad/s.
 
     >>> from attjax import Inertia
     >>> w = axisymmetric_omega([0.0246, 0.01, 0.0], Inertia(0.39499, 0.39499, 0.10307), [0.0, 100.0])
@@ -67,13 +75,30 @@ def axisymmetric_omega(omega0: Vector3, inertia, t: Times) -> Vector3Out:
 
 
 def axisymmetric_euler(state0, inertia, t: Times):
-    """ZXZ angles and rates of an axisymmetric body (seed eqs. 9-10).
+    """The ZXZ angles and rates of an axisymmetric body at any times (seed eqs. 9-10).
 
     The seed's solution holds in the frame whose inertial Z-axis lies along the angular
-    momentum: ``phi = (G/Ix) t + phi0``, ``psi = k t + psi0``, ``theta = theta0``. The
-    initial state must be in that frame (``Ix p = G sin(theta) sin(psi)``,
-    ``Iy q = G sin(theta) cos(psi)``, ``Iz r = G cos(theta)``, to 1e-9 relative),
-    otherwise ``ValueError``; ``axisymmetric_quaternion`` handles any frame.
+    momentum: ``phi = (G/Ix) t + phi0``, ``psi = k t + psi0``, ``theta = theta0``.
+    ``axisymmetric_quaternion`` handles any frame.
+
+    Arguments:
+        state0: an ``EulerState`` in that frame (``Ix p = G sin(theta) sin(psi)``,
+            ``Iy q = G sin(theta) cos(psi)``, ``Iz r = G cos(theta)``, to 1e-9 relative).
+        inertia: an ``Inertia`` with ``Ix = Iy``.
+        t: times of any shape, s.
+
+    Returns:
+        An ``EulerState`` with fields ``(*batch, *t.shape, 3)``.
+
+    Raises:
+        ValueError: for an initial state whose momentum is not along the inertial Z-axis.
+
+    >>> import numpy as np, attjax as aj
+    >>> inertia, theta = aj.Inertia(1.0, 1.0, 0.5), 0.4
+    >>> G = 0.02
+    >>> s0 = aj.EulerState([0.0, G * np.sin(theta), 2 * G * np.cos(theta)], [0.0, theta, 0.0])
+    >>> axisymmetric_euler(s0, inertia, [0.0, 10.0]).angles.shape
+    (2, 3)
     """
     _check_axisymmetric(inertia)
     if not isinstance(state0, EulerState):
@@ -115,15 +140,27 @@ def _check_momentum_frame(state, inertia):
 
 
 def axisymmetric_quaternion(state0, inertia, t: Times):
-    """Quaternion and rates of an axisymmetric body, exact in any inertial frame.
+    """The quaternion and rates of an axisymmetric body at any times, exact in any inertial frame.
 
-    Instead of the seed's semi-analytic route (rotation angle and axis from the rates),
-    attjax composes the two uniform rotations exactly:
-    ``A(t) = R3(k t) A0 R_g(G t / Ix)``, the spin about the body symmetry axis at rate
-    ``k`` and the precession about the fixed angular momentum direction ``g``
-    (inertial) at rate ``G/Ix``. As quaternions,
-    ``q(t) = q_z(k t) * q0 * q_g(G t / Ix)``, continuous in ``t`` and hence equal
-    (sign included) to the solution of the quaternion kinematics.
+    Instead of the seed's semi-analytic route (rotation angle and axis from the rates), attjax
+    composes the two uniform rotations exactly: ``A(t) = R3(k t) A0 R_g(G t / Ix)``, the spin
+    about the body symmetry axis at rate ``k`` and the precession about the fixed angular
+    momentum direction ``g`` (inertial) at rate ``G/Ix``. As quaternions,
+    ``q(t) = q_z(k t) * q0 * q_g(G t / Ix)``, continuous in ``t`` and hence equal (sign
+    included) to the solution of the quaternion kinematics.
+
+    Arguments:
+        state0: a ``QuaternionState``, batch ``(*batch,)``.
+        inertia: an ``Inertia`` with ``Ix = Iy``.
+        t: times of any shape, s.
+
+    Returns:
+        A ``QuaternionState`` with fields ``(*batch, *t.shape, ...)``.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.0]), jnp.array([0.0, 0, 0, 1]))
+    >>> axisymmetric_quaternion(s0, aj.Inertia(0.39499, 0.39499, 0.10307), jnp.arange(3.0)).q.shape
+    (3, 4)
     """
     _check_axisymmetric(inertia)
     if not isinstance(state0, QuaternionState):
@@ -145,10 +182,23 @@ def axisymmetric_quaternion(state0, inertia, t: Times):
 
 
 def axisymmetric_andoyer(state0, inertia, t: Times):
-    """Andoyer variables of an axisymmetric body (seed eqs. 16-17).
+    """The Andoyer variables of an axisymmetric body at any times (seed eqs. 16-17).
 
-    ``G, L, H, h`` are constant; ``g = n_g t + g0`` and ``l = n_l t + l0`` with
-    ``n_g = G/Ix`` and ``n_l = L (1/Iz - 1/Ix)``.
+    ``G, L, H, h`` are constant; ``g = n_g t + g0`` and ``l = n_l t + l0`` with ``n_g = G/Ix``
+    and ``n_l = L (1/Iz - 1/Ix)``.
+
+    Arguments:
+        state0: an ``AndoyerState``, batch ``(*batch,)``.
+        inertia: an ``Inertia`` with ``Ix = Iy``.
+        t: times of any shape, s.
+
+    Returns:
+        An ``AndoyerState`` with fields ``(*batch, *t.shape)``.
+
+    >>> import attjax as aj
+    >>> s0 = aj.AndoyerState(G=0.01, L=0.004, H=0.002, g=0.1, l=0.2, h=0.3)
+    >>> round(float(axisymmetric_andoyer(s0, aj.Inertia(1.0, 1.0, 0.5), 10.0).g), 12)
+    0.2
     """
     _check_axisymmetric(inertia)
     if not isinstance(state0, AndoyerState):

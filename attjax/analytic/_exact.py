@@ -100,15 +100,25 @@ def _unit_interval(x):
 
 
 def exact(state0, inertia, t: Times):
-    """Exact torque-free motion of any rigid body at times ``t`` (no stepping, O(1) per time).
+    """The exact torque-free motion of any rigid body at times ``t``: no stepping, O(1) per time.
 
-    ``state0`` is a ``QuaternionState`` (batch shape broadcasting with ``inertia``, an
-    ``Inertia`` or an ``InertiaTensor``, whose principal frame the solution is computed in and
-    rotated out of); ``t`` any shape, in seconds from the initial state. Returns a
-    ``QuaternionState`` with fields of shape ``(*batch, *t.shape, ...)``. Its quaternion is
-    the canonical one (``q4 >= 0``); a propagated quaternion is continuous in time and may be
-    its negative, so compare attitudes through ``attitude_matrix``. Differentiable in
-    ``inertia`` and ``state0``. Concrete times must be finite.
+    Jacobi's elliptic functions give the rates and the precession integral the attitude (the
+    formulas and their sources are in this module's notes). The solution is computed in the
+    principal frame of an ``InertiaTensor`` and rotated out of it. Differentiable in
+    ``inertia`` and ``state0``.
+
+    Arguments:
+        state0: a ``QuaternionState``, batch broadcasting against ``inertia``.
+        inertia: an ``Inertia`` or ``InertiaTensor``.
+        t: times of any shape, s from the initial state.
+
+    Returns:
+        A ``QuaternionState`` with fields ``(*batch, *t.shape, ...)``. Its quaternion is the
+        canonical one (``q4 >= 0``); a propagated quaternion is continuous in time and may be its
+        negative, so compare attitudes through ``attitude_matrix``.
+
+    Raises:
+        ValueError: for concrete times that are not finite.
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState

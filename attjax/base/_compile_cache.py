@@ -20,9 +20,12 @@ PROGRAMS = "programs"  # the program store's subfolder: traced programs (see ``_
 
 
 def default_cache_dir():
-    """The folder ``enable_compile_cache`` uses unless told otherwise: ``$JAX_COMPILATION_CACHE_DIR``
-    if set, else ``jax-cache`` in the user's cache folder (``platformdirs.user_cache_dir("attjax")``:
-    ``~/.cache/attjax/jax-cache`` on Linux, ``~/Library/Caches/attjax/jax-cache`` on macOS).
+    """The folder that ``enable_compile_cache`` uses unless told otherwise.
+
+    Returns:
+        ``$JAX_COMPILATION_CACHE_DIR`` if set, else ``jax-cache`` in the user's cache folder
+        (``platformdirs.user_cache_dir("attjax")``: ``~/.cache/attjax/jax-cache`` on Linux,
+        ``~/Library/Caches/attjax/jax-cache`` on macOS), a ``pathlib.Path``.
 
     >>> default_cache_dir().name == "jax-cache" or "JAX_COMPILATION_CACHE_DIR" in os.environ
     True

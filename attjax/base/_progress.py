@@ -12,9 +12,13 @@ def _tqdm():
 
 
 class ProgressBar:
-    """A ``progress(done, total)`` callback (``sweep``'s) drawn by tqdm; its rate and time left
-    count only the work done by this run, not what was resumed from finished chunks. Options
-    go to ``tqdm`` (``unit`` is ``"bodies"`` unless given).
+    """A ``progress(done, total)`` callback for ``sweep``, drawn by tqdm.
+
+    Its rate and time left count only the work done by this run, not what was resumed from
+    finished chunks. In notebooks with ipywidgets it is a widget, elsewhere text.
+
+    Arguments:
+        **options: passed to ``tqdm`` (``unit`` is ``"bodies"`` unless given).
 
     >>> import io
     >>> bar = ProgressBar(file=io.StringIO(), ncols=60)

@@ -22,8 +22,26 @@ from ._checks import broadcast_batch
 
 
 def pytree_dataclass(cls):
-    """Make ``cls`` a frozen dataclass whose fields are pytree children (the plain functions of
-    a ``static_functions`` field excepted: they are static)."""
+    """Make ``cls`` a frozen dataclass registered as a pytree: the one way attjax makes pytrees.
+
+    Every field is a pytree child, so arrays in it are traced, batched and differentiated; the
+    plain functions held by a field marked ``static_functions()`` are static (part of the
+    compiled program). Construction runs the class's ``__post_init__`` (its eager validation);
+    JAX's unflattening does not, so validation never runs on tracers.
+
+    Arguments:
+        cls: a class whose annotated attributes are its fields.
+
+    Returns:
+        The class, a frozen dataclass and a registered pytree.
+
+    >>> import jax, jax.numpy as jnp
+    >>> @pytree_dataclass
+    ... class Damping:
+    ...     rate: float
+    >>> float(jax.tree_util.tree_map(lambda x: 2 * x, Damping(jnp.array(0.5))).rate)
+    1.0
+    """
     cls = dataclasses.dataclass(frozen=True)(cls)
     names = tuple(f.name for f in dataclasses.fields(cls))
     mixed = tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get(_STATIC_FUNCTIONS))

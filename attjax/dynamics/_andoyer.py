@@ -61,11 +61,23 @@ FIELDS = ("G", "L", "H", "g", "l", "h")
 
 @pytree_dataclass
 class AndoyerState(State):
-    """Andoyer variables ``(G, L, H, g, l, h)`` of a rigid body (or an ensemble).
+    """Andoyer canonical variables ``(G, L, H, g, l, h)`` of a rigid body or an ensemble.
 
-    Each field has shape ``(*batch,)``. ``G > 0`` in angular momentum units (moment of
-    inertia times rad/s), ``|L| <= G``, ``|H| <= G``; ``g, l, h`` in rad (propagated angles
-    are continuous, not wrapped).
+    ``G = |G|``, ``L = G cos J`` (its component on the principal z-axis), ``H = G cos I`` (on
+    the inertial Z-axis), and ``A = R3(l) R1(J) R3(g) R1(I) R3(h)``; the variables describe
+    the principal frame (``to_andoyer`` and ``attitude_matrix`` rotate to and from the body
+    frame of an ``InertiaTensor``). Propagated angles are continuous, not wrapped.
+
+    Arguments:
+        G: ``(*batch,)``, the momentum's magnitude, ``G > 0`` (inertia times rad/s).
+        L: ``(*batch,)``, ``|L| <= G``.
+        H: ``(*batch,)``, ``|H| <= G``.
+        g: ``(*batch,)``, rad.
+        l: ``(*batch,)``, rad.
+        h: ``(*batch,)``, rad.
+
+    Raises:
+        ValueError: for concrete values that are not finite, ``G <= 0``, ``|L| > G`` or ``|H| > G``.
 
     >>> s = AndoyerState(G=0.01, L=0.004, H=0.002, g=0.1, l=0.2, h=0.3)
     >>> s.batch_shape
@@ -201,12 +213,22 @@ register(
 
 
 def andoyer_rhs(state, inertia, *, t=0.0, torque=None):
-    """Time derivative of an ``AndoyerState`` (seed eq. 18, with ``h' = 0``, plus the torques'
+    """The time derivative of an ``AndoyerState`` (seed eq. 18, with ``h' = 0``, plus the torques'
     terms; see the module notes).
 
     ``g' = (G/2)[1/Ix + 1/Iy + (1/Iy - 1/Ix) cos 2l]``,
     ``l' = L {1/Iz - [1/Ix + 1/Iy + (1/Iy - 1/Ix) cos 2l]/2}``,
-    ``L' = (1/Iy - 1/Ix)(G^2 - L^2) sin(2l)/2``, ``G' = H' = h' = 0``.
+    ``L' = (1/Iy - 1/Ix)(G^2 - L^2) sin(2l)/2``, ``G' = H' = h' = 0`` torque-free.
+
+    Arguments:
+        state: an ``AndoyerState``, batch broadcasting against ``inertia``.
+        inertia: an ``Inertia``, an ``InertiaTensor`` or a whole ``Dynamics``.
+        t: the time the torque sees, s.
+        torque: as in ``propagate``; a conservative one (with a ``potential``) enters the
+            Hamiltonian, any other the momentum.
+
+    Returns:
+        An ``AndoyerState`` of the derivatives.
 
     >>> from attjax import Inertia
     >>> d = andoyer_rhs(AndoyerState(1.0, 0.5, 0.2, 0.0, 0.0, 0.0), Inertia(1.0, 1.0, 0.5))
@@ -217,8 +239,22 @@ def andoyer_rhs(state, inertia, *, t=0.0, torque=None):
 
 
 def andoyer_hamiltonian(state, inertia):
-    """``F = (G^2 - L^2)(sin^2 l / Ix + cos^2 l / Iy)/2 + L^2/(2 Iz)`` (seed eq. 15): the kinetic
-    energy (with an ``InertiaTensor``, its principal moments)."""
+    """The Hamiltonian ``F = (G^2 - L^2)(sin^2 l / Ix + cos^2 l / Iy)/2 + L^2/(2 Iz)`` (seed eq. 15).
+
+    It equals the kinetic energy; with an ``InertiaTensor`` its principal moments are used.
+
+    Arguments:
+        state: an ``AndoyerState``, batch ``(*batch,)``.
+        inertia: an ``Inertia`` or ``InertiaTensor``, broadcasting against the batch.
+
+    Returns:
+        ``(*batch,)``.
+
+    >>> from attjax import Inertia
+    >>> state = AndoyerState(1.0, 1.0, 0.5, 0.0, 0.0, 0.0)
+    >>> round(float(andoyer_hamiltonian(state, Inertia(1.0, 1.0, 0.5))), 12)
+    1.0
+    """
     inertia = _principal(inertia)[0]
     G, L, l = state.G, state.L, state.l
     return 0.5 * (G - L) * (G + L) * (jnp.sin(l) ** 2 / inertia.Ix + jnp.cos(l) ** 2 / inertia.Iy) + 0.5 * (

@@ -47,20 +47,35 @@ where ``|sin(theta)| < 1/2``)."""
 
 
 class EulerSingularityWarning(RuntimeWarning):
-    """A ZXZ propagation passed too close to ``sin(theta) = 0``; see ``EulerState``."""
+    """A ZXZ propagation passed too close to ``sin(theta) = 0``; see ``EulerState``.
+
+    The affected bodies' saved states are NaN from the first sample after the singular step;
+    the warning names their number, the first one and the time.
+
+    >>> import warnings, numpy as np, jax.numpy as jnp, attjax as aj
+    >>> s = aj.EulerState(jnp.array([0.1, 0.001, 0.0]), jnp.array([0.0, np.pi / 2, 0.0]))  # theta -> pi
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = aj.propagate(s, aj.Inertia(1.0, 1.0, 1.0), dt=0.5, n_steps=100)
+    >>> [w.category.__name__ for w in caught]
+    ['EulerSingularityWarning']
+    """
 
 
 @pytree_dataclass
 class EulerState(State):
-    """Body rates and ZXZ Euler angles of a rigid body (or an ensemble).
+    """The body rates and ZXZ Euler angles of a rigid body or an ensemble.
 
-    ``omega``: shape ``(*batch, 3)``, body angular velocity ``(p, q, r)`` in rad/s.
-    ``angles``: shape ``(*batch, 3)``, ``(phi, theta, psi)`` in rad (precession,
-    nutation, spin), with ``A = R3(psi) R1(theta) R3(phi)``. Propagated angles are
-    continuous (not wrapped to ``(-pi, pi]``).
+    The representation is singular at ``sin(theta) = 0``; ``propagate`` flags it (see the
+    module notes and ``EulerSingularityWarning``).
 
-    The representation is singular at ``sin(theta) = 0``; see the module notes for how
-    ``propagate`` flags it.
+    Arguments:
+        omega: ``(*batch, 3)``, the body angular velocity ``(p, q, r)``, rad/s.
+        angles: ``(*batch, 3)``, ``(phi, theta, psi)`` in rad (precession, nutation, spin), with
+            ``A = R3(psi) R1(theta) R3(phi)``. Propagated angles are continuous (not wrapped).
+
+    Raises:
+        ValueError: for values that are not finite or real, or fields of the wrong size.
 
     >>> EulerState(omega=[0.0, 0.01, 0.02], angles=[0.1, 0.7, 0.0]).batch_shape
     ()
@@ -126,10 +141,17 @@ def _check(state, dt):
 
 
 def euler_rhs(state, inertia, *, t=0.0, torque=None, rotor_momentum=None):
-    """Time derivative ``(omega', angles')`` of an ``EulerState`` (seed eqs. 1-2, corrected).
+    """The time derivative ``(omega', angles')`` of an ``EulerState`` (seed eqs. 1-2, corrected).
 
-    Pure; leading batch axes broadcast with ``inertia`` (or a ``Dynamics``); ``torque`` and
-    ``rotor_momentum`` as in ``propagate``.
+    Arguments:
+        state: an ``EulerState``, batch broadcasting against ``inertia``.
+        inertia: an ``Inertia``, an ``InertiaTensor`` or a whole ``Dynamics``.
+        t: the time the torque and the rotor momentum see, s.
+        torque: as in ``propagate``.
+        rotor_momentum: as in ``propagate``.
+
+    Returns:
+        An ``EulerState`` of the derivatives.
 
     >>> from attjax import Inertia
     >>> d = euler_rhs(EulerState([0.0, 0.0, 0.3], [0.0, 1.0, 0.0]), Inertia(1.0, 1.0, 1.5))

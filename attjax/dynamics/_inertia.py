@@ -23,15 +23,20 @@ class BodyInertia:
 
 @pytree_dataclass
 class Inertia(BodyInertia):
-    """Principal moments of inertia ``(Ix, Iy, Iz)`` of a rigid body.
+    """The principal moments of inertia ``(Ix, Iy, Iz)`` of a rigid body or an ensemble.
 
-    Each field is a scalar or an array; their shapes broadcast to the ensemble's batch
-    shape, so a sweep over ``Iy/Ix`` is one ``Inertia`` whose ``Iy`` is an array.
-    Only the ratios ``Iy/Ix`` and ``Iz/Ix`` affect ``omega(t)``; units are free.
+    Each field is a scalar or an array; their shapes broadcast to the ensemble's batch shape,
+    so a sweep over ``Iy/Ix`` is one ``Inertia`` whose ``Iy`` is an array. Only the ratios
+    ``Iy/Ix`` and ``Iz/Ix`` affect ``omega(t)``; units are free.
 
-    Concrete values are checked on construction: each moment must be finite and
-    positive, and the moments must satisfy the triangle inequalities
-    ``Ix + Iy >= Iz`` (and cyclic) of a real body.
+    Arguments:
+        Ix: ``(*batch,)``, the moment about body x.
+        Iy: ``(*batch,)``, about body y.
+        Iz: ``(*batch,)``, about body z.
+
+    Raises:
+        ValueError: for concrete moments that are not finite or not positive, or that violate
+            the triangle inequalities ``Ix + Iy >= Iz`` (and cyclic) of a real body.
 
     >>> Inertia(0.39499, 0.95 * 0.39499, 0.10307).Iz
     0.10307
@@ -122,10 +127,18 @@ def euler_coefficients(inertia):
 
 
 def euler_equations(omega, coefficients):
-    """Torque-free Euler equations ``omega' = (k1 q r, k2 p r, k3 p q)``.
+    """The torque-free Euler equations ``omega' = (k1 q r, k2 p r, k3 p q)``.
 
-    ``omega`` unpacks into ``(p, q, r)``: a ``(3,)`` array for one body or a tuple of
-    batch arrays. Returns a tuple of the three rates.
+    Arguments:
+        omega: ``(p, q, r)``: a ``(3,)`` array for one body, or a tuple of batch arrays.
+        coefficients: ``(k1, k2, k3) = ((Iy - Iz)/Ix, (Iz - Ix)/Iy, (Ix - Iy)/Iz)``.
+
+    Returns:
+        The tuple of the three rates' derivatives.
+
+    >>> Ix, Iy, Iz = 1.0, 2.0, 2.5
+    >>> [float(x) for x in euler_equations((1.0, 1.0, 1.0), ((Iy - Iz) / Ix, (Iz - Ix) / Iy, (Ix - Iy) / Iz))]
+    [-0.5, 0.75, -0.4]
     """
     p, q, r = omega
     k1, k2, k3 = coefficients

@@ -16,39 +16,97 @@ from ._tensor import principal_axes
 
 
 def kinetic_energy(state, inertia) -> BatchScalarOut:
-    """``T = omega . J omega / 2``, shape ``(*batch,)``."""
+    """The kinetic energy ``T = omega . J omega / 2`` of a state.
+
+    Arguments:
+        state: any state (``QuaternionState``, ``EulerState``, ``AndoyerState``), batch ``(*batch,)``.
+        inertia: an ``Inertia`` or ``InertiaTensor`` broadcasting against the batch (for a
+            trajectory, ``inertia.expand_dims(-1)``).
+
+    Returns:
+        ``(*batch,)``, in the units of the inertia times rad^2/s^2 (J with kg m^2).
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s = aj.QuaternionState(jnp.array([0.1, 0.0, 0.2]), jnp.array([0.0, 0, 0, 1]))
+    >>> round(float(kinetic_energy(s, aj.Inertia(1.0, 2.0, 2.5))), 12)
+    0.055
+    """
     omega = body_rates(state, inertia)
     return 0.5 * jnp.sum(omega * inertia.angular_momentum(omega), axis=-1)
 
 
 def angular_momentum_body(state, inertia, rotor_momentum: Vector3 | None = None) -> Vector3Out:
-    """Body components ``J omega (+ h)``, shape ``(*batch, 3)``; ``rotor_momentum`` ``h`` is a
-    constant ``(..., 3)``."""
+    """The angular momentum in body components, ``J omega``, or a gyrostat's total ``J omega + h``.
+
+    Arguments:
+        state: any state, batch ``(*batch,)``.
+        inertia: an ``Inertia`` or ``InertiaTensor`` broadcasting against the batch.
+        rotor_momentum: the wheels' momentum ``h``, a constant ``(..., 3)`` in body axes, or None.
+
+    Returns:
+        ``(*batch, 3)``.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s = aj.QuaternionState(jnp.array([0.1, 0.0, 0.2]), jnp.array([0.0, 0, 0, 1]))
+    >>> angular_momentum_body(s, aj.Inertia(1.0, 2.0, 2.5), rotor_momentum=[0.0, 0.0, 0.5]).tolist()
+    [0.1, 0.0, 1.0]
+    """
     G = inertia.angular_momentum(body_rates(state, inertia))
     return G if rotor_momentum is None else G + jnp.asarray(rotor_momentum)
 
 
 def angular_momentum_inertial(state, inertia, rotor_momentum: Vector3 | None = None) -> Vector3Out:
-    """Inertial components ``A^T (J omega + h)`` (constant when torque-free), ``(*batch, 3)``."""
+    """The angular momentum in inertial components, ``A^T (J omega + h)``: conserved torque-free.
+
+    Arguments:
+        state: any state, batch ``(*batch,)``.
+        inertia: an ``Inertia`` or ``InertiaTensor`` broadcasting against the batch.
+        rotor_momentum: the wheels' momentum ``h``, a constant ``(..., 3)`` in body axes, or None.
+
+    Returns:
+        ``(*batch, 3)``.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s = aj.QuaternionState(jnp.array([0.0, 0.0, 0.2]), jnp.array([1.0, 0, 0, 0]))  # turned by pi about x
+    >>> angular_momentum_inertial(s, aj.Inertia(1.0, 2.0, 2.5)).tolist()
+    [0.0, 0.0, -0.5]
+    """
     G_body = angular_momentum_body(state, inertia, rotor_momentum)
     return jnp.einsum("...ji,...j->...i", attitude_matrix(state, inertia), G_body)
 
 
 def quaternion_norm(state) -> BatchScalarOut:
-    """``|q|`` of a ``QuaternionState`` (1 for an exact attitude), shape ``(*batch,)``."""
+    """The norm ``|q|`` of a quaternion state's attitude: 1 for an exact attitude.
+
+    Arguments:
+        state: a ``QuaternionState``, batch ``(*batch,)``.
+
+    Returns:
+        ``(*batch,)``.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> float(quaternion_norm(aj.QuaternionState(jnp.zeros(3), jnp.array([0.0, 0.6, 0, 0.8]))))
+    1.0
+    """
     return jnp.linalg.norm(state.q, axis=-1)
 
 
 def separatrix_margin(inertia, omega: Vector3) -> BatchScalarOut:
-    """``|G|^2 / (2 T I_mid) - 1``, shape ``(*batch,)``: the analytic regime of the polhode.
+    """The analytic regime of the polhode, ``|G|^2 / (2 T I_mid) - 1``.
 
     Positive: rotation about the major axis; negative: about the minor axis; zero: on the
-    separatrix (a spin about the intermediate axis included). ``omega`` is
-    ``(*batch, 3)`` (or a ``(p, q, r)`` tuple of arrays); ``I_mid`` is the median moment.
-    With an ``InertiaTensor`` the same quantity is computed in its principal frame.
+    separatrix (a spin about the intermediate axis included). ``I_mid`` is the median moment;
+    with an ``InertiaTensor`` the same quantity is computed in its principal frame.
 
-    >>> from attjax import Inertia
-    >>> float(separatrix_margin(Inertia(1.0, 0.95, 0.26), jnp.array([1.0, 0.0, 0.0]))) > 0
+    Arguments:
+        inertia: an ``Inertia`` or ``InertiaTensor`` broadcasting against ``omega``.
+        omega: body rates ``(*batch, 3)``, or a ``(p, q, r)`` tuple of arrays.
+
+    Returns:
+        ``(*batch,)``, dimensionless.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> float(separatrix_margin(aj.Inertia(1.0, 0.95, 0.26), jnp.array([1.0, 0.0, 0.0]))) > 0
     True
     """
     if not hasattr(inertia, "Ix"):  # an InertiaTensor

@@ -17,11 +17,16 @@ QUATERNION_NORM_TOLERANCE = 1e-6
 
 @pytree_dataclass
 class QuaternionState(State):
-    """Body rates and attitude quaternion of a rigid body (or an ensemble).
+    """The body rates and attitude quaternion of a rigid body or an ensemble.
 
-    ``omega``: shape ``(*batch, 3)``, body angular velocity ``(p, q, r)`` in rad/s.
-    ``q``: shape ``(*batch, 4)``, scalar-last unit quaternion ``(q1, q2, q3, q4)``
-    with ``q4 = cos(Phi/2)``; ``A(q)`` maps inertial to body components.
+    Arguments:
+        omega: ``(*batch, 3)``, the body angular velocity ``(p, q, r)``, rad/s.
+        q: ``(*batch, 4)``, a scalar-last unit quaternion ``(q1, q2, q3, q4)`` with
+            ``q4 = cos(Phi/2)``; ``A(q)`` maps inertial to body components.
+
+    Raises:
+        ValueError: for values that are not finite or real, fields of the wrong size, or a
+            concrete quaternion with ``| |q| - 1 | > 1e-6``.
 
     >>> QuaternionState(omega=[0.0246, 0.01, 0.0], q=[0.0, 0.0, 0.0, 1.0]).batch_shape
     ()
@@ -88,11 +93,17 @@ register(
 
 
 def quaternion_rhs(state, inertia, *, t=0.0, torque=None, rotor_momentum=None):
-    """Time derivative ``(omega', q')`` of a ``QuaternionState`` (Euler's equations + seed eq. 13).
+    """The time derivative ``(omega', q')`` of a ``QuaternionState`` (Euler's equations and seed eq. 13).
 
-    Pure; leading batch axes broadcast with ``inertia`` (an ``Inertia``, an
-    ``InertiaTensor`` or a whole ``Dynamics``). ``torque`` and ``rotor_momentum`` as in
-    ``propagate``; ``t`` is the time they see.
+    Arguments:
+        state: a ``QuaternionState``, batch broadcasting against ``inertia``.
+        inertia: an ``Inertia``, an ``InertiaTensor`` or a whole ``Dynamics``.
+        t: the time the torque and the rotor momentum see, s.
+        torque: as in ``propagate``.
+        rotor_momentum: as in ``propagate``.
+
+    Returns:
+        A ``QuaternionState`` of the derivatives (its ``q`` is not a unit quaternion).
 
     >>> import jax.numpy as jnp
     >>> from attjax import Inertia

@@ -18,7 +18,13 @@ def _stack_matrix(rows):
 
 
 def quaternion_to_matrix(q: Quaternion) -> Matrix3Out:
-    """Attitude matrix ``A(q)``, shape ``(..., 3, 3)``, of a unit quaternion ``(..., 4)``.
+    """The attitude matrix ``A(q) = (q4^2 - |v|^2) I + 2 v v^T - 2 q4 [v x]`` of a quaternion.
+
+    Arguments:
+        q: unit quaternions ``(..., 4)``, scalar last (``v = q[..., :3]``).
+
+    Returns:
+        ``(..., 3, 3)``, inertial to body: ``v_B = A v_I``.
 
     >>> import jax.numpy as jnp
     >>> quaternion_to_matrix(jnp.array([0.0, 0.0, 0.0, 1.0])).tolist()
@@ -36,10 +42,16 @@ def quaternion_to_matrix(q: Quaternion) -> Matrix3Out:
 
 
 def matrix_to_quaternion(A: Matrix3) -> QuaternionOut:
-    """Unit quaternion (scalar-last, ``q4 >= 0``) of an attitude matrix ``(..., 3, 3)``.
+    """The unit quaternion (scalar last, ``q4 >= 0``) of an attitude matrix.
 
-    Shepperd's method: of the four algebraically equal formulas, the one with the
-    largest pivot is used, so the result is accurate for every rotation.
+    Shepperd's method: of the four algebraically equal formulas, the one with the largest pivot
+    is used, so the result is accurate for every rotation.
+
+    Arguments:
+        A: attitude matrices ``(..., 3, 3)``, inertial to body.
+
+    Returns:
+        ``(..., 4)``, the one of ``q`` and ``-q`` with ``q4 >= 0``.
 
     >>> import jax.numpy as jnp
     >>> matrix_to_quaternion(jnp.eye(3)).tolist()
@@ -65,7 +77,18 @@ def matrix_to_quaternion(A: Matrix3) -> QuaternionOut:
 
 
 def zxz_to_matrix(angles: Vector3) -> Matrix3Out:
-    """Attitude matrix ``A = R3(psi) R1(theta) R3(phi)`` of ZXZ angles ``(..., 3)``."""
+    """The attitude matrix ``A = R3(psi) R1(theta) R3(phi)`` of ZXZ angles.
+
+    Arguments:
+        angles: ``(..., 3)``, ``(phi, theta, psi)`` in rad.
+
+    Returns:
+        ``(..., 3, 3)``, inertial to body.
+
+    >>> import jax.numpy as jnp
+    >>> [round(x, 12) for x in zxz_to_matrix(jnp.array([0.0, 0.0, jnp.pi / 2]))[0].tolist()]
+    [0.0, 1.0, 0.0]
+    """
     phi, theta, psi = (angles[..., i] for i in range(3))
     cf, sf, ct, st, cp, sp = (
         jnp.cos(phi),
@@ -85,13 +108,19 @@ def zxz_to_matrix(angles: Vector3) -> Matrix3Out:
 
 
 def matrix_to_zxz(A: Matrix3) -> Vector3Out:
-    """ZXZ angles ``(phi, theta, psi)`` of an attitude matrix, ``theta`` in ``[0, pi]``.
+    """The ZXZ angles ``(phi, theta, psi)`` of an attitude matrix, ``A = R3(psi) R1(theta) R3(phi)``.
 
-    ``phi`` and ``psi`` lie in ``(-pi, pi]``. At the singularity ``sin(theta) = 0``
-    only ``phi + psi`` (``theta = 0``) or ``psi - phi`` (``theta = pi``) is defined;
-    ``phi`` is then taken from the (ill-conditioned) formula and ``psi`` from the
-    well-conditioned sum or difference, so ``zxz_to_matrix`` of the result
-    reproduces ``A`` to rounding at, near and away from the singularity.
+    ``theta`` lies in ``[0, pi]``, ``phi`` and ``psi`` in ``(-pi, pi]``. At the singularity
+    ``sin(theta) = 0`` only ``phi + psi`` (``theta = 0``) or ``psi - phi`` (``theta = pi``) is
+    defined; ``phi`` is then taken from the (ill-conditioned) formula and ``psi`` from the
+    well-conditioned sum or difference, so ``zxz_to_matrix`` of the result reproduces ``A`` to
+    rounding at, near and away from the singularity.
+
+    Arguments:
+        A: attitude matrices ``(..., 3, 3)``, inertial to body.
+
+    Returns:
+        ``(..., 3)``, rad.
 
     >>> import jax.numpy as jnp
     >>> [round(x, 12) for x in matrix_to_zxz(zxz_to_matrix(jnp.array([0.3, 1.2, -2.0]))).tolist()]
@@ -115,7 +144,14 @@ def components(x):
 
 
 def quaternion_multiply(a: Quaternion, b: Quaternion) -> QuaternionOut:
-    """Quaternion product with ``A(a * b) = A(a) @ A(b)`` (scalar-last).
+    """The quaternion product, such that ``A(a * b) = A(a) @ A(b)`` (scalar last).
+
+    Arguments:
+        a: quaternions ``(..., 4)``.
+        b: quaternions ``(..., 4)``, broadcasting against ``a``.
+
+    Returns:
+        ``(..., 4)``.
 
     >>> import jax.numpy as jnp
     >>> quaternion_multiply(jnp.array([0.0, 0, 0, 1]), jnp.array([0.6, 0, 0, 0.8])).tolist()
@@ -144,7 +180,18 @@ def axis_angle_quaternion(axis, angle):
 
 
 def quaternion_to_zxz(q: Quaternion) -> Vector3Out:
-    """ZXZ angles of a unit quaternion (via the attitude matrix)."""
+    """The ZXZ angles ``(phi, theta, psi)`` of a unit quaternion, through its attitude matrix.
+
+    Arguments:
+        q: unit quaternions ``(..., 4)``, scalar last.
+
+    Returns:
+        ``(..., 3)``, rad, as ``matrix_to_zxz``.
+
+    >>> import numpy as np, jax.numpy as jnp
+    >>> [round(x, 12) for x in quaternion_to_zxz(jnp.array([np.sin(0.25), 0, 0, np.cos(0.25)])).tolist()]
+    [0.0, 0.5, 0.0]
+    """
     return matrix_to_zxz(quaternion_to_matrix(q))
 
 
@@ -165,7 +212,18 @@ def rotation_chain(*rotations):
 
 
 def zxz_to_quaternion(angles: Vector3) -> QuaternionOut:
-    """Unit quaternion of ZXZ angles: ``q3(psi) * q1(theta) * q3(phi)``, with ``q4 >= 0``."""
+    """The unit quaternion of ZXZ angles, ``q3(psi) * q1(theta) * q3(phi)``, with ``q4 >= 0``.
+
+    Arguments:
+        angles: ``(..., 3)``, ``(phi, theta, psi)`` in rad.
+
+    Returns:
+        ``(..., 4)``, scalar last.
+
+    >>> import jax.numpy as jnp
+    >>> [round(x, 6) for x in zxz_to_quaternion(jnp.array([0.0, 0.5, 0.0])).tolist()]
+    [0.247404, 0.0, 0.0, 0.968912]
+    """
     phi, theta, psi = (angles[..., i] for i in range(3))
     q = rotation_chain(("z", psi), ("x", theta), ("z", phi))
     return jnp.where(q[..., 3:] < 0, -q, q)

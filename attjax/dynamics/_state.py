@@ -185,16 +185,40 @@ def representation_of(state):
 
 @functools.singledispatch
 def attitude_matrix(state, inertia=None):
-    """Attitude matrix ``A`` (inertial to body), shape ``(*batch, 3, 3)``, of any state.
+    """The attitude matrix ``A`` (inertial to body) of any state.
 
-    Andoyer variables describe the principal frame: give an ``InertiaTensor`` to get the
-    body frame's attitude instead."""
+    Arguments:
+        state: a ``QuaternionState``, ``EulerState`` or ``AndoyerState``, batch ``(*batch,)``.
+        inertia: only for Andoyer variables, which describe the principal frame: with an
+            ``InertiaTensor`` the body frame's attitude comes back instead.
+
+    Returns:
+        ``(*batch, 3, 3)``.
+
+    >>> import attjax as aj
+    >>> import numpy as np
+    >>> A = aj.attitude_matrix(aj.EulerState([0.0, 0.0, 0.1], [0.0, np.pi / 2, 0.0]))  # turned about x
+    >>> [round(x, 12) + 0.0 for x in A[1].tolist()]
+    [0.0, 0.0, 1.0]
+    """
     raise TypeError(f"no attitude matrix for {type(state).__name__}")
 
 
 @functools.singledispatch
 def body_rates(state, inertia=None):
-    """Body angular velocity ``omega = (p, q, r)``, shape ``(*batch, 3)``, of any state."""
+    """The body angular velocity ``omega = (p, q, r)`` of any state.
+
+    Arguments:
+        state: a ``QuaternionState``, ``EulerState`` or ``AndoyerState``, batch ``(*batch,)``.
+        inertia: needed for Andoyer variables (their rates come from the momentum).
+
+    Returns:
+        ``(*batch, 3)``, rad/s.
+
+    >>> import attjax as aj
+    >>> aj.body_rates(aj.EulerState([0.0, 0.0, 0.1], [0.0, 0.5, 0.0])).tolist()
+    [0.0, 0.0, 0.1]
+    """
     if isinstance(getattr(state, "omega", None), jnp.ndarray | np.ndarray):
         return state.omega  # the states that carry their rates
     raise TypeError(f"no body rates for {type(state).__name__}")
@@ -202,7 +226,14 @@ def body_rates(state, inertia=None):
 
 @functools.singledispatch
 def to_quaternion(state, inertia=None):
-    """``QuaternionState`` of any state (``inertia`` is needed from Andoyer variables).
+    """The quaternion state (rates and a scalar-last quaternion) of any state.
+
+    Arguments:
+        state: a ``QuaternionState``, ``EulerState`` or ``AndoyerState``, batch ``(*batch,)``.
+        inertia: needed from Andoyer variables.
+
+    Returns:
+        A ``QuaternionState`` of batch ``(*batch,)``.
 
     >>> import attjax as aj
     >>> s = aj.to_quaternion(aj.EulerState([0.0, 0.0, 0.1], [0.0, 0.5, 0.0]))
@@ -214,11 +245,41 @@ def to_quaternion(state, inertia=None):
 
 @functools.singledispatch
 def to_euler(state, inertia=None):
-    """``EulerState`` (ZXZ) of any state (``inertia`` is needed from Andoyer variables)."""
+    """The ZXZ state (rates and angles) of any state.
+
+    Arguments:
+        state: a ``QuaternionState``, ``EulerState`` or ``AndoyerState``, batch ``(*batch,)``.
+        inertia: needed from Andoyer variables.
+
+    Returns:
+        An ``EulerState`` of batch ``(*batch,)``, angles as ``matrix_to_zxz``.
+
+    >>> import numpy as np, jax.numpy as jnp, attjax as aj
+    >>> s = aj.QuaternionState(jnp.zeros(3), jnp.array([np.sin(0.25), 0, 0, np.cos(0.25)]))
+    >>> [round(x, 12) for x in aj.to_euler(s).angles.tolist()]
+    [0.0, 0.5, 0.0]
+    """
     raise TypeError(f"cannot convert {type(state).__name__} to an EulerState")
 
 
 @functools.singledispatch
 def to_andoyer(state, inertia):
-    """``AndoyerState`` of any state, given the inertia."""
+    """The Andoyer variables of any state.
+
+    Arguments:
+        state: a ``QuaternionState``, ``EulerState`` or ``AndoyerState``, batch ``(*batch,)``.
+        inertia: an ``Inertia`` or ``InertiaTensor`` (the variables live in its principal frame).
+
+    Returns:
+        An ``AndoyerState`` of batch ``(*batch,)``.
+
+    Raises:
+        ValueError: for a gyrostat (Andoyer variables need the total momentum: use quaternions
+            or ZXZ angles).
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s = aj.QuaternionState(jnp.array([0.0, 0.0, 0.1]), jnp.array([0.0, 0, 0, 1]))
+    >>> round(float(aj.to_andoyer(s, aj.Inertia(1.0, 2.0, 2.5)).G), 12)
+    0.25
+    """
     raise TypeError(f"cannot convert {type(state).__name__} to an AndoyerState")

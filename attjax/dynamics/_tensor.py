@@ -21,11 +21,17 @@ SYMMETRY_TOLERANCE = 1e-12  # |J - J^T| relative to the largest component
 class InertiaTensor(BodyInertia):
     """The inertia tensor ``J`` of a rigid body in its body axes, products of inertia included.
 
-    ``matrix``: ``(*batch, 3, 3)``, symmetric, with ``J_xy = -integral(x y dm)`` off the diagonal
-    (so that ``J omega`` is the angular momentum). Accepted wherever an ``Inertia`` is.
-    Concrete values are checked on construction: finite and real, symmetric to 1e-12 of the
-    largest component, positive definite, and principal moments satisfying the triangle
-    inequality of a real body. Errors name the value and the batch index.
+    Accepted wherever an ``Inertia`` is. RK4 integrates its Euler equations in the body frame;
+    ``exact`` and the Andoyer variables work in its principal frame (``principal_axes``).
+
+    Arguments:
+        matrix: ``(*batch, 3, 3)``, symmetric, with ``J_xy = -integral(x y dm)`` off the
+            diagonal (so that ``J omega`` is the angular momentum).
+
+    Raises:
+        ValueError: for concrete values that are not finite or real, not symmetric to 1e-12 of
+            the largest component, not positive definite, or whose principal moments violate the
+            triangle inequality; the message names the value and the batch index.
 
     >>> J = InertiaTensor([[1.0, 0.1, 0.0], [0.1, 2.0, 0.0], [0.0, 0.0, 2.5]])
     >>> J.batch_shape

@@ -119,6 +119,11 @@ def _name(term):
 class TorqueSum(AbstractTorque):
     """The sum of several torques (models or plain functions), itself a torque.
 
+    ``a + b`` of two torque models makes one; ``propagate(..., torque=[a, b])`` too.
+
+    Arguments:
+        terms: the torques, each ``torque(t, state, args) -> (3,)``.
+
     >>> total = ConstantTorque(body=[0.0, 0.0, 1e-6]) + ConstantTorque(body=[1e-6, 0.0, 0.0])
     >>> len(total.terms)
     2
@@ -189,15 +194,25 @@ def _check_positive(name, value):
 
 @pytree_dataclass
 class CircularOrbit:
-    """A circular Keplerian orbit: the spacecraft's direction from the Earth's centre at any ``t``.
+    """A circular Keplerian orbit: the spacecraft's direction from the central body at any ``t``.
 
-    ``radius`` (m), ``inclination``, ``raan`` and ``arg_lat0`` (the argument of latitude at
-    ``t = 0``) in rad, ``mu`` (m^3/s^2, the Earth's by default). Each may be an array
-    carrying the ensemble's batch axes. The argument of latitude is ``u = arg_lat0 + n t``
-    with ``n = sqrt(mu / radius^3)``. About the Earth (``mu = EARTH_MU``) the radius must be
-    at least ``EARTH_RADIUS`` (6,378,137 m): a smaller one lies inside the planet (a radius of
-    1 km, a mistake for 7,000 km, makes the torque 3e11 times too large). Other ``mu`` take any
-    positive radius.
+    The argument of latitude is ``u = arg_lat0 + n t`` with ``n = sqrt(mu / radius^3)``. It
+    offers ``radial(t)``, ``normal()``, ``position(t)``, ``velocity(t)``, the orbit frame
+    ``frame(t)`` (rows: along-track, minus the orbit normal, nadir), ``mean_motion`` and
+    ``period``. Each element may be an array carrying the ensemble's batch axes.
+
+    Arguments:
+        radius: m. About the Earth (``mu = EARTH_MU``) at least ``EARTH_RADIUS`` (6,378,137 m):
+            a smaller one lies inside the planet (a radius of 1 km, a mistake for 7,000 km, makes
+            the torque 3e11 times too large). Other ``mu`` take any positive radius.
+        inclination: rad.
+        raan: the right ascension of the ascending node, rad.
+        arg_lat0: the argument of latitude at ``t = 0``, rad.
+        mu: the gravitational parameter, m^3/s^2 (the Earth's by default).
+
+    Raises:
+        ValueError: for elements that are not finite, a radius or ``mu`` that is not positive,
+            or a radius inside the Earth.
 
     >>> orbit = CircularOrbit(7.0e6)
     >>> round(float(orbit.period), 3)
@@ -311,10 +326,14 @@ class _GravityGradientRows:
 
 @pytree_dataclass
 class GravityGradient(AbstractTorque):
-    """Gravity-gradient torque of a point-mass Earth on a circular orbit:
-    ``tau = 3 n^2 c x (J c)``, ``c = A r_hat`` (body components of the direction from the
-    Earth's centre), ``J`` the body's inertia from ``args``. Conservative: its potential is
-    ``V = 3/2 n^2 c . J c``.
+    """The gravity-gradient torque of a point-mass central body on a circular orbit.
+
+    ``tau = 3 n^2 c x (J c)``, with ``c = A r_hat`` the body components of the direction from
+    the centre and ``J`` the body's inertia (from ``args``). Conservative: its potential is
+    ``V = 3/2 n^2 c . J c``, and on a circular orbit ``jacobi_integral`` is conserved.
+
+    Arguments:
+        orbit: a ``CircularOrbit`` (its elements may be batched, one orbit per body).
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> gg = GravityGradient(CircularOrbit(7.0e6))
@@ -364,9 +383,14 @@ class _ConstantTorqueRows:
 
 @pytree_dataclass
 class ConstantTorque(AbstractTorque):
-    """A constant torque given in body components (``body``), in inertial components
-    (``inertial``, rotated into the body at each instant), or both (they add); each ``(..., 3)``
-    in N m, with leading axes the ensemble's batch.
+    """A constant torque, fixed in the body, fixed in inertial space, or both (they add).
+
+    Arguments:
+        body: ``(..., 3)``, body components, N m; leading axes are the ensemble's batch.
+        inertial: ``(..., 3)``, inertial components, rotated into the body at each instant.
+
+    Raises:
+        ValueError: for neither given, values that are not finite, or a last axis other than 3.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> s = aj.QuaternionState(jnp.zeros(3), jnp.array([0.0, 0.0, 1.0, 0.0]))  # 180 deg about z
@@ -413,10 +437,20 @@ class _TorqueHistoryRows:
 
 @pytree_dataclass
 class TorqueHistory(AbstractTorque):
-    """A body torque known as samples: ``values`` ``(..., n, 3)`` N m in body components at the
-    increasing times ``t`` ``(n,)``, interpolated by the not-a-knot cubic spline (twice
-    continuously differentiable, so RK4 keeps its order; exact for cubics; held at the end
-    values outside the samples). Leading axes of ``values`` are the ensemble's batch.
+    """A body torque known as samples, interpolated by the not-a-knot cubic spline.
+
+    The spline is twice continuously differentiable, so RK4 keeps its order; it is exact for
+    cubics, and holds the end values outside the samples.
+
+    Arguments:
+        t: ``(n,)`` increasing sample times, s.
+        values: ``(..., n, 3)``, body components, N m; leading axes are the ensemble's batch.
+        second_derivatives: the spline's, computed from the samples when not given.
+
+    Raises:
+        ValueError: for traced samples (the spline is set from concrete ones), fewer than 2
+            times, times that are not finite or do not increase, values that are not finite,
+            or values whose shape is not ``(..., n, 3)``.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> t = jnp.array([0.0, 10.0, 20.0, 40.0])
@@ -462,13 +496,24 @@ class TorqueHistory(AbstractTorque):
 
 
 def jacobi_integral(state, inertia, orbit, t: Times, rotor_momentum: Vector3 | None = None) -> FloatArray:
-    """The Jacobi integral of attitude motion under gravity gradient on a circular orbit,
+    """The Jacobi integral of attitude motion under gravity gradient on a circular orbit.
 
-        ``E = 1/2 w_r . J w_r + 3/2 n^2 c3 . J c3 - 1/2 n^2 c2 . J c2``,
+    ``E = 1/2 w_r . J w_r + 3/2 n^2 c3 . J c3 - 1/2 n^2 c2 . J c2``, with ``w_r = omega - n c2``,
+    ``c2 = A h_hat`` and ``c3 = A r_hat``: conserved (where ``T + V`` is not) because the problem
+    is autonomous in the rotating orbit frame.
 
-    with ``w_r = omega - n c2``, ``c2 = A h_hat``, ``c3 = A r_hat``: conserved (where ``T + V``
-    is not) because the problem is autonomous in the rotating orbit frame. ``state`` is any
-    state (batch axes first, then time axes matching ``t``), ``(*batch,)``.
+    Arguments:
+        state: any state, batch axes first, then time axes matching ``t``.
+        inertia: an ``Inertia`` or ``InertiaTensor``.
+        orbit: the ``CircularOrbit`` of the ``GravityGradient``.
+        t: the states' times, s.
+        rotor_momentum: must be None: the integral is a rigid body's.
+
+    Returns:
+        ``(*batch,)``, in energy units (J with kg m^2).
+
+    Raises:
+        ValueError: for a rotor momentum, which changes the integral.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> orbit = CircularOrbit(7.0e6)

@@ -29,17 +29,21 @@ from ._torques import as_torque, check_torque_output, has_rows
 
 @pytree_dataclass
 class Dynamics:
-    """What drives the rotation of a body: its ``inertia``, the external ``torque`` and the
-    ``rotor_momentum`` of its wheels. A pytree: the ``args`` of every right-hand side.
-
-    - ``inertia``: an ``Inertia`` (principal moments) or an ``InertiaTensor``.
-    - ``torque``: ``None``, one torque (``torque(t, state, args) -> (3,)``, a built-in
-      model or a function of your own; see ``attjax.GravityGradient``) or a list of them.
-    - ``rotor_momentum``: ``None``, the internal angular momentum ``h`` of the wheels in
-      body components (``(..., 3)``, constant), or a function ``h(t) -> (..., 3)`` (its
-      derivative ``h'`` is taken by autodiff).
+    """What drives the rotation of a body: a pytree, the ``args`` of every right-hand side.
 
     Array fields may carry the ensemble's batch axes; they broadcast with the state's.
+
+    Arguments:
+        inertia: an ``Inertia`` (principal moments) or an ``InertiaTensor``.
+        torque: None, one torque (``torque(t, state, args) -> (3,)``: a built-in model such as
+            ``GravityGradient`` or a function of your own) or a list of them.
+        rotor_momentum: None, the internal angular momentum ``h`` of the wheels in body
+            components (``(..., 3)``, constant), or a function ``h(t) -> (..., 3)`` (its
+            derivative ``h'`` is taken by autodiff).
+
+    Raises:
+        TypeError: for an inertia of another type, or a torque that is not callable.
+        ValueError: for a rotor momentum of the wrong shape.
 
     >>> import attjax as aj
     >>> args = aj.Dynamics(aj.Inertia(1.0, 2.0, 2.5), rotor_momentum=[0.0, 0.0, 0.1])

@@ -14,9 +14,22 @@ _SOLVERS = (LevenbergMarquardt, Adam)
 
 
 def default_model(history):
-    """The model ``fit`` uses when given none: ``TensorModel()`` for a history with wheel
-    momentum, a known torque or attitudes alone (which the principal model cannot explain),
-    else ``PrincipalModel()``."""
+    """The model ``fit`` uses when given none.
+
+    Arguments:
+        history: a ``History``.
+
+    Returns:
+        ``TensorModel()`` for a history with wheel momentum, a known torque or attitudes alone
+        (which the principal model cannot explain), else ``PrincipalModel()``.
+
+    >>> import numpy as np, attjax as aj
+    >>> t = np.arange(10.0)
+    >>> type(default_model(aj.History(t, q=np.tile([0.0, 0, 0, 1], (10, 1))))).__name__
+    'TensorModel'
+    >>> type(default_model(aj.History(t, omega=np.ones((10, 3))))).__name__
+    'PrincipalModel'
+    """
     inputs = history.rotor_momentum is not None or history.torque is not None
     return TensorModel() if inputs or not history.has_rates else PrincipalModel()
 
@@ -108,12 +121,34 @@ def fit_inertia(
     gyro_scale_factors=False,
     torque_model=None,
 ):
-    """Deprecated: ``fit(History(t, omega_obs, q_obs, ...), model=..., solver=...)``.
+    """Deprecated: ``fit(History(t, omega_obs, q_obs, ...), model=..., solver=...)``, the same fit
+    bit for bit.
 
-    ``tensor=True`` chose ``TensorModel(gyro_bias, gyro_scale_factors, disturbance_torque,
-    Huber() if loss == "huber", torque_model)``, else ``PrincipalModel(ratios_guess, model,
-    substeps)``; ``method`` chose ``LevenbergMarquardt(max_iterations)`` or ``Adam(adam_steps,
-    learning_rate)``. The same fit, bit for bit.
+    Arguments:
+        t, omega_obs, q_obs, sigma, sigma_attitude, rotor_momentum, torque: become the
+            ``History``.
+        tensor: ``True`` chose ``TensorModel(gyro_bias, gyro_scale_factors, disturbance_torque,
+            Huber() if loss == "huber", torque_model)``, else ``PrincipalModel(ratios_guess,
+            model, substeps)``.
+        method: ``"lm"`` chose ``LevenbergMarquardt(max_iterations)``, ``"adam"``
+            ``Adam(adam_steps, learning_rate)``.
+        max_relative_error: as in ``fit``.
+
+    Returns:
+        ``fit``'s ``InertiaFit``, with a ``DeprecationWarning``.
+
+    Raises:
+        ValueError: for an option of one pipeline given to the other, as before.
+
+    >>> import warnings, jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
+    >>> t = jnp.arange(1000.0)
+    >>> omega = aj.exact(s0, aj.Inertia(1.0, 0.95, 0.26), t).omega
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     old = aj.fit_inertia(t, omega)
+    >>> caught[0].category.__name__, bool((old.ratios == aj.fit(aj.History(t, omega=omega)).ratios).all())
+    ('DeprecationWarning', True)
     """
     warnings.warn(
         "fit_inertia is deprecated: use attjax.fit(attjax.History(t, omega, q, ...), "

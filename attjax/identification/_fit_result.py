@@ -15,33 +15,55 @@ RATE_NAMES = ("omega0_x", "omega0_y", "omega0_z")  # not p0, q0, r0: q0 is the i
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class InertiaFit:
-    """Result of ``fit``; leading axes are the batch of histories (none for one).
+    """The result of ``fit``; leading axes are the batch of histories (none for one).
 
-    ``ratios`` ``(..., 2)``: ``(Iy/Ix, Iz/Ix)``; ``omega0`` ``(..., 3)``; ``q0`` ``(..., 4)`` or
-    ``None``. ``covariance`` ``(..., P, P)`` over ``parameters`` (the ratios, the rates
-    ``omega0_x, omega0_y, omega0_z`` and, with attitudes, the rotation ``delta`` of ``q0``),
-    ``standard_errors`` its diagonal's square root; an unidentifiable parameter has infinite
-    variance. ``sigma`` is the noise level that scales it (the one given, or the residuals'
-    own). ``residual_rms`` (rates, rad/s) and ``attitude_rms`` (rad), ``iterations``,
-    ``converged``, ``identifiable``
-    ``(..., 2)`` per ratio, ``degenerate`` and ``message`` (why, when degenerate).
-    ``recovered``: whether the first fit stopped in a local minimum (residuals significantly
-    above the data's noise) and multiple shooting found the answer.
+    Every field is a numpy array (``message`` a string, or an array of them). An
+    unidentifiable parameter has infinite variance.
 
-    A tensor fit (``fit(history, TensorModel(...))``) also gives the ``tensor`` ``(..., 3, 3)`` in
-    the gyro frame (at unit trace unless ``scale_observable``) and ``tensor_covariance``
-    ``(..., 6, 6)`` over ``(xx, yy, zz, xy, xz, yz)``; the ``principal_moments`` ``(..., 3)`` and
-    ``principal_axes`` (the quaternion from the gyro frame to the principal frame, as
-    ``principal_axes`` gives it) with their standard errors (``principal_axis_errors``: the
-    angles, rad, about the principal axes); the ``gyro_bias`` ``(..., 3)`` with its errors, and
-    with ``disturbance_torque=True`` the constant ``disturbance_torque`` ``(..., 3)`` (N m, body
-    frame; at the unit-trace tensor's scale unless ``scale_observable``) with its errors, and
-    with ``gyro_scale_factors=True`` the ``gyro_scale_factors`` ``(..., 3)`` with theirs. With
-    ``loss="huber"``, ``outliers`` ``(..., n_t)`` marks the samples whose residual (on any
-    axis) exceeds 4.5 standard deviations of the noise.
-    Its ``ratios`` are those of the principal moments, ``omega0`` the true rates at ``t[0]``,
-    and ``parameters`` are ``(Iy/Ix, Iz/Ix, xx, ..., yz, omega0_x, omega0_y, omega0_z[, bias_x, ...])``, all
-    derived from the fitted ones by linear propagation (so ``covariance`` is singular).
+    Attributes:
+        ratios: ``(..., 2)``, ``(Iy/Ix, Iz/Ix)`` (of the principal moments, for a tensor).
+        omega0: ``(..., 3)``, the true rates at ``t[0]``, rad/s.
+        q0: ``(..., 4)``, the attitude at ``t[0]`` when attitudes were fitted, else None.
+        covariance: ``(..., P, P)`` over ``parameters``, in units of the noise ``sigma``.
+        standard_errors: ``(..., P)``, the square roots of its diagonal.
+        parameters: the names of the ``P`` parameters: the ratios, ``omega0_x, omega0_y,
+            omega0_z``, with attitudes the rotation ``delta`` of ``q0``; for a tensor also
+            ``xx, ..., yz`` and the bias and other vectors, all derived from the fitted ones by
+            linear propagation (so that ``covariance`` is singular).
+        sigma, sigma_attitude: the noise levels that scale it (given, or the residuals' own).
+        residual_rms, attitude_rms: the rates' (rad/s) and the attitudes' (rad) residuals.
+        iterations: the solver's iterations.
+        converged: whether the fit explains the data (residuals within twice the noise the
+            data show by themselves) and the solver converged.
+        identifiable: ``(..., 2)``, per ratio: a finite standard error below
+            ``max_relative_error`` of it.
+        degenerate, message: whether the data leave the inertia undetermined, and why.
+        recovered: whether the first fit stopped in a local minimum and multiple shooting
+            found the answer.
+        tensor, tensor_covariance: a tensor fit's ``(..., 3, 3)`` tensor in the gyro frame (at
+            unit trace unless ``scale_observable``), and ``(..., 6, 6)`` over
+            ``(xx, yy, zz, xy, xz, yz)``.
+        principal_moments, principal_moment_errors: ``(..., 3)``.
+        principal_axes, principal_axis_errors: the quaternion from the gyro frame to the
+            principal frame (as ``principal_axes`` gives it), and the angles about the
+            principal axes, rad.
+        scale_observable: whether a wheel or a known torque fixed the tensor's scale.
+        gyro_bias, gyro_bias_errors: ``(..., 3)``, rad/s.
+        disturbance_torque, disturbance_torque_errors: ``(..., 3)``, N m, body frame (at the
+            unit-trace tensor's scale unless ``scale_observable``), with ``disturbance=True``.
+        gyro_scale_factors, gyro_scale_factor_errors: ``(..., 3)``, with ``scale_factors=True``.
+        outliers: ``(..., n_t)``, with Huber's loss: the samples whose residual (on any axis)
+            exceeds 4.5 standard deviations of the noise.
+
+    Its properties ``ratio_errors``, ``ratio_covariance`` and ``inertia`` (an ``Inertia`` with
+    ``Ix = 1``) read the ratios' part.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
+    >>> t = jnp.arange(1000.0)
+    >>> result = aj.fit(aj.History(t, omega=aj.exact(s0, aj.Inertia(1.0, 0.95, 0.26), t).omega))
+    >>> result.parameters[:2], result.covariance.shape
+    (('Iy/Ix', 'Iz/Ix'), (5, 5))
     """
 
     ratios: FitVectors

@@ -41,6 +41,18 @@ class AemSegment:
         epoch: the first epoch, a ``datetime.datetime`` in the file's time system (naive).
         t: ``(n,)`` seconds from ``epoch``.
         q: ``(n, 4)`` unit quaternions, scalar last, inertial (or frame A) to body.
+
+    Its ``history(sigma_attitude=None)`` is the segment as a ``History`` for ``fit``.
+
+    >>> import pathlib, tempfile, numpy as np, attjax as aj
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "sat.aem"
+    >>> q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, np.sin(0.05), np.cos(0.05)]])
+    >>> names = dict(object_name="SAT", object_id="2024-001A")
+    >>> aj.write_aem(path, [0.0, 10.0], q, epoch="2024-03-01T12:00:00", **names)
+    >>> aem = aj.read_aem(path)
+    >>> segment = aem.segments[0]
+    >>> segment.epoch.isoformat(), segment.t.tolist(), segment.metadata["OBJECT_NAME"]
+    ('2024-03-01T12:00:00', [0.0, 10.0], 'SAT')
     """
 
     metadata: dict
@@ -62,8 +74,21 @@ class AemSegment:
 
 @dataclasses.dataclass(frozen=True)
 class AttitudeEphemeris:
-    """An AEM: ``header`` (``CCSDS_AEM_VERS``, ``CREATION_DATE``, ``ORIGINATOR``, ...) and its
-    ``segments`` (``AemSegment``)."""
+    """An attitude ephemeris message, as ``read_aem`` reads it.
+
+    Attributes:
+        header: its header's keywords (``CCSDS_AEM_VERS``, ``CREATION_DATE``, ``ORIGINATOR``, ...).
+        segments: its ``AemSegment`` list, in the file's order.
+
+    >>> import pathlib, tempfile, numpy as np, attjax as aj
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "sat.aem"
+    >>> q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, np.sin(0.05), np.cos(0.05)]])
+    >>> names = dict(object_name="SAT", object_id="2024-001A")
+    >>> aj.write_aem(path, [0.0, 10.0], q, epoch="2024-03-01T12:00:00", **names)
+    >>> aem = aj.read_aem(path)
+    >>> aem.header["CCSDS_AEM_VERS"], len(aem.segments)
+    ('2.0', 1)
+    """
 
     header: dict
     segments: list
@@ -280,12 +305,23 @@ def write_aem(path, t, q, *, epoch, object_name, object_id, center_name="EARTH",
         originator: the header's ``ORIGINATOR``.
         comments: lines of ``COMMENT`` in the segment's metadata.
 
+    Returns:
+        None: the file is written atomically (a temporary file, then a rename).
+
     Raises:
         ValueError: for times that are not finite and increasing, quaternions that are not
             ``(n, 4)`` unit ones, or a bad epoch.
 
     The epochs are written to the nanosecond and the quaternions with 17 significant digits, so
     that ``read_aem`` gives back the same times (within 0.5 ns) and the same quaternions.
+
+    >>> import pathlib, tempfile, numpy as np, attjax as aj
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "sat.aem"
+    >>> q = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, np.sin(0.05), np.cos(0.05)]])
+    >>> names = dict(object_name="SAT", object_id="2024-001A")
+    >>> aj.write_aem(path, [0.0, 10.0], q, epoch="2024-03-01T12:00:00", **names)
+    >>> bool((aj.read_aem(path).segments[0].q == q).all())
+    True
     """
     t, q = np.asarray(t, float), np.asarray(q, float)
     if t.ndim != 1 or len(t) < 1 or q.shape != (len(t), 4):

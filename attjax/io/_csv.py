@@ -14,7 +14,18 @@ TORQUE_COLUMNS = ("tau1", "tau2", "tau3")
 
 
 class HistoryFileError(ValueError):
-    """A malformed history file, with the file, line or column it is about."""
+    """A malformed history file: a ``ValueError`` whose message names the file, the line or the
+    column it is about.
+
+    >>> import pathlib, tempfile, attjax as aj
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "bad.csv"
+    >>> _ = path.write_text(chr(10).join(["t,p,q,r", "0,0.1,0.0,0.0", "1,0.1,oops,0.0"]))
+    >>> try:
+    ...     aj.read_history(path)
+    ... except aj.HistoryFileError as error:
+    ...     print("line 3" in str(error))
+    True
+    """
 
 
 def read_history(path, *, sigma=None, sigma_attitude=None):

@@ -6,6 +6,17 @@ import jax
 def rk4_step(field, t, y, dt, args=None):
     """One classical RK4 step of ``y' = field(t, y, args)`` on any pytree ``y``.
 
+    Arguments:
+        field: the right-hand side ``field(t, y, args)``, for example
+            ``attjax.vector_field(QuaternionState)``.
+        t: the step's start time.
+        y: the state at ``t``, any pytree.
+        dt: the step.
+        args: passed to ``field`` (a ``Dynamics``, for attjax's fields).
+
+    Returns:
+        The state at ``t + dt``, of ``y``'s structure.
+
     >>> import jax.numpy as jnp
     >>> float(rk4_step(lambda t, y, a: a * y, 0.0, jnp.array(1.0), 0.1, -1.0))  # exp(-0.1)
     0.9048375

@@ -80,7 +80,19 @@ class AbstractSolver(abc.ABC):
 
 @dataclasses.dataclass(frozen=True)
 class RK4(AbstractSolver):
-    """The classical fourth-order Runge-Kutta method (global error ``O(dt^4)``)."""
+    """The classical fourth-order Runge-Kutta method (global error ``O(dt^4)``): ``propagate``'s
+    default solver, for every representation.
+
+    Before a run it warns (``StepSizeWarning``) where ``dt |omega|`` exceeds
+    ``RK4_MAX_STEP_ANGLE`` (1 rad per step).
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0, 0, 1]))
+    >>> inertia = aj.Inertia(0.39499, 0.95 * 0.39499, 0.10307)
+    >>> rk4 = aj.propagate(s0, inertia, dt=1.0, n_steps=1000, solver=aj.RK4(), saveat=aj.SaveAt(final=True))
+    >>> bool(jnp.abs(rk4.ys.omega[-1] - aj.exact(s0, inertia, 1000.0).omega).max() < 1e-9)
+    True
+    """
 
     order: ClassVar[int] = 4
     max_step_angle: ClassVar[float] = RK4_MAX_STEP_ANGLE

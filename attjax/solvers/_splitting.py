@@ -81,12 +81,21 @@ SCHEMES = {
 
 @dataclasses.dataclass(frozen=True)
 class Splitting(AbstractSolver):
-    """The exact free flow composed with torque kicks (see the module docstring): ``scheme``
-    is ``"blanes-moan"`` (order 4, the default), ``"yoshida"`` (order 4) or ``"strang"``
-    (order 2); ``free_flow`` is ``"exact"`` (the default) or ``"rotations"`` (the free flow
-    split into rotations about the axes, with ``"strang"`` or ``"yoshida"``: cheaper, and
-    measured to pay off only for a torque-dominated body at coarse steps). Propagates a
+    """The exact free flow composed with torque kicks (see the module notes): symplectic for the
+    built-in torques, with a bounded energy error over long horizons. Propagates a
     ``QuaternionState``.
+
+    Arguments:
+        scheme: ``"blanes-moan"`` (order 4, six free flows per step, the default),
+            ``"yoshida"`` (order 4, three) or ``"strang"`` (order 2, one).
+        free_flow: ``"exact"`` (the default) or ``"rotations"``: the free flow split into
+            rotations about the principal axes, with ``"strang"`` or ``"yoshida"`` (cheaper per
+            step, with an error of its own; it pays off for a torque-dominated body at coarse
+            steps).
+
+    Raises:
+        ValueError: for an unknown scheme or free flow, or ``"rotations"`` with Blanes-Moan.
+        TypeError: in ``propagate``, for a state that is not a ``QuaternionState``.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> s0 = aj.QuaternionState(jnp.array([0.0246, 0.01, 0.003]), jnp.array([0.0, 0.0, 0.0, 1.0]))

@@ -30,20 +30,46 @@ CHECKS = ("warn", "raise", None)
 
 
 class NonFiniteWarning(RuntimeWarning):
-    """A propagation returned states that are not finite (an unstable step, or bad inputs)."""
+    """An eager propagation returned states that are not finite (an unstable step, or bad inputs).
+
+    The message names the number of bodies, the first one, and its first sample and time; the
+    states still come back, and ``Solution.status`` says the same as data.
+
+    >>> import warnings, jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.3, 0.02, 0.1]), jnp.array([0.0, 0, 0, 1]))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=20.0, n_steps=50)
+    >>> sorted({w.category.__name__ for w in caught})
+    ['NonFiniteWarning', 'StepSizeWarning']
+    """
 
 
 class StepSizeWarning(RuntimeWarning):
-    """The step is longer than RK4 follows accurately at the body's rates."""
+    """The step is longer than RK4 follows accurately at the body's rates: ``dt |omega|`` above
+    ``RK4_MAX_STEP_ANGLE`` (1 rad), warned before the run. ``check="raise"`` raises instead.
+
+    >>> import warnings, jax.numpy as jnp, attjax as aj
+    >>> s0 = aj.QuaternionState(jnp.array([0.0, 0.0, 0.2]), jnp.array([0.0, 0, 0, 1]))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=10.0, n_steps=3)
+    >>> [w.category.__name__ for w in caught]
+    ['StepSizeWarning']
+    """
 
 
 @pytree_dataclass
 class Status:
-    """Per body ``(*batch,)``: ``first_non_finite``, the first saved sample whose state is not
-    finite, and ``first_singular``, the first sample flagged at the ZXZ singularity (an
-    ``EulerState``'s; its states are NaN from there on), each ``-1`` where there is none.
-    ``ok`` is where both are ``-1``. A pytree: ``Solution.status`` of ``propagate``,
+    """What became of each body of a propagation: a pytree, ``Solution.status`` of ``propagate``,
     under ``jit`` and ``vmap`` too.
+
+    Attributes:
+        first_non_finite: ``(*batch,)``, the first saved sample whose state is not finite, or -1.
+        first_singular: ``(*batch,)``, the first sample flagged at the ZXZ singularity (an
+            ``EulerState``'s; its states are NaN from there on), or -1.
+
+    Its property ``ok`` is where both are -1.
 
     >>> import jax, jax.numpy as jnp
     >>> from attjax import Inertia, QuaternionState, propagate

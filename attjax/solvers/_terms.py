@@ -27,10 +27,25 @@ from ._rk4 import rk4_step
 
 
 class VectorField:
-    """The right-hand side of one run, ``field(t, y) -> dy/dt`` on component rows.
+    """The right-hand side of one run, ``field(t, y) -> dy/dt`` on component rows: the term a
+    solver gets by default.
 
-    ``dynamics`` is the bodies' ``Dynamics`` laid out on the rows, ``n`` their count, and
-    ``terms`` the representation's prepared terms (its private business).
+    Built once per run by the loop. ``dynamics`` is the bodies' ``Dynamics`` laid out on the
+    rows, ``n`` their count, and ``terms`` the representation's prepared terms.
+
+    Arguments:
+        derivative: the representation's right-hand side on component tuples.
+        terms: its prepared terms.
+
+    >>> import dataclasses, jax, jax.numpy as jnp, attjax as aj
+    >>> @dataclasses.dataclass(frozen=True)
+    ... class Euler(aj.AbstractSolver):  # explicit Euler, from the field alone
+    ...     order = 1
+    ...     def step(self, field, t, y, dt, state):
+    ...         return jax.tree_util.tree_map(lambda a, k: a + dt * k, y, field(t, y)), state
+    >>> s0 = aj.QuaternionState(jnp.array([0.0, 0.0, 0.1]), jnp.array([0.0, 0, 0, 1]))
+    >>> aj.propagate(s0, aj.Inertia(1.0, 2.0, 2.5), dt=1.0, n_steps=2, solver=Euler()).ys.omega[-1].tolist()
+    [0.0, 0.0, 0.1]
     """
 
     def __init__(self, derivative, terms):
@@ -53,21 +68,41 @@ class VectorField:
 
 
 class FreeRigidBody:
-    """The torque-free rigid body of a ``QuaternionState`` run, and its exact flow.
+    """The torque-free rigid body of a ``QuaternionState`` run, and its exact flow: a term that a
+    solver declares in its ``term_structure``.
 
-    Built once per run: the principal moments in ascending order (``moments``, 3 tuples of
-    ``(n,)``), and the rotation from the body frame to the frame of those axes and back.
-    Back is the numerical inverse of forth, not the transpose or conjugate: rounded, those are
-    not exact inverses, and the error of their round trip, the same at every step, would make
-    energy and ``|G|`` drift (measured: 4e-16 per step, linearly).
+    Built once per run by the loop (``FreeRigidBody.of(field)``): the principal moments in
+    ascending order (``moments``, 3 tuples of ``(n,)``), and the rotation from the body frame to
+    the frame of those axes and back. Back is the numerical inverse of forth, not the transpose
+    or conjugate: rounded, those are not exact inverses, and the error of their round trip, the
+    same at every step, would make energy and ``|G|`` drift.
 
-    ``flow(omega, q, h, method)`` maps body rates and attitude over ``h``:
+    Arguments:
+        inertia: the run's ``Inertia`` or ``InertiaTensor``, laid out on the rows.
+        n: the number of bodies.
 
-    - ``"exact"``: the exact flow, by the addition theorems (``attjax.solvers._free_step``) where the
+    ``flow(omega, q, h, method="exact") -> (omega, q, fits)`` maps body rates and attitude
+    (component tuples) over ``h``:
+
+    - ``"exact"``: the exact flow, by the elliptic functions' addition theorems where the
       batch's phase is within their series' reach, else by ``attjax.analytic``'s map;
     - ``"series"``: the addition theorems alone (a smaller program), with ``fits`` telling
       whether every body was within reach;
     - ``"rotations"``: the flow split into exact rotations about the principal axes (order 2).
+
+    >>> import dataclasses, jax.numpy as jnp, attjax as aj
+    >>> @dataclasses.dataclass(frozen=True)
+    ... class LieTrotter(aj.AbstractSolver):  # a kick over the step, then the exact free flow
+    ...     order = 1
+    ...     term_structure = (aj.FreeRigidBody, aj.Kick)
+    ...     def step(self, terms, t, y, dt, state):
+    ...         free, kick = terms
+    ...         omega, q, _ = free.flow(kick.apply(t, y.omega, y.q, dt), y.q, dt)
+    ...         return y.replace(omega=omega, q=q), state
+    >>> s0 = aj.QuaternionState(jnp.array([0.002, 0.01, 0.004]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(1.0, 1.5, 2.0), dt=10.0, n_steps=5, solver=LieTrotter())
+    >>> sol.ys.omega.shape
+    (6, 3)
     """
 
     def __init__(self, inertia, n):
@@ -104,11 +139,32 @@ class FreeRigidBody:
 
 
 class Kick:
-    """All but the free rigid body: ``omega' = J^-1 (tau - omega x h - h')`` of a
-    ``QuaternionState`` run, at fixed attitude and time.
+    """All of a ``QuaternionState`` run's right-hand side but the free rigid body:
+    ``omega' = J^-1 (tau - omega x h - h')`` at fixed attitude and time; a term that a solver
+    declares in its ``term_structure``.
 
-    ``zero``: torque-free and rotor-free (the kick is the identity). ``reads_rates``: whether
-    the rate depends on ``omega`` (a rotor's ``omega x h``, a torque that declares it).
+    Built once per run by the loop (``Kick.of(field)``). ``rate(t, omega, q)`` is ``omega'``;
+    ``apply(t, omega, q, s)`` the kick over ``s`` (exact when no torque reads the rates, one RK4
+    step otherwise); ``zero`` says it is the identity (torque-free and rotor-free), and
+    ``reads_rates`` whether the rate depends on ``omega`` (a rotor's ``omega x h``, or a torque
+    that declares it).
+
+    Arguments:
+        terms: the run's prepared terms.
+
+    >>> import dataclasses, jax.numpy as jnp, attjax as aj
+    >>> @dataclasses.dataclass(frozen=True)
+    ... class LieTrotter(aj.AbstractSolver):  # a kick over the step, then the exact free flow
+    ...     order = 1
+    ...     term_structure = (aj.FreeRigidBody, aj.Kick)
+    ...     def step(self, terms, t, y, dt, state):
+    ...         free, kick = terms
+    ...         omega, q, _ = free.flow(kick.apply(t, y.omega, y.q, dt), y.q, dt)
+    ...         return y.replace(omega=omega, q=q), state
+    >>> s0 = aj.QuaternionState(jnp.array([0.002, 0.01, 0.004]), jnp.array([0.0, 0, 0, 1]))
+    >>> sol = aj.propagate(s0, aj.Inertia(1.0, 1.5, 2.0), dt=10.0, n_steps=5, solver=LieTrotter())
+    >>> sol.ys.omega.shape
+    (6, 3)
     """
 
     def __init__(self, terms):

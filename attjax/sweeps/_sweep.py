@@ -34,13 +34,26 @@ RESULT_FILE = "sweep.npz"
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class SweepResult:
-    """Per-body summaries of a sweep, on the grid ``(n_iy, n_iz, n_ic)``.
+    """The per-body summaries of a sweep, on the grid ``(n_iy, n_iz, n_ic)``.
 
-    ``result.nutation_max`` (and every name in ``attjax.SUMMARY_FIELDS``) is an array of
-    shape ``(len(iy_ix), len(iz_ix), len(omega0))``; ``trajectories`` maps a recorded
-    body's index ``(i, j, k)`` to ``(t, QuaternionState)``. ``save(path)`` writes one
-    ``.npz`` with a JSON description; ``SweepResult.load`` reads it back (without the
-    ``torque`` and ``rotor_momentum`` the sweep ran with, which are not saved).
+    ``result.nutation_max`` (and every name in ``attjax.SUMMARY_FIELDS``) is an array of shape
+    ``(len(iy_ix), len(iz_ix), len(omega0))``. ``save(path)`` writes one ``.npz`` with a JSON
+    description; ``SweepResult.load`` reads it back (without the ``torque`` and
+    ``rotor_momentum`` the sweep ran with, which are not saved); ``to_xarray()`` gives an
+    ``xarray.Dataset`` with labelled coordinates and units.
+
+    Attributes:
+        iy_ix, iz_ix: the grid's ratios ``(n_iy,)``, ``(n_iz,)``.
+        omega0, q0: the initial conditions ``(n_ic, 3)``, ``(n_ic, 4)``.
+        dt, n_steps, summary_every: the run's step, steps and summary spacing.
+        summaries: ``{name: (n_iy, n_iz, n_ic) array}``.
+        trajectories: a recorded body's index ``(i, j, k)`` -> ``(t, QuaternionState)``.
+        torque, rotor_momentum: those of the run.
+
+    >>> import numpy as np, attjax as aj
+    >>> res = aj.sweep([0.9, 1.1], 0.26, [[0.0246, 0.01, 0.0]], dt=1.0, n_steps=200)
+    >>> res.nutation_max.shape, res.rate_ratio.shape
+    ((2, 1, 1), (1,))
     """
 
     iy_ix: np.ndarray
@@ -196,27 +209,45 @@ def sweep(
     torque=None,
     rotor_momentum=None,
 ):
-    """Summaries of every body of the grid ``iy_ix x iz_ix x initial conditions``.
+    """The summaries of every body of the grid ``iy_ix x iz_ix x initial conditions``.
 
-    Each body (``Ix = 1``, ``Iy = iy_ix[i]``, ``Iz = iz_ix[j]``, rates ``omega0[k]``,
-    attitude ``q0[k]``, identity by default) is propagated by RK4 (``dt``, ``n_steps``)
-    while its summaries (``attjax.SUMMARY_FIELDS``: nutation range and mean, amplitude
-    and period of ``r``, regime and flips, energy and momentum drift) are accumulated
-    every ``summary_every`` steps; no trajectory is stored. ``record`` lists body indices
-    ``(i, j, k)`` whose decimated trajectories (every ``record_every`` steps) are kept.
+    Each body (``Ix = 1``, ``Iy = iy_ix[i]``, ``Iz = iz_ix[j]``, rates ``omega0[k]``, attitude
+    ``q0[k]``) is propagated by RK4 while its summaries (``attjax.SUMMARY_FIELDS``: nutation
+    range and mean, amplitude and period of ``r``, regime and flips, energy and momentum drift)
+    are accumulated every ``summary_every`` steps; no trajectory is stored, so memory grows
+    with the bodies, not the horizon. Work is split into chunks, each sharded over the
+    devices. The float dtype is that of the inputs; every input is validated before any work.
 
-    ``torque`` and ``rotor_momentum`` are those of ``propagate``; their array fields are
-    batched like the bodies, broadcasting against the grid's shape ``(n_iy, n_iz, n_ic)``.
-    With either, the nutation comes from the actual total momentum ``J omega + h`` (see
-    ``attjax.SUMMARY_FIELDS`` for what the drifts then measure).
+    Arguments:
+        iy_ix: ``(n_iy,)`` ratios ``Iy/Ix``.
+        iz_ix: ``(n_iz,)`` ratios ``Iz/Ix``.
+        omega0: ``(n_ic, 3)`` initial rates, rad/s (``rate_ratio_grid``, ``random_initial_conditions``).
+        q0: ``(n_ic, 4)`` initial attitudes; the identity by default.
+        dt: the RK4 step, s.
+        n_steps: the steps.
+        summary_every: the steps between two summary samples.
+        record: body indices ``(i, j, k)`` whose trajectories are kept, every ``record_every``
+            steps.
+        record_every: their spacing, in steps.
+        chunk_size: bodies per chunk; by default what fits in ``memory_fraction`` of the free
+            memory (``chunk_size_for_memory``).
+        memory_fraction: see ``chunk_size``.
+        devices: the devices a chunk is sharded over; all of ``jax.devices()`` by default.
+        checkpoint: a directory: every finished chunk is written atomically there, and a rerun
+            resumes; a directory made with other parameters is refused.
+        progress: ``progress(done, total)`` called with body counts, or ``True`` for a
+            ``ProgressBar``.
+        torque, rotor_momentum: those of ``propagate``, their array fields batched like the
+            bodies (broadcasting against ``(n_iy, n_iz, n_ic)``). With either, the nutation
+            comes from the total momentum ``J omega + h``.
 
-    Work is split into chunks of ``chunk_size`` bodies (default: what fits in
-    ``memory_fraction`` of the free memory), and each chunk is sharded over ``devices``
-    (default: all of ``jax.devices()``). With ``checkpoint`` (a directory), every finished
-    chunk is written atomically and a rerun resumes; a directory made with other
-    parameters is refused. ``progress(done, total)`` is called with body counts; ``progress=True``
-    draws a bar (tqdm's: a widget in notebooks, text elsewhere; see ``ProgressBar``).
-    The float dtype is that of the inputs. All inputs are validated before any work.
+    Returns:
+        A ``SweepResult``.
+
+    Raises:
+        ValueError: for a grid that is not a real body's (the triangle inequality), inputs
+            that are not finite or of the wrong shape, a bad step or count, or a checkpoint
+            directory made with other parameters (listing the differences).
 
     >>> import numpy as np
     >>> res = sweep([0.9, 1.1], 0.26, [[0.0246, 0.01, 0.0]], dt=1.0, n_steps=2000)
@@ -556,12 +587,30 @@ def _probe_bytes(spec):
 def chunk_size_for_memory(
     n_bodies, dtype, summary_every, devices, memory_fraction=0.5, memory=None, bytes_per_body=None
 ):
-    """Bodies per chunk that fit in ``memory_fraction`` of the free memory.
+    """The bodies per chunk of a sweep that fit in ``memory_fraction`` of the free memory.
 
-    ``memory`` overrides the measured ``(host bytes, per-device bytes or None)``, and
-    ``bytes_per_body`` the device bytes per body (measured from the compiled torque-free
-    loop by default; ``sweep`` measures its own with torques). The host also keeps the whole
-    result (``len(SUMMARY_FIELDS)`` numbers per body). Raises when not even one chunk fits.
+    The host also keeps the whole result (``len(SUMMARY_FIELDS)`` numbers per body).
+
+    Arguments:
+        n_bodies: the sweep's bodies.
+        dtype: its float dtype.
+        summary_every: its summary spacing, in steps.
+        devices: the devices a chunk is sharded over.
+        memory_fraction: the share of the free memory a chunk may take.
+        memory: overrides the measured ``(host bytes, per-device bytes or None)``.
+        bytes_per_body: the device bytes per body (by default measured from the compiled
+            torque-free loop; ``sweep`` measures its own with torques).
+
+    Returns:
+        The chunk size, at most ``n_bodies`` (an int).
+
+    Raises:
+        ValueError: when not even one body fits.
+
+    >>> import jax, numpy as np
+    >>> memory = dict(memory=(2**30, None), bytes_per_body=400)  # 1 GiB free on the host
+    >>> chunk_size_for_memory(10_000, np.float64, 10, jax.devices()[:1], **memory)
+    10000
     """
     host, per_device = memory if memory is not None else free_memory(devices)
     item = np.dtype(dtype).itemsize
@@ -597,12 +646,16 @@ SEED_TRANSVERSE = (0.0246, 0.01)  # rad/s: the seed's (p0, q0)
 
 
 def rate_ratio_grid(rate_ratio, transverse=SEED_TRANSVERSE, *, p0=None, q0=None):
-    """Initial rates ``(wx, wy, rho sqrt(wx^2 + wy^2))`` for each ratio ``rho``, ``(n, 3)``,
-    with ``transverse = (wx, wy)`` (rad/s; default the seed's, whose case is ``rho = 0``).
+    """Initial rates ``(wx, wy, rho sqrt(wx^2 + wy^2))`` for each ratio ``rho``: the sweep maps'
+    second axis, ``rho = r0 / |(p0, q0)|`` (``SweepResult.rate_ratio``).
 
-    ``rho = r0 / |(p0, q0)|`` is the sweep maps' second axis (``SweepResult.rate_ratio``).
-    The keywords ``p0`` and ``q0`` are deprecated (``q0`` names the initial quaternion
-    elsewhere): give ``transverse``.
+    Arguments:
+        rate_ratio: the ratios ``rho``, ``(n,)``.
+        transverse: ``(wx, wy)`` rad/s; by default the seed's, whose case is ``rho = 0``.
+        p0, q0: deprecated (``q0`` names the initial quaternion elsewhere): give ``transverse``.
+
+    Returns:
+        ``(n, 3)``, rad/s.
 
     >>> rate_ratio_grid([0.0, 1.0], transverse=(3.0, 4.0)).tolist()
     [[3.0, 4.0, 0.0], [3.0, 4.0, 5.0]]
@@ -626,9 +679,19 @@ def rate_ratio_grid(rate_ratio, transverse=SEED_TRANSVERSE, *, p0=None, q0=None)
 
 
 def random_initial_conditions(n, *, seed, rate=(0.01, 0.03)):
-    """Seeded random ``(omega0 (n, 3), q0 (n, 4))``: rate directions uniform on the sphere,
-    magnitudes uniform in ``rate = (low, high)`` rad/s (or one number), attitudes uniform on
-    SO(3) (normalised Gaussian 4-vectors, ``q4 >= 0``). Same ``seed``, same numbers.
+    """Seeded random initial rates and attitudes for a sweep.
+
+    Rate directions are uniform on the sphere, magnitudes uniform in ``rate``, attitudes
+    uniform on SO(3) (normalised Gaussian 4-vectors, ``q4 >= 0``). The same ``seed`` gives the
+    same numbers.
+
+    Arguments:
+        n: how many.
+        seed: the generator's seed.
+        rate: ``(low, high)`` rad/s, or one number.
+
+    Returns:
+        ``(omega0, q0)``, ``(n, 3)`` and ``(n, 4)`` numpy arrays.
 
     >>> omega0, q0 = random_initial_conditions(3, seed=1, rate=0.02)
     >>> np.allclose(np.linalg.norm(omega0, axis=1), 0.02), np.allclose(np.linalg.norm(q0, axis=1), 1)
