@@ -6,6 +6,7 @@ import typing
 import jax.numpy as jnp
 import numpy as np
 
+from attjax import LevenbergMarquardt
 from attjax.identification import _least_squares as least_squares
 
 
@@ -41,7 +42,9 @@ def test_steps_every_body_rejects_reuse_the_normal_equations(monkeypatch):
 
     monkeypatch.setattr(least_squares, "_normal_equations", counted)
     model, scale, windows = Rosenbrock(), np.ones((1, 2)), [np.ones(1, int)]
-    fitted, iterations, converged = least_squares.solve("lm", model, theta, scale, data, windows, 200, 0, 0)
+    fitted, iterations, converged = least_squares.solve(
+        LevenbergMarquardt(200), model, theta, scale, data, windows
+    )
     assert converged.all()
     np.testing.assert_allclose(fitted, np.stack([a, a**2], 1), rtol=1e-10)
     reused = len(evaluations)
@@ -55,7 +58,9 @@ def test_steps_every_body_rejects_reuse_the_normal_equations(monkeypatch):
 
     monkeypatch.setattr(least_squares, "_lm_step", every_step_accepted)
     evaluations.clear()
-    again, iterations_again, _ = least_squares.solve("lm", model, theta, scale, data, windows, 200, 0, 0)
+    again, iterations_again, _ = least_squares.solve(
+        LevenbergMarquardt(200), model, theta, scale, data, windows
+    )
     np.testing.assert_array_equal(again, fitted)
     np.testing.assert_array_equal(iterations_again, iterations)
     assert len(evaluations) == iterations.max() > reused
@@ -70,7 +75,9 @@ def test_a_fit_too_slow_to_explain_the_data_in_its_budget_stops_early():
     data, noise = (np.ones(2), np.array([10.0, 100.0])), np.full(2, 1e-3)
 
     def fit(limit, noise=None):
-        return least_squares.solve("lm", Rosenbrock(), theta, scale, data, windows, limit, 0, 0, noise)
+        return least_squares.solve(
+            LevenbergMarquardt(limit), Rosenbrock(), theta, scale, data, windows, noise
+        )
 
     creeping, iterations, converged = fit(50)
     np.testing.assert_array_equal(iterations, (39, 50))
@@ -99,11 +106,11 @@ def test_a_model_is_compiled_into_its_residuals_and_normal_equations_and_the_ste
     Rosenbrock's negated residuals (the same normal equations) take the same steps, bit for bit."""
     theta, scale, windows = np.array([[-3.0, 5.0]]), np.ones((1, 2)), [np.ones(1, int)]
     data = (np.ones(1), np.array([10.0]))
-    first = least_squares.solve("lm", Rosenbrock(), theta, scale, data, windows, 200, 0, 0)
+    first = least_squares.solve(LevenbergMarquardt(200), Rosenbrock(), theta, scale, data, windows)
     of_the_model = (least_squares.residuals, least_squares._normal_equations)
     shared = (least_squares._lm_trial, least_squares._lm_verdict, least_squares._cost)
     before = [f._cache_size() for f in of_the_model + shared]
-    second = least_squares.solve("lm", MirroredRosenbrock(), theta, scale, data, windows, 200, 0, 0)
+    second = least_squares.solve(LevenbergMarquardt(200), MirroredRosenbrock(), theta, scale, data, windows)
     after = [f._cache_size() for f in of_the_model + shared]
     assert np.subtract(after, before).tolist() == [1, 1, 0, 0, 0]
     for a, b in zip(first, second, strict=True):
@@ -139,10 +146,10 @@ def test_bodies_still_iterating_leave_the_finished_ones_behind(monkeypatch):
         return normal_equations(model, theta, data, n_window)
 
     monkeypatch.setattr(least_squares, "_normal_equations", sized)
-    whole = least_squares.solve("lm", model, theta, scale, data, windows, 500, 0, 0)
+    whole = least_squares.solve(LevenbergMarquardt(500), model, theta, scale, data, windows)
     assert set(sizes) == {B}
     sizes.clear()
-    compacted = least_squares.solve("lm", model, theta, scale, data, windows, 500, 0, 0, compact=True)
+    compacted = least_squares.solve(LevenbergMarquardt(500), model, theta, scale, data, windows, compact=True)
     assert sizes[0] == B and sizes[-1] == least_squares.MIN_COMPACT and sorted(set(sizes)) == [8, B]
     assert whole[2].all() and compacted[2].all()
     np.testing.assert_array_equal(compacted[1], whole[1])  # the iterations, body by body

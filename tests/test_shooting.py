@@ -24,7 +24,7 @@ def captured_segments(monkeypatch, module, run):
     """The segments model, parameters and data of the first multiple-shooting solve of ``run()``."""
     seen = {}
 
-    def capture(method, model, theta, scale, data, *args, **kwargs):
+    def capture(solver, model, theta, scale, data, *args, **kwargs):
         seen.update(model=model, theta=jnp.asarray(theta), data=data)
         raise Captured
 

@@ -11,6 +11,7 @@ from ..typing import FitFlags, FitMatrices, FitVectors, PerFit, SampleFlags
 RATIO_NAMES = ("Iy/Ix", "Iz/Ix")
 AXES = "xyz"
 RATE_NAMES = ("omega0_x", "omega0_y", "omega0_z")  # not p0, q0, r0: q0 is the initial quaternion
+DELTA_NAMES = ("delta_x", "delta_y", "delta_z")  # the rotation of q0 from the first attitude
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

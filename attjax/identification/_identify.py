@@ -36,7 +36,7 @@ from ..dynamics._rotations import attitude_error, quaternion_multiply, small_rot
 from ..dynamics._state import from_rows
 from ..dynamics._vector_field import unchecked_dynamics
 from ..solvers._integrate import on_grid, time_blocks
-from ._fit_result import RATE_NAMES, InertiaFit, explain_degeneracy, fitted_period
+from ._fit_result import DELTA_NAMES, RATE_NAMES, RATIO_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._least_squares import (
     covariance_from_information,
     default_window,
@@ -49,6 +49,7 @@ from ._least_squares import (
     windows_of,
 )
 from ._models import Adam
+from ._parameters import Layout
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial, padded_samples
 from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
@@ -60,6 +61,15 @@ TENSOR_MIN_SAMPLES = 5
 
 
 # --- parametrisation -----------------------------------------------------------------
+def principal_layout(attitude, natural=False):
+    """The principal fit's parameters: ``u`` (or, ``natural``, the ratios), ``omega0`` and, with
+    attitudes, the rotation ``delta`` of ``q0``."""
+    return Layout.of(**{"ratios" if natural else "u": 2}, omega0=3, delta=3 * attitude)
+
+
+RATES_FIT = principal_layout(False)  # the rates-only first fit: its columns lead every layout
+
+
 def ratios_to_u(ratios):
     y, z = ratios[..., 0], ratios[..., 1]
     sx, sy, sz = (y + z - 1) / 2, (1 + z - y) / 2, (1 + y - z) / 2
@@ -102,7 +112,7 @@ class _Model:
         """Weighted residuals ``(B, m)`` of the parameters ``theta`` (see ``_natural``) on
         ``data = (q_ref, omega_obs, q_obs, weights, clock)``."""
         q_ref, omega_obs, q_obs, weights, clock = data
-        return _residuals(self, *_natural(theta, q_ref), omega_obs, q_obs, weights, clock)
+        return _residuals(self, *_natural(theta, q_ref, self.attitude), omega_obs, q_obs, weights, clock)
 
     def mask(self, n_window):
         """0/1 weights ``(B, m)`` keeping the first ``n_window[b]`` samples of each body."""
@@ -119,10 +129,11 @@ def model_and_clock(t, substeps, kind):
     return model, (times, starts, ends)
 
 
-def _natural(theta, q_ref):
-    """``theta = (u1, u2, p0, q0, r0[, delta])`` -> ``(ratios, omega0, q0)``."""
-    q0 = q_ref if theta.shape[-1] == 5 else quaternion_multiply(small_rotation(theta[:, 5:8]), q_ref)
-    return u_to_ratios(theta[:, :2]), theta[:, 2:5], q0
+def _natural(theta, q_ref, attitude):
+    """``theta`` (``principal_layout(attitude)``) -> ``(ratios, omega0, q0)``."""
+    x = principal_layout(attitude).split(theta)
+    q0 = quaternion_multiply(small_rotation(x["delta"]), q_ref) if attitude else q_ref
+    return u_to_ratios(x["u"]), x["omega0"], q0
 
 
 def _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights, clock):
@@ -140,9 +151,10 @@ def _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights, clock):
 @dataclasses.dataclass(frozen=True)
 class _Segments:
     """Multiple shooting on the rates (see ``_shooting``): the history cut into
-    ``n_segments`` segments of ``length`` samples, each propagated from rates of its own,
-    ``theta = (u1, u2, omega_1, ..., omega_K)``. Residuals are the misfit of every sample and
-    the jump from each segment's end to the next one's start, weighted by ``continuity``.
+    ``n_segments`` segments of ``length`` samples, each propagated from rates of its own:
+    ``theta`` has ``layout``'s ``u`` and the ``starts`` ``(omega_1, ..., omega_K)``. Residuals are the
+    misfit of every sample and the jump from each segment's end to the next one's start,
+    weighted by ``continuity``.
 
     ``data = (omega_obs, present, weights, continuity, grid, positions)``: the rates laid out
     ``(B, K, L, 3)`` (zero past the history's end), ``present`` ``(K, L)`` (0 there), the
@@ -155,15 +167,20 @@ class _Segments:
     every: int
 
     @property
+    def layout(self):
+        return Layout.of(u=2, starts=3 * self.n_segments)
+
+    @property
     def sparsity(self):
         return shooting_sparsity(2, 1, self.n_segments, self.length, 1)
 
     def residuals(self, theta, data):
         omega_obs, present, weights, continuity, grid, positions = data
         B, K = theta.shape[0], self.n_segments
-        ratios = u_to_ratios(theta[:, :2])
+        x = self.layout.split(theta)
+        ratios = u_to_ratios(x["u"])
         inertia = unchecked(Inertia, Ix=jnp.ones(B, theta.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
-        starts = theta[:, 2:].reshape(B, K, 3)
+        starts = x["starts"].reshape(B, K, 3)
         q = jnp.zeros((B, K, 4), theta.dtype).at[..., 3].set(1)
         state0 = unchecked(QuaternionState, omega=starts, q=q)
         states = shoot(state0, unchecked_dynamics(inertia, None, None), self.every, grid, positions, (B,))
@@ -175,10 +192,10 @@ class _Segments:
         return jnp.ones((len(n_window), 3 * (self.n_segments * self.length + self.n_segments - 1)))
 
 
-def _recover(model, theta, t, data, noise, first_window, max_iterations):
-    """Multiple shooting from the fitted ratios ``theta (B, 5)`` (``segment_length``), then the
-    whole history in one shot from its result, on the rate fit's ``data``: ``(theta,
-    iterations, converged, n_segments)``."""
+def _recover(model, theta, t, data, noise, first_window, solver):
+    """Multiple shooting from the fitted ratios ``theta`` (``RATES_FIT``; ``segment_length``),
+    then the whole history in one shot from its result, on the rate fit's ``data``, by the
+    ``LevenbergMarquardt`` ``solver``: ``(theta, iterations, converged, n_segments)``."""
     omega = data[1]
     B, n_t = omega.shape[:2]
     length = segment_length(first_window, n_t)
@@ -191,18 +208,19 @@ def _recover(model, theta, t, data, noise, first_window, max_iterations):
     segments = _Segments(n_t, K, length, every)
     smooth = [local_polynomial(t, w, min(default_window(n_t), n_t))[0] for w in omega]
     starts = np.stack([s[::length] for s in smooth])  # (B, K, 3)
-    x = np.concatenate([theta[:, :2], starts.reshape(B, -1)], 1)
+    u = RATES_FIT.split(theta)["u"]
+    x = segments.layout.join({"u": u, "starts": starts.reshape(B, -1)})
     rate_scale = np.sqrt(np.mean(omega**2, axis=(1, 2)))[:, None]
-    x_scale = np.concatenate([np.ones((B, 2)), np.repeat(rate_scale, 3 * K, 1)], 1)
+    x_scale = segments.layout.join({"u": np.ones((B, 2)), "starts": np.repeat(rate_scale, 3 * K, 1)})
     iterations = np.zeros(B, int)
     for weight in CONTINUITY_WEIGHTS:
         shots = (observed, present, 1 / noise, weight, grid, positions)
-        x, more, _ = solve("lm", segments, x, x_scale, shots, [np.full(B, n_t)], max_iterations, 0, 0)
+        x, more, _ = solve(solver, segments, x, x_scale, shots, [np.full(B, n_t)])
         iterations += more
-    one_shot = np.concatenate([x[:, :2], x[:, 2:5]], 1)
-    one_shot, more, converged = solve(
-        "lm", model, one_shot, x_scale[:, :5], data, [np.full(B, n_t)], max_iterations, 0, 0
-    )
+    fitted = segments.layout.split(x)
+    one_shot = RATES_FIT.join({"u": fitted["u"], "omega0": fitted["starts"][:, :3]})  # the first segment's
+    one_scale = RATES_FIT.join({"u": np.ones((B, 2)), "omega0": np.repeat(rate_scale, 3, 1)})
+    one_shot, more, converged = solve(solver, model, one_shot, one_scale, data, [np.full(B, n_t)])
     return one_shot, iterations + more, converged, K
 
 
@@ -258,10 +276,7 @@ def fit_principal(history, model, solver, max_relative_error):
     refitted by multiple shooting. With attitudes, the rates are fitted first, then both groups,
     each weighted by its noise."""
     t, sigma, sigma_attitude, single = history.t, history.sigma, history.sigma_attitude, history.single
-    method = "adam" if isinstance(solver, Adam) else "lm"
-    # Adam counts its steps, and Levenberg-Marquardt its iterations (multiple shooting is LM's only)
-    max_iterations = 0 if method == "adam" else solver.max_iterations
-    adam_steps, learning_rate = (solver.steps, solver.learning_rate) if method == "adam" else (0, 0)
+    adam = isinstance(solver, Adam)
     ratios_guess, substeps, kind = model.ratios_guess, model.substeps, model.propagator
     omega = history.omega[None] if single else history.omega
     B, n_t = omega.shape[:2]
@@ -285,67 +300,49 @@ def fit_principal(history, model, solver, max_relative_error):
     data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))  # per body: the scale of the rates
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)
     q_ref = q[:, 0] if attitude else np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
-    P = 8 if attitude else 5
-    theta = np.concatenate(
-        [np.asarray(ratios_to_u(jnp.asarray(ratios0))), omega0] + ([np.zeros((B, 3))] if attitude else []), 1
-    )
-    scale = np.concatenate(
-        [np.ones((B, 2)), np.repeat(rate_scale[:, None], 3, 1)] + ([np.ones((B, 3))] if attitude else []), 1
-    )
+    layout = principal_layout(attitude)
+    P = layout.size
+    start = {"u": np.asarray(ratios_to_u(jnp.asarray(ratios0))), "omega0": omega0, "delta": np.zeros((B, 3))}
+    theta = layout.join(start)
+    scale = layout.join({"u": np.ones((B, 2)), "omega0": np.repeat(rate_scale[:, None], 3, 1),
+                         "delta": np.ones((B, 3))})  # fmt: skip
+    rates = layout.columns(*RATES_FIT.names)
     windows = windows_of(n_t, (t[-1] - t[0]) / (n_t - 1), period)
 
     rate_model, clock = model_and_clock(t, substeps, kind)
     full_model = dataclasses.replace(rate_model, attitude=attitude)
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
     unit = (jnp.ones(B), jnp.ones(B))
-    theta5, iterations, converged = solve(
-        method,
-        rate_model,
-        theta[:, :5],
-        scale[:, :5],
-        (q_ref, omega, q, unit, clock),
-        windows,
-        max_iterations,
-        adam_steps,
-        learning_rate,
-        noise,
+    theta[:, rates], iterations, converged = solve(
+        solver, rate_model, theta[:, rates], scale[:, rates], (q_ref, omega, q, unit, clock), windows, noise
     )
-    theta[:, :5] = theta5
-    sigmas, rms = _noise(rate_model, clock, theta[:, :5], q_ref, omega, q, sigma, None, P, data_rms)
+    sigmas, rms = _noise(rate_model, clock, theta[:, rates], q_ref, omega, q, sigma, None, P, data_rms)
     # Perhaps a local minimum: residuals significantly above the noise the data show by
     # themselves (4 standard deviations of a rms over 3 n_t residuals). Multiple shooting
     # (Levenberg-Marquardt's) tries again, and the better fit is kept.
     significant = local_minimum_margin(n_t)
-    suspect = (rms[0] > (1 + significant) * np.maximum(noise, rate_floor(data_rms))) & (method == "lm")
+    suspect = (rms[0] > (1 + significant) * np.maximum(noise, rate_floor(data_rms))) & (not adam)
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
         at = np.flatnonzero(suspect)
         rate_data = (q_ref[at], omega[at], q[at], (jnp.ones(len(at)), jnp.ones(len(at))), clock)
         retry, more, retry_converged, n_segments = _recover(
-            rate_model, theta[at, :5], t, rate_data, noise[at], windows[0][at].max(), max_iterations
+            rate_model, theta[at][:, rates], t, rate_data, noise[at], windows[0][at].max(), solver
         )
         iterations[at] += more
         _, retry_rms = _noise(
             rate_model, clock, retry, q_ref[at], omega[at], q[at], sigma, None, P, data_rms[at]
         )
         better = retry_rms[0] < rms[0][at]
-        theta[at[better], :5], converged[at[better]] = retry[better], retry_converged[better]
+        theta[at[better], rates], converged[at[better]] = retry[better], retry_converged[better]
         recovered[at] = retry_rms[0] < (1 - significant) * rms[0][at]
-        sigmas, rms = _noise(rate_model, clock, theta[:, :5], q_ref, omega, q, sigma, None, P, data_rms)
+        sigmas, rms = _noise(rate_model, clock, theta[:, rates], q_ref, omega, q, sigma, None, P, data_rms)
     if attitude:
         sigmas, rms = _noise(full_model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms)
         for _ in range(2):  # refit with the noise-weighted attitudes, then re-estimate the noise
             weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
             theta, more, converged = solve(
-                method,
-                full_model,
-                theta,
-                scale,
-                (q_ref, omega, q, weights, clock),
-                windows[-1:],
-                max_iterations,
-                adam_steps,
-                learning_rate,
+                solver, full_model, theta, scale, (q_ref, omega, q, weights, clock), windows[-1:]
             )
             iterations = iterations + more
             sigmas, rms = _noise(
@@ -412,8 +409,9 @@ def _information(model, natural, q0, omega_obs, q_obs, weights, clock):
     ``(Iy/Ix, Iz/Ix, p0, q0, r0[, delta])``, ``(B, P, P)``."""
 
     def whitened(nat):
-        q_start = quaternion_multiply(small_rotation(nat[:, 5:8]), q0) if model.attitude else q0
-        return _residuals(model, nat[:, :2], nat[:, 2:5], q_start, omega_obs, q_obs, weights, clock)
+        x = principal_layout(model.attitude, natural=True).split(nat)
+        q_start = quaternion_multiply(small_rotation(x["delta"]), q0) if model.attitude else q0
+        return _residuals(model, x["ratios"], x["omega0"], q_start, omega_obs, q_obs, weights, clock)
 
     _, J = jacobian(whitened, natural)
     return jnp.einsum("bmp,bmq->bpq", J, J)
@@ -443,19 +441,23 @@ def _result(
     attitudes), ``data_rms`` the rates' own scale, per body; ``recovered`` the bodies that
     multiple shooting over ``n_segments`` took out of a local minimum."""
     B = omega.shape[0]
-    ratios, omega0, q0 = (np.asarray(x) for x in _natural(jnp.asarray(theta), jnp.asarray(q_ref)))
+    ratios, omega0, q0 = (
+        np.asarray(x) for x in _natural(jnp.asarray(theta), jnp.asarray(q_ref), model.attitude)
+    )
     weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
-    natural = np.concatenate([ratios, omega0] + ([np.zeros((B, 3))] if model.attitude else []), 1)
+    layout = principal_layout(model.attitude, natural=True)
+    natural = layout.join({"ratios": ratios, "omega0": omega0, "delta": np.zeros((B, 3))})
     F = np.asarray(
         _information(
             model, jnp.asarray(natural), jnp.asarray(q0), jnp.asarray(omega), jnp.asarray(q), weights, clock
         )
     )
     S = np.ones((B, F.shape[-1]))
-    S[:, 2:5] = data_rms[:, None]
+    S[:, layout.columns("omega0")] = data_rms[:, None]
     covariance = covariance_from_information(F, S)
     errors = np.sqrt(np.diagonal(covariance, axis1=1, axis2=2))
-    identifiable = np.isfinite(errors[:, :2]) & (errors[:, :2] < max_relative_error * np.abs(ratios))
+    ratio_errors = layout.split(errors)["ratios"]
+    identifiable = np.isfinite(ratio_errors) & (ratio_errors < max_relative_error * np.abs(ratios))
     degenerate = ~identifiable.all(axis=1)
 
     rate_rms, attitude_rms = rms
@@ -469,7 +471,7 @@ def _result(
             omega[b],
             max(noise[b], floor[b]),
             identifiable[b],
-            errors[b, :2] / np.abs(ratios[b]),
+            ratio_errors[b] / np.abs(ratios[b]),
             fitted_period(ratios[b], omega0[b], period[b]),
             t,
         )
@@ -480,7 +482,7 @@ def _result(
         for b in range(B)
     )
     converged = converged & (explained | degenerate)
-    names = ("Iy/Ix", "Iz/Ix") + RATE_NAMES + (("delta_x", "delta_y", "delta_z") if model.attitude else ())
+    names = layout.labels(ratios=RATIO_NAMES, omega0=RATE_NAMES, delta=DELTA_NAMES)
     pick = (lambda x: None if x is None else x[0]) if single else (lambda x: x)
     return InertiaFit(
         ratios=pick(ratios),

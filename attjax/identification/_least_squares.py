@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..base._compile import jit
+from ._models import Adam, LevenbergMarquardt
 
 
 def jacobian(fn, theta, sparsity=None):
@@ -261,10 +262,11 @@ def _lm_stage(model, theta, lam, scale, data, n_window, gain_tolerance, max_iter
     return theta, lam, ~active, stuck
 
 
-def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps, lr, noise=None,
-          whole_first=False, compact=False, damping=1e-3):  # fmt: skip
-    """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn (``method`` "lm" or
-    "adam"). A body whose current fit already explains the whole history (the residuals' rms
+def solve(solver, model, theta, scale, data, windows, noise=None, *, whole_first=False, compact=False,
+          damping=1e-3):  # fmt: skip
+    """Fit ``theta`` ``(B, P)`` over each horizon of ``windows`` in turn, by ``solver``: a
+    ``LevenbergMarquardt`` (its ``max_iterations`` per horizon) or an ``Adam`` (its ``steps``
+    and ``learning_rate``). A body whose current fit already explains the whole history (the residuals' rms
     within ``EXPLAINED`` times ``noise``, the data's own in the residuals' units) skips to the
     last horizon.
 
@@ -291,18 +293,19 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
     B, n_t = theta.shape[0], int(windows[-1].max())
     iterations = np.zeros(B, int)
     converged = np.zeros(B, bool)
-    if whole_first and noise is not None and method == "lm" and len(windows) > 1:
-        limit = min(max_iterations, WHOLE_FIRST_ITERATIONS)
+    adam = isinstance(solver, Adam)
+    if whole_first and noise is not None and not adam and len(windows) > 1:
+        trial_solver = LevenbergMarquardt(min(solver.max_iterations, WHOLE_FIRST_ITERATIONS))
         trial, iterations, converged = solve(
-            method, model, theta, scale, data, windows[-1:], limit, 0, 0, compact=compact, damping=damping
+            trial_solver, model, theta, scale, data, windows[-1:], compact=compact, damping=damping
         )
         trial, noise = np.array(trial), np.asarray(noise)
         done = converged & explains_history(model, trial, data, noise, n_t)
         if not done.all():
             rows = np.flatnonzero(~done)
             trial[rows], more, converged[rows] = solve(
-                method, model, theta[rows], scale[rows], data.take(rows), windows[:, rows], max_iterations,
-                0, 0, noise[rows], compact=compact,
+                solver, model, theta[rows], scale[rows], data.take(rows), windows[:, rows], noise[rows],
+                compact=compact,
             )  # fmt: skip
             iterations[rows] += more
         return trial, iterations, converged
@@ -316,14 +319,17 @@ def solve(method, model, theta, scale, data, windows, max_iterations, adam_steps
         n_window = windows[stage]
         # a partial horizon only has to bring the fit near the next one's basin
         gain_tolerance = 1e-13 if last else 1e-4
-        if method == "adam":
-            theta, settled = _adam_fit(model, theta, scale, data, n_window, adam_steps, lr)
-            iterations += adam_steps
+        if adam:
+            theta, settled = _adam_fit(
+                model, theta, scale, data, n_window, solver.steps, solver.learning_rate
+            )
+            iterations += solver.steps
             converged[:] = settled
             continue
         theta, lam, done_here, stuck = _lm_stage(
-            model, np.asarray(theta), np.asarray(lam), scale, data, n_window, gain_tolerance, max_iterations,
-            None if noise is None else explained_cost(model, n_window, noise), iterations, compact,
+            model, np.asarray(theta), np.asarray(lam), scale, data, n_window, gain_tolerance,
+            solver.max_iterations, None if noise is None else explained_cost(model, n_window, noise),
+            iterations, compact,
         )  # fmt: skip
         converged = done_here & ~stuck
         theta = jax.device_put(theta)  # as the steps' own results: one compiled program per shape

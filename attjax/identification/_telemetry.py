@@ -46,7 +46,7 @@ from ..dynamics._tensor import InertiaTensor, principal_axes
 from ..dynamics._torques import ConstantTorque, TorqueHistory, sum_of
 from ..dynamics._vector_field import unchecked_dynamics
 from ..solvers._integrate import on_grid, time_blocks
-from ._fit_result import RATE_NAMES, explain_degeneracy
+from ._fit_result import RATE_NAMES, RATIO_NAMES, explain_degeneracy
 from ._least_squares import (
     covariance_from_information,
     default_window,
@@ -57,7 +57,8 @@ from ._least_squares import (
     window_mask,
     windows_of,
 )
-from ._models import HUBER
+from ._models import HUBER, LevenbergMarquardt
+from ._parameters import Layout
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
 
@@ -404,18 +405,24 @@ class TensorProblem:
                   ("torque", self.disturbance))  # fmt: skip
         return tuple(name for name, on in fitted if on)
 
+    @property
+    def layout(self):
+        """``theta``'s blocks: the tensor's (``TENSOR_BLOCKS``), ``omega0``, then ``extras``."""
+        return tensor_layout(self.n_tensor, omega0=3, **{name: 3 for name in self.extras})
+
     def parts(self, theta, components):
         """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale`` and
         ``torque`` to ``(B, 3)``, zero when not fitted; ``components``: the tensor's parameters
         are in ``components_to_tensor``'s coordinates (a bool, or a boolean array: both are
         evaluated and one is selected)."""
-        x = theta[:, : self.n_tensor]
+        layout = self.layout
+        x = theta[:, tensor_columns(layout)]
         if isinstance(components, bool):
             J = (components_to_tensor if components else theta_to_tensor)(x)
         else:
             J = jnp.where(components, components_to_tensor(x), theta_to_tensor(x))
-        omega0 = theta[:, self.n_tensor : self.n_tensor + 3]
-        return J, omega0, named_vectors(theta, self.extras, self.n_tensor + 3)
+        parts = layout.split(theta)
+        return J, parts["omega0"], fitted_vectors(parts, theta)
 
     def misfits(self, theta, data):
         """The model's measurements minus the data, unweighted, ``(B, n_t, 3)`` per group: the
@@ -469,12 +476,27 @@ class TensorProblem:
         return window_mask(self.n_t, 3 * (self.rates + self.attitude), n_window)
 
 
-def named_vectors(theta, names, start):
-    """``delta``, ``bias``, ``scale`` and ``torque`` ``(B, 3)``: the 3-vectors ``names`` of ``theta``
-    ``(B, P)`` in that order from column ``start`` on, zero where not fitted."""
-    at = {name: start + 3 * k for k, name in enumerate(names)}
+def fitted_vectors(parts, theta):
+    """``delta``, ``bias``, ``scale`` and ``torque`` ``(B, 3)`` of the named ``parts`` of ``theta``,
+    zero where not fitted."""
     zero = jnp.zeros((len(theta), 3), theta.dtype)
-    return {name: theta[:, at[name] : at[name] + 3] if name in at else zero for name in VECTORS}
+    return {name: parts.get(name, zero) for name in VECTORS}
+
+
+TENSOR_BLOCKS = ("log_trace", "log_diagonal", "off_diagonal")  # the tensor's parameters, in order
+
+
+def tensor_columns(layout, *more):
+    """The columns of ``layout``'s tensor parameters (``log_trace`` only where the scale is
+    fitted), and of the blocks ``more`` after them."""
+    return layout.columns(*(name for name in TENSOR_BLOCKS if name in layout), *more)
+
+
+def tensor_layout(n_tensor, **blocks):
+    """A ``Layout`` whose tensor parameters (``theta_to_tensor``'s, or ``components_to_tensor``'s
+    in the same places) come first: the log of the trace where the scale is observable
+    (``n_tensor`` 6), the shape's Cholesky log diagonal and off-diagonal entries; then ``blocks``."""
+    return Layout.of(log_trace=n_tensor - 5, log_diagonal=2, off_diagonal=3, **blocks)
 
 
 class Shots(typing.NamedTuple):
@@ -514,21 +536,31 @@ class TensorSegments:
         return tuple(name for name in self.shot.extras if name != "delta")
 
     @property
+    def layout(self):
+        """``theta``'s blocks: the tensor's, the ``shared`` 3-vectors, each segment's ``omega``
+        and, with attitudes, each one's ``delta``."""
+        K = self.n_segments
+        return tensor_layout(self.shot.n_tensor, **{name: 3 for name in self.shared}, omega=3 * K,
+                             delta=3 * K * self.shot.attitude)  # fmt: skip
+
+    @property
     def sparsity(self):
         m = self.shot
-        n_shared = m.n_tensor + 3 * len(self.shared)
+        n_shared = self.layout.without("omega", "delta").size
         return shooting_sparsity(n_shared, 1 + m.attitude, self.n_segments, self.length, m.rates + m.attitude)
 
     def starts(self, theta):
         """``(omega, delta)`` of each segment ``(B, K, 3)`` (``delta`` ``None`` without attitudes)."""
-        B, K, at = len(theta), self.n_segments, self.shot.n_tensor + 3 * len(self.shared)
-        omega = theta[:, at : at + 3 * K].reshape(B, K, 3)
-        return omega, theta[:, at + 3 * K :].reshape(B, K, 3) if self.shot.attitude else None
+        B, K, parts = len(theta), self.n_segments, self.layout.split(theta)
+        omega = parts["omega"].reshape(B, K, 3)
+        return omega, parts["delta"].reshape(B, K, 3) if self.shot.attitude else None
 
     def residuals(self, theta, shots):
         m, data, B = self.shot, shots.data, len(theta)
-        J = theta_to_tensor(theta[:, : m.n_tensor])
-        vectors = named_vectors(theta, self.shared, m.n_tensor)
+        layout = self.layout
+        J = theta_to_tensor(theta[:, tensor_columns(layout)])
+        parts = layout.split(theta)
+        vectors = fitted_vectors({name: parts[name] for name in self.shared}, theta)
         omega0, delta = self.starts(theta)
         q0 = jnp.zeros((B, self.n_segments, 4), theta.dtype).at[..., 3].set(1)
         if m.attitude:
@@ -553,14 +585,14 @@ class TensorSegments:
         return jnp.ones((len(n_window), 3 * groups * (K * L + K - 1)))
 
 
-def recover(model, theta, scale, data, jump_weights, first_window, max_iterations, n_t):
+def recover(model, theta, scale, data, jump_weights, first_window, solver, n_t):
     """Multiple shooting (``TensorSegments``, ``segment_length``) from the fitted ``theta`` ``(B,
     P)`` of the one-shot ``model`` (parameter scales ``scale``) on its weighted ``data`` of
     ``n_t`` samples (before their padding), then the whole history in one shot from its result:
     ``(theta, iterations, converged, n_segments)``. Each segment starts from the one-shot fit's
     own state at its first sample. The segments are laid out on the samples themselves, not
     padded to buckets."""
-    B, n = len(theta), model.n_tensor
+    B = len(theta)
     length = segment_length(first_window, n_t)
     index = np.asarray(data.index)[:n_t]
     starts, ends = (np.asarray(x)[: index[-1]] for x in data.grid)
@@ -573,15 +605,14 @@ def recover(model, theta, scale, data, jump_weights, first_window, max_iteration
     per_sample = {name: None if x is None else segmented(np.asarray(x)[:, :n_t], length)
                   for name, x in per_sample.items()}  # fmt: skip
     laid_out = data._replace(grid=grid, q_ref=q_ref, index=None, **per_sample)
-    at = {name: n + 3 * (k + 1) for k, name in enumerate(model.extras)}
-    shared = np.concatenate([np.arange(n)] + [np.arange(at[name], at[name] + 3) for name in segments.shared])
+    shared = tensor_columns(model.layout, *segments.shared)
     starts = [states.omega[:, first].reshape(B, -1)]
     if model.attitude:  # the one shot's attitudes at the segments' starts, as rotations of q_ref
         starts.append(
             np.asarray(attitude_error(jnp.asarray(states.q[:, first]), jnp.asarray(q_ref))).reshape(B, -1)
         )
     x = np.concatenate([theta[:, shared], *starts], 1)
-    start_scales = [np.tile(scale[:, n : n + 3], len(first))] + [
+    start_scales = [np.tile(scale[:, model.layout.columns("omega0")], len(first))] + [
         np.ones((B, 3 * len(first)))
     ] * model.attitude
     x_scale = np.concatenate([scale[:, shared], *start_scales], 1)
@@ -589,17 +620,15 @@ def recover(model, theta, scale, data, jump_weights, first_window, max_iteration
     for weight in CONTINUITY_WEIGHTS:
         shots = Shots(laid_out, positions, jump_weights, weight)
         whole = [np.full(B, segments.n_t)]
-        x, more, _ = solve("lm", segments, x, x_scale, shots, whole, max_iterations, 0, 0)
+        x, more, _ = solve(solver, segments, x, x_scale, shots, whole)
         iterations += more
     one_shot = theta.copy()
-    one_shot[:, shared] = x[:, : len(shared)]
+    one_shot[:, shared] = x[:, tensor_columns(segments.layout, *segments.shared)]
     omega, delta = (None if v is None else np.asarray(v)[:, 0] for v in segments.starts(jnp.asarray(x)))
-    one_shot[:, n : n + 3] = omega  # the first segment's start is the history's
+    one_shot[:, model.layout.columns("omega0")] = omega  # the first segment's start is the history's
     if model.attitude:
-        one_shot[:, at["delta"] : at["delta"] + 3] = delta
-    one_shot, more, converged = solve(
-        "lm", model, one_shot, scale, data, [np.full(B, n_t)], max_iterations, 0, 0
-    )
+        one_shot[:, model.layout.columns("delta")] = delta
+    one_shot, more, converged = solve(solver, model, one_shot, scale, data, [np.full(B, n_t)])
     return one_shot, iterations + more, converged, segments.n_segments
 
 
@@ -713,26 +742,40 @@ def linear_start(layout, t, omega, known, robust=False):
     j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=layout.disturbance)
     J0 = nearest_physical(j)
     d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
-    vectors = dict(delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d)
-    parts = [tensor_to_theta(J0, layout.n_tensor == 6), smooth[0]] + [vectors[name] for name in layout.extras]
-    return np.concatenate(parts), noise, far, period
+    tensor = tensor_to_theta(J0, layout.n_tensor == 6)
+    names = layout.layout
+    parts = names.split(np.concatenate([tensor, np.zeros(names.size - len(tensor))]))  # the tensor's blocks
+    parts |= dict(omega0=smooth[0], delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d)
+    return names.join(parts), noise, far, period
 
 
-def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
-               torque=None, disturbance=False, huber=None, scale_factors=False, q_obs=None,
-               sigma_attitude=None, torque_model=None):  # fmt: skip
-    """The tensor fit of ``fit(history, TensorModel(...))``: a dict of ``InertiaFit``'s fields,
-    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and/or attitudes ``q_obs`` ``(B, n_t,
-    4)`` (one may be ``None``), and rotor and torque samples ``(t_k, y_k)`` or ``None``;
-    ``disturbance`` fits a constant body torque too, ``scale_factors`` the gyro's, and
-    ``huber`` (``None`` or Huber's threshold) uses Huber's loss (iteratively reweighted),
-    reporting the outliers;
-    ``torque_model`` (a ``TorqueSum`` shared by the bodies, with attitudes) is a torque of the
-    attitude (gravity gradient on its orbit): the start evaluates it on the attitudes' local fits.
+class TensorStart(typing.NamedTuple):
+    """A tensor fit's start (``tensor_start``): its ``layout`` (a ``TensorProblem`` of the
+    history's samples), the parameters ``theta`` and their scales ``scale`` ``(B, P)``, and what
+    the local fits saw: the rates ``seen`` ``(B, n_t, 3)`` (measured, or of the attitudes), the
+    groups' noise ``(G, B)``, the rates' noise and fastest period ``(B,)``, Huber's weights
+    ``robust`` ``(G, B, n_t, 3)``, the attitudes with continuous signs, the rotor's and the
+    torque's splines, whether the scale is observable, and the rates' rms ``(B,)``."""
 
-    Each group of measurements (rates, attitudes) is weighted by its noise: the given one, or
-    first the local fits' and then the residuals' own. Attitudes alone give the rates of the
-    start as ``rates_of_attitudes`` of their local fits."""
+    layout: object
+    theta: object
+    scale: object
+    seen: object
+    noise: object
+    rate_noise: object
+    period: object
+    robust: object
+    q_obs: object
+    spline: object
+    torque_spline: object
+    scale_observable: bool
+    data_rms: object
+
+
+def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbance=False, huber=None,
+                 scale_factors=False, q_obs=None, torque_model=None):  # fmt: skip
+    """The start of a tensor fit with no guess (``linear_start`` per body), on ``fit_tensor``'s
+    arguments: a ``TensorStart``."""
     rates, attitude = omega is not None, q_obs is not None
     groups = ("rates",) * rates + ("attitude",) * attitude
     B, n_t = (omega if rates else q_obs).shape[:2]
@@ -791,42 +834,107 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     # the parameters' scales: 1 for L's log diagonal, L's own size for its other entries, the
     # rates' for omega0 and the bias, 1 for the attitude's rotation and the scale factors, the
     # gyroscopic torque tr(J) |omega|^2 for the disturbance
-    logs = np.concatenate([np.zeros((B, 1)), theta[:, n_tensor - 5 : n_tensor - 3]], 1)
+    names = layout.layout
+    logs = np.concatenate([np.zeros((B, 1)), theta[:, names.columns("log_diagonal")]], 1)
     scale = np.ones(theta.shape)
-    scale[:, n_tensor - 3 : n_tensor] = np.exp(logs.mean(axis=1))[:, None]
-    scale[:, n_tensor : n_tensor + 3] = rate_scale[:, None]
-    trace = np.trace(np.asarray(theta_to_tensor(theta[:, :n_tensor])), axis1=1, axis2=2)
+    scale[:, names.columns("off_diagonal")] = np.exp(logs.mean(axis=1))[:, None]
+    scale[:, names.columns("omega0")] = rate_scale[:, None]
+    trace = np.trace(np.asarray(theta_to_tensor(theta[:, tensor_columns(names)])), axis1=1, axis2=2)
     unit = dict(delta=1.0, bias=rate_scale[:, None], scale=1.0, torque=(trace * rate_scale**2)[:, None])
-    for k, name in enumerate(layout.extras):
-        scale[:, n_tensor + 3 * (k + 1) : n_tensor + 3 * (k + 2)] = unit[name]
+    for name in layout.extras:
+        scale[:, names.columns(name)] = unit[name]
+    return TensorStart(layout, theta, scale, seen, noise, rate_noise, period, robust, q_obs, spline,
+                       torque_spline, scale_observable, data_rms)  # fmt: skip
+
+
+def rates_equivalent(x, groups, span):
+    """The most demanding of the groups' accuracies ``x`` ``(G, B)``, in rates (attitudes over the
+    ``span``)."""
+    per_span = np.array([1.0 if g == "rates" else span for g in groups])[:, None]
+    return (x / per_span).min(axis=0)
+
+
+def first_noise(start, t, sigma, sigma_attitude):
+    """The first fits' noise per group ``(G, B)`` (the given ``sigma`` and ``sigma_attitude``, else
+    the start's local fits', never below a millionth of the model's floor), that ``floor``
+    ``(G, B)``, and the accuracy ``(B,)`` the model's step is set for (``model_step``)."""
+    layout, B = start.layout, len(start.theta)
+    groups = ("rates",) * layout.rates + ("attitude",) * layout.attitude
+    given = [sigma if g == "rates" else sigma_attitude for g in groups]
+    floors = {"rates": rate_floor(start.data_rms), "attitude": np.full(B, MODEL_FLOOR)}
+    floor = np.stack([floors[g] for g in groups])
+    sigmas = np.stack([start.noise[k] if s is None else np.broadcast_to(np.asarray(s, float), (B,))
+                       for k, s in enumerate(given)])  # fmt: skip
+    accuracy = rates_equivalent(sigmas, groups, t[-1] - t[0])
+    return np.maximum(sigmas, 1e-6 * floor), floor, accuracy
+
+
+def with_weights(model, data, weights):
+    """``data`` with the groups' ``weights`` ``(G, B, n_t, 3)`` (zero on the padding)."""
+    weights = [padded_samples(w, model.n_t, fill=0.0) for w in weights]
+    return data._replace(
+        weights=weights[0] if model.rates else None, q_weights=weights[-1] if model.attitude else None
+    )
+
+
+def model_and_data(start, t, omega, step, weights, torque_model=None):
+    """The start's ``TensorProblem`` on RK4 blocks of at most ``step`` s (its samples padded to a
+    bucket for a small fit, ``padded_layout``) and its ``TensorData``, weighted by ``weights``
+    ``(G, B, n_t, 3)``: ``(model, data)``."""
+    B, n_t = start.seen.shape[:2]
+    every, grid, index = padded_layout(t, float(step), pad=B * n_t <= MAX_PADDED_SAMPLES)
+    model = dataclasses.replace(start.layout, n_t=len(index), every=every)
+    q_obs = start.q_obs
+    data = TensorData(padded_samples(omega, model.n_t), None, grid, start.spline, start.torque_spline,
+                      None if q_obs is None else q_obs[:, 0], padded_samples(q_obs, model.n_t),
+                      torque_model=torque_model, index=index)  # fmt: skip
+    return model, with_weights(model, data, weights)
+
+
+def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
+               torque=None, disturbance=False, huber=None, scale_factors=False, q_obs=None,
+               sigma_attitude=None, torque_model=None):  # fmt: skip
+    """The tensor fit of ``fit(history, TensorModel(...))``: a dict of ``InertiaFit``'s fields,
+    on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and/or attitudes ``q_obs`` ``(B, n_t,
+    4)`` (one may be ``None``), and rotor and torque samples ``(t_k, y_k)`` or ``None``;
+    ``disturbance`` fits a constant body torque too, ``scale_factors`` the gyro's, and
+    ``huber`` (``None`` or Huber's threshold) uses Huber's loss (iteratively reweighted),
+    reporting the outliers;
+    ``torque_model`` (a ``TorqueSum`` shared by the bodies, with attitudes) is a torque of the
+    attitude (gravity gradient on its orbit): the start evaluates it on the attitudes' local fits.
+
+    Each group of measurements (rates, attitudes) is weighted by its noise: the given one, or
+    first the local fits' and then the residuals' own. Attitudes alone give the rates of the
+    start as ``rates_of_attitudes`` of their local fits."""
+    rates, attitude = omega is not None, q_obs is not None
+    groups = ("rates",) * rates + ("attitude",) * attitude
+    B, n_t = (omega if rates else q_obs).shape[:2]
+    start = tensor_start(t, omega, rotor_momentum=rotor_momentum, gyro_bias=gyro_bias, torque=torque,
+                         disturbance=disturbance, huber=huber, scale_factors=scale_factors, q_obs=q_obs,
+                         torque_model=torque_model)  # fmt: skip
+    layout, theta, scale, seen, noise, rate_noise, period, robust, q_obs, spline, torque_spline = start[:11]
+    scale_observable, data_rms = start.scale_observable, start.data_rms
 
     span = t[-1] - t[0]
-    per_span = np.array([1.0 if g == "rates" else span for g in groups])[:, None]
+    given = [sigma if g == "rates" else sigma_attitude for g in groups]
+    sigmas, floor, accuracy = first_noise(start, t, sigma, sigma_attitude)
+    first_sigmas = sigmas  # the first fits' weights (never infinite)
 
     def rate_equivalent(x):
-        """The most demanding of the groups' accuracies ``(G, B)``, in rates (attitudes over the span)."""
-        return (x / per_span).min(axis=0)
+        return rates_equivalent(x, groups, span)
 
-    given = [sigma if g == "rates" else sigma_attitude for g in groups]
-    floor = np.stack([rate_floor(data_rms) if g == "rates" else np.full(B, MODEL_FLOOR) for g in groups])
-    sigmas = np.stack([noise[k] if s is None else np.broadcast_to(np.asarray(s, float), (B,))
-                       for k, s in enumerate(given)])  # fmt: skip
-    accuracy = rate_equivalent(sigmas)
-    sigmas = first_sigmas = np.maximum(sigmas, 1e-6 * floor)  # the first fits' weights (never infinite)
     windows = windows_of(n_t, span / (n_t - 1), period)
     iterations, step = 0, np.inf
 
     def weighted(data, weights):
-        """``data`` with the groups' ``weights`` ``(G, B, n_t, 3)`` (zero on the padding)."""
-        weights = [padded_samples(w, model.n_t, fill=0.0) for w in weights]
-        return data._replace(
-            weights=weights[0] if rates else None, q_weights=weights[-1] if attitude else None
-        )
+        return with_weights(model, data, weights)
+
+    solver = LevenbergMarquardt(max_iterations)
 
     def refit(model, theta, data, windows):
         theta, more, converged = solve(
-            "lm", model, theta, scale, data, windows, max_iterations, 0, 0, np.ones(B), whole_first=True,
-            compact=True, damping=TENSOR_DAMPING,
+            solver, model, theta, scale, data, windows, np.ones(B), whole_first=True, compact=True,
+            damping=TENSOR_DAMPING,
         )  # fmt: skip
         r = _misfits(model, theta, data, n_t)
         return theta, more, converged, r
@@ -842,12 +950,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         step, previous = min(model_step(seen, span, accuracy), span), step
         if refine and step >= previous:
             break
-        every, grid, index = padded_layout(t, float(step), pad=B * n_t <= MAX_PADDED_SAMPLES)
-        model = dataclasses.replace(layout, n_t=len(index), every=every)
-        data = TensorData(padded_samples(omega, model.n_t), None, grid, spline, torque_spline,
-                          q_obs[:, 0] if attitude else None, padded_samples(q_obs, model.n_t),
-                          torque_model=torque_model, index=index)  # fmt: skip
-        data = weighted(data, robust / sigmas[..., None, None])
+        model, data = model_and_data(start, t, omega, step, robust / sigmas[..., None, None], torque_model)
         theta, more, converged, r = refit(model, theta, data, windows)
         iterations = iterations + more
         for _ in range(ROBUST_PASSES if huber else 0):  # iteratively reweighted least squares
@@ -879,8 +982,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
         at = np.flatnonzero(suspect)
         some = weighted(data, robust / first_sigmas[..., None, None]).take(at)
         retry, more, retry_converged, n_segments = recover(
-            model, theta[at], scale[at], some, 1 / first_sigmas[:, at], windows[0][at].max(), max_iterations,
-            n_t,
+            model, theta[at], scale[at], some, 1 / first_sigmas[:, at], windows[0][at].max(), solver, n_t,
         )  # fmt: skip
         iterations = iterations + np.bincount(at, more, B).astype(int)
         r_retry = _misfits(model, retry, some, n_t)
@@ -966,9 +1068,17 @@ def _derived(model, theta):
     principal, q_axes = principal_axes(unchecked(InertiaTensor, matrix=J[0] / jnp.trace(J[0])))  # the shape's
     rank = jnp.argsort(jnp.argsort(principal.moments))
     moments = jnp.linalg.eigvalsh(J[0])[rank]
-    parts = [moments[1:] / moments[0], tensor_components(J[0]), omega0[0]]
-    parts += [vectors[name][0] for name in model.extras]
-    return jnp.concatenate(parts + [moments]), q_axes
+    parts = dict(ratios=moments[1:] / moments[0], components=tensor_components(J[0]), omega0=omega0[0],
+                 moments=moments, **{name: vectors[name][0] for name in model.extras})  # fmt: skip
+    return derived_layout(model).without("axes").join(parts), q_axes
+
+
+def derived_layout(model):
+    """What a tensor fit reports (``_derived``), then the principal axes' angles: the ratios, the
+    tensor's components, ``omega0``, the fitted 3-vectors, the principal moments, the angles."""
+    return Layout.of(
+        ratios=2, components=6, omega0=3, **{name: 3 for name in model.extras}, moments=3, axes=3
+    )
 
 
 def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unexplained, period, t,
@@ -977,29 +1087,33 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
     rates ``seen`` (measured, or of the attitudes) with their noise; ``unexplained`` says, per
     body, how the fit does not explain the data (``""`` when it does). The information is taken
     in the tensor's own components (``components_to_tensor``), regular on a flat body too."""
-    n_tensor = model.n_tensor
-    tensor = np.asarray(theta_to_tensor(theta[:, :n_tensor]))
+    layout, derived, tensor_part = model.layout, derived_layout(model), tensor_columns(model.layout)
+    tensor = np.asarray(theta_to_tensor(theta[:, tensor_part]))
     data = data._replace(components=np.array(True))
-    theta = np.concatenate([theta_to_components(theta[:, :n_tensor]), theta[:, n_tensor:]], 1)
+    theta = np.array(theta)
+    theta[:, tensor_part] = theta_to_components(theta[:, tensor_part])
     scale = scale.copy()
-    scale[:, n_tensor - 5 : n_tensor] = 1.0  # the unit-trace shape's components
+    scale[:, layout.columns("log_diagonal", "off_diagonal")] = 1.0  # the unit-trace shape's components
     F = gauss_newton_information(model, theta, data)
     natural, q_axes, G = (np.asarray(x) for x in _linearised(model, theta))
     C = covariance_from_information(F, scale)  # in the parameters' scales: rank by their units
     full = propagated_covariance(G, C, scale)
     errors = np.sqrt(np.abs(np.diagonal(full, axis1=1, axis2=2)))
-    n_natural = natural.shape[1] - 3  # the moments close the derived vector, then the axes' angles
-    ratios, ratio_errors = natural[:, :2], errors[:, :2]
-    moments = natural[:, n_natural:]
-    axis_errors = errors[:, n_natural + 3 :]
+    estimates, standard_errors = derived.without("axes").split(natural), derived.split(errors)
+    ratios, ratio_errors = estimates["ratios"], standard_errors["ratios"]
+    moments, moment_errors = estimates["moments"], standard_errors["moments"]
+    axis_errors = standard_errors["axes"]
     identifiable = np.isfinite(ratio_errors) & (ratio_errors < max_relative_error * np.abs(ratios))
     axes_known = np.isfinite(axis_errors) & (axis_errors < max_relative_error)
     # the scale, log tr(J), when observable: its standard error is the trace's relative one
-    scale_error = np.sqrt(C[:, 0, 0]) if model.n_tensor == 6 else np.zeros(len(theta))
+    if "log_trace" in layout:
+        log_trace = layout.columns("log_trace").start
+        scale_error = np.sqrt(C[:, log_trace, log_trace])
+    else:
+        scale_error = np.zeros(len(theta))
     scale_known = np.isfinite(scale_error) & (scale_error < max_relative_error)
     degenerate = ~identifiable.all(axis=1) | ~axes_known.all(axis=1) | ~scale_known
     explains = np.array([not text for text in unexplained])
-    moment_errors = errors[:, n_natural : n_natural + 3]
     messages = tuple(
         _verdict(
             seen[b],
@@ -1018,17 +1132,15 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
         )  # fmt: skip
         for b in range(len(theta))
     )
-    names = ("Iy/Ix", "Iz/Ix") + TENSOR_NAMES + RATE_NAMES
-    names += tuple(f"{name}_{axis}" for name in model.extras for axis in "xyz")
-    P = len(names)
-    at = {name: 11 + 3 * k for k, name in enumerate(model.extras)}
-
-    def extra(name, values):
-        return values[:, at[name] : at[name] + 3] if name in at else None
+    reported = derived.without("moments", "axes")
+    vector_names = {name: tuple(f"{name}_{axis}" for axis in "xyz") for name in model.extras}
+    names = reported.labels(ratios=RATIO_NAMES, components=TENSOR_NAMES, omega0=RATE_NAMES, **vector_names)
+    P = reported.size
+    components = derived.columns("components")
 
     return dict(
         ratios=ratios,
-        omega0=natural[:, 8:11],
+        omega0=estimates["omega0"],
         covariance=full[:, :P, :P],
         standard_errors=errors[:, :P],
         parameters=names,
@@ -1037,18 +1149,18 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
         degenerate=degenerate,
         message=messages,
         tensor=tensor,
-        tensor_covariance=full[:, 2:8, 2:8],
+        tensor_covariance=full[:, components, components],
         principal_moments=moments,
         principal_moment_errors=moment_errors,
         principal_axes=q_axes,
         principal_axis_errors=axis_errors,
-        gyro_bias=extra("bias", natural),
-        gyro_bias_errors=extra("bias", errors),
-        gyro_scale_factors=extra("scale", natural),
-        gyro_scale_factor_errors=extra("scale", errors),
-        disturbance_torque=extra("torque", natural),
-        disturbance_torque_errors=extra("torque", errors),
-        delta=extra("delta", natural),
+        gyro_bias=estimates.get("bias"),
+        gyro_bias_errors=standard_errors.get("bias"),
+        gyro_scale_factors=estimates.get("scale"),
+        gyro_scale_factor_errors=standard_errors.get("scale"),
+        disturbance_torque=estimates.get("torque"),
+        disturbance_torque_errors=standard_errors.get("torque"),
+        delta=estimates.get("delta"),
     )
 
 
