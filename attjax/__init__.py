@@ -84,6 +84,8 @@ from .identification._models import Huber as Huber
 from .identification._models import LevenbergMarquardt as LevenbergMarquardt
 from .identification._models import PrincipalModel as PrincipalModel
 from .identification._models import TensorModel as TensorModel
+from .identification._problem import LeastSquaresProblem as LeastSquaresProblem
+from .identification._problem import least_squares_problem as least_squares_problem
 from .io._aem import AemSegment as AemSegment
 from .io._aem import AttitudeEphemeris as AttitudeEphemeris
 from .io._aem import read_aem as read_aem
@@ -137,6 +139,7 @@ __all__ = [
     "InertiaFit",
     "InertiaTensor",
     "Kick",
+    "LeastSquaresProblem",
     "LevenbergMarquardt",
     "MAX_STEP_ANGLE",
     "NonFiniteWarning",
@@ -179,6 +182,7 @@ __all__ = [
     "fit",
     "fit_inertia",
     "jacobi_integral",
+    "least_squares_problem",
     "kinetic_energy",
     "matrix_to_quaternion",
     "matrix_to_zxz",

@@ -29,13 +29,6 @@ ALLOWED = {
 EVERYWHERE = {"typing", "_version"}
 # The package's face: they may import any layer.
 TOP = {"__init__", "__main__", "_version", "cli"}
-# Outside files that still read private names, until the fit's objects are public (issue 37);
-# strict: the test fails as soon as one of them no longer does, so that it leaves this list.
-PENDING = {
-    "scripts/benchmarks/b05_principal_fit.py",
-    "scripts/benchmarks/b05b_tensor_fit.py",
-    "scripts/benchmarks/b12_first_call.py",
-}
 
 
 def layer_of(path):
@@ -152,13 +145,7 @@ def private_names(source):
     return [n for n in names if not (n.startswith("__") and n.endswith("__"))]
 
 
-def pending(path):
-    name = str(path.relative_to(ROOT))
-    marks = pytest.mark.xfail(strict=True, reason="reads fit internals until the fit objects land")
-    return pytest.param(path, id=name, marks=marks if name in PENDING else ())
-
-
-@pytest.mark.parametrize("path", [pending(p) for p in outside_files()])
+@pytest.mark.parametrize("path", [pytest.param(p, id=str(p.relative_to(ROOT))) for p in outside_files()])
 def test_nothing_outside_the_core_imports_a_private_name(path):
     private = [name for source in python_sources(path) for name in private_names(source)]
     assert not private, f"{path.relative_to(ROOT)} uses private names: {sorted(set(private))}"

@@ -85,6 +85,12 @@ def fit(history: History, model=None, solver=None, *, max_relative_error: float 
         raise TypeError(f"solver must be LevenbergMarquardt or Adam, got {solver!r}")
     if isinstance(model, TensorModel):
         return fit_tensor_model(history, model, solver, max_relative_error)
+    check_principal_history(history)
+    return fit_principal(history, model, solver, max_relative_error)
+
+
+def check_principal_history(history):
+    """``ValueError`` for a history the principal model cannot explain."""
     if not history.has_rates:
         raise ValueError(
             "the principal model needs measured rates (omega); fits from attitudes alone take TensorModel()"
@@ -94,7 +100,6 @@ def fit(history: History, model=None, solver=None, *, max_relative_error: float 
             raise ValueError(
                 f"the history's {name} needs TensorModel(): the principal model is a free, rotor-free body"
             )
-    return fit_principal(history, model, solver, max_relative_error)
 
 
 def fit_inertia(

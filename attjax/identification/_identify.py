@@ -504,9 +504,10 @@ def _result(
     )
 
 
-def fit_tensor_model(history, model, solver, max_relative_error):
-    """The tensor model's fit (``fit`` with a ``TensorModel``) of a ``History``: an ``InertiaFit``
-    (see ``_telemetry.fit_tensor``)."""
+def tensor_arguments(history, model, pad_bodies=True):
+    """The validated arguments of ``_telemetry.fit_tensor`` (and ``tensor_start``) for a
+    ``TensorModel`` of a ``History``, their bodies padded to a bucket where ``pad_bodies`` and
+    the fit is small, and the number of bodies: ``(kwargs, n_bodies)``."""
     t, omega, q = history.t, history.omega, history.q
     sigma, sigma_attitude = history.sigma, history.sigma_attitude
     if len(t) < TENSOR_MIN_SAMPLES:
@@ -514,9 +515,7 @@ def fit_tensor_model(history, model, solver, max_relative_error):
             f"t has {len(t)} samples; the tensor fit needs at least {TENSOR_MIN_SAMPLES} (its start "
             "fits a cubic through each sample's neighbours)"
         )
-    if isinstance(solver, Adam):
-        raise ValueError("the tensor model is fitted by LevenbergMarquardt(), not Adam")
-    max_iterations, gyro_bias = solver.max_iterations, model.gyro_bias
+    gyro_bias = model.gyro_bias
     rates = history.has_rates
     if not rates:
         asked = {"gyro_bias": gyro_bias or None, "scale_factors": model.scale_factors or None}
@@ -536,7 +535,8 @@ def fit_tensor_model(history, model, solver, max_relative_error):
     rotor, torque = history.rotor_momentum, history.torque
     # the bodies padded to a bucket (each fit is its body's own), so that other counts in the
     # bucket share the compiled programs; the padding bodies are the last one again, cut below
-    n_padded = bucket(n_bodies) if bucket(n_bodies) * len(t) <= MAX_PADDED_SAMPLES else n_bodies
+    small = bucket(n_bodies) * len(t) <= MAX_PADDED_SAMPLES
+    n_padded = bucket(n_bodies) if pad_bodies and small else n_bodies
 
     def padded(x, per_body_ndim):  # only what has one entry per body (sigma may be a scalar)
         return x if np.ndim(x) != per_body_ndim else padded_samples(np.asarray(x, float), n_padded, axis=0)
@@ -545,15 +545,33 @@ def fit_tensor_model(history, model, solver, max_relative_error):
         padded(x, k) for x, k in ((omega, 3), (q, 3), (sigma, 1), (sigma_attitude, 1))
     )
     rotor, torque = (None if x is None else (x[0], padded(x[1], 3)) for x in (rotor, torque))
-    fields = fit_tensor(
-        t, omega, sigma=sigma, rotor_momentum=rotor,
+    kwargs = dict(
+        t=t,
+        omega=omega,
+        sigma=sigma,
+        rotor_momentum=rotor,
         gyro_bias=rates if gyro_bias is None else bool(gyro_bias),
-        max_iterations=max_iterations, max_relative_error=max_relative_error, torque=torque,
-        disturbance=model.disturbance, huber=None if model.loss is None else model.loss.threshold,
+        torque=torque,
+        disturbance=model.disturbance,
+        huber=None if model.loss is None else model.loss.threshold,
         scale_factors=model.scale_factors,
-        q_obs=q, sigma_attitude=sigma_attitude, torque_model=torque_model,
-    )  # fmt: skip
-    pick = (lambda x: x[0]) if single else (lambda x: x[:n_bodies])
+        q_obs=q,
+        sigma_attitude=sigma_attitude,
+        torque_model=torque_model,
+    )
+    return kwargs, n_bodies
+
+
+def fit_tensor_model(history, model, solver, max_relative_error):
+    """The tensor model's fit (``fit`` with a ``TensorModel``) of a ``History``: an ``InertiaFit``
+    (see ``_telemetry.fit_tensor``)."""
+    if isinstance(solver, Adam):
+        raise ValueError("the tensor model is fitted by LevenbergMarquardt(), not Adam")
+    kwargs, n_bodies = tensor_arguments(history, model)
+    t, omega = kwargs.pop("t"), kwargs.pop("omega")
+    fields = fit_tensor(t, omega, max_iterations=solver.max_iterations, max_relative_error=max_relative_error,
+                        **kwargs)  # fmt: skip
+    pick = (lambda x: x[0]) if history.single else (lambda x: x[:n_bodies])
     shared = ("parameters", "scale_observable")
     fields = {k: v if k in shared or v is None else pick(v) for k, v in fields.items()}
     return InertiaFit(**(dict(q0=None, sigma_attitude=None, attitude_rms=None) | fields))

@@ -877,12 +877,12 @@ def with_weights(model, data, weights):
     )
 
 
-def model_and_data(start, t, omega, step, weights, torque_model=None):
+def model_and_data(start, t, omega, step, weights, torque_model=None, pad=True):
     """The start's ``TensorProblem`` on RK4 blocks of at most ``step`` s (its samples padded to a
-    bucket for a small fit, ``padded_layout``) and its ``TensorData``, weighted by ``weights``
-    ``(G, B, n_t, 3)``: ``(model, data)``."""
+    bucket for a small fit where ``pad``, ``padded_layout``) and its ``TensorData``, weighted by
+    ``weights`` ``(G, B, n_t, 3)``: ``(model, data)``."""
     B, n_t = start.seen.shape[:2]
-    every, grid, index = padded_layout(t, float(step), pad=B * n_t <= MAX_PADDED_SAMPLES)
+    every, grid, index = padded_layout(t, float(step), pad=pad and B * n_t <= MAX_PADDED_SAMPLES)
     model = dataclasses.replace(start.layout, n_t=len(index), every=every)
     q_obs = start.q_obs
     data = TensorData(padded_samples(omega, model.n_t), None, grid, start.spline, start.torque_spline,

@@ -71,10 +71,12 @@ def run_b5(n, n_samples, n_scipy):
         )
     }  # fmt: skip
     pick = np.linspace(0, n - 1, n_scipy).astype(int)
-    from attjax.identification._identify import initial_guess
+    problem = aj.least_squares_problem(aj.History(t, omega=omega[pick]))
+    start = {k: np.asarray(v) for k, v in problem.estimates(problem.start).items()}
+    attjax_start = dict(zip(pick, zip(start["ratios"], start["omega0"], strict=True), strict=True))
 
     starts = {
-        "scipy least_squares + solve_ivp (attjax's data-driven start)": lambda i: initial_guess(t, omega[i]),
+        "scipy least_squares + solve_ivp (attjax's data-driven start)": lambda i: attjax_start[i],
         "scipy least_squares + solve_ivp (ratios 10% off)": lambda i: (ratios[i] * 1.1, omega[i, 0]),
     }
     for name, start in starts.items():

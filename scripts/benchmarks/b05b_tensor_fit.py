@@ -3,10 +3,8 @@ with gaps, no guess, against scipy ``least_squares`` per body: on a ``solve_ivp`
 (Levenberg-Marquardt) driving attjax's own jitted model and forward-mode Jacobian one body at
 a time, from the same start."""
 
-import functools
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -34,52 +32,36 @@ def b5b_problem(n, n_samples, seed=55):
     return t, J, noisy, bias
 
 
-def b5b_peer_model(t, omega):
-    """attjax's tensor model of the batch (its RK4 blocks, shape only, gyro bias), for a peer
-    that fits one body at a time: ``(model, blocks)``, ``blocks = (grid, index)``."""
-    from attjax.identification._least_squares import model_step
-    from attjax.identification._telemetry import TensorProblem
-    from attjax.solvers._integrate import time_blocks
-
-    n, n_t = omega.shape[:2]
-    step = min(model_step(omega, t[-1] - t[0], np.full(n, B5B_SIGMA)), t[-1] - t[0])
-    every, starts, ends, index = time_blocks(t, float(step))
-    return TensorProblem(n_t, 5, True, every), ((starts, ends), index)
-
-
-def scipy_tensor_fit(omega, theta0, model, blocks, residual, jac):
+def scipy_tensor_fit(problem):
     """scipy ``least_squares`` (Levenberg-Marquardt) on attjax's own jitted residuals and
-    forward-mode Jacobian of one body, from attjax's start."""
+    forward-mode Jacobian of one body (``problem``, a one-body ``aj.LeastSquaresProblem``), from
+    attjax's start."""
     from scipy.optimize import least_squares
 
-    from attjax.identification._telemetry import TensorData
-
-    grid, index = blocks
-    data = TensorData(jnp.asarray(omega[None]), jnp.full((1, *omega.shape), 1 / B5B_SIGMA), grid, index=index)
-    return least_squares(lambda x: np.asarray(residual(model, jnp.asarray(x), data)), theta0,
-                         jac=lambda x: np.asarray(jac(model, jnp.asarray(x), data)), method="lm", x_scale="jac")  # fmt: skip
+    return least_squares(lambda x: np.asarray(problem.residuals(x[None]))[0], problem.start[0],
+                         jac=lambda x: np.asarray(problem.jacobian(x[None]))[0], method="lm", x_scale="jac")  # fmt: skip
 
 
-def scipy_ivp_tensor_fit(t, omega, theta0):
+def scipy_ivp_tensor_fit(t, omega, problem):
     """What a user would otherwise write: ``least_squares`` with a finite-difference Jacobian on
     a ``solve_ivp`` (DOP853, rtol 1e-10) model of the same parameters (the tensor's shape,
-    ``omega0``, the bias), from the same start."""
+    ``omega0``, the bias: ``problem.estimates`` reads them), from the same start."""
     from scipy.integrate import solve_ivp
     from scipy.optimize import least_squares
 
-    from attjax.identification._telemetry import theta_to_tensor
-
     def residual(x):
-        J = np.asarray(theta_to_tensor(jnp.asarray(x[None, :5])))[0]
+        estimates = problem.estimates(x[None])
+        J = np.asarray(estimates["tensor"])[0]
         J_inv = np.linalg.inv(J)
 
         def rhs(_, w):
             return -J_inv @ np.cross(w, J @ w)
 
-        sol = solve_ivp(rhs, (t[0], t[-1]), x[5:8], method="DOP853", t_eval=t, rtol=1e-10, atol=1e-13)
-        return ((sol.y.T + x[8:11] - omega) / B5B_SIGMA).ravel()
+        omega0, bias = (np.asarray(estimates[k])[0] for k in ("omega0", "gyro_bias"))
+        sol = solve_ivp(rhs, (t[0], t[-1]), omega0, method="DOP853", t_eval=t, rtol=1e-10, atol=1e-13)
+        return ((sol.y.T + bias - omega) / B5B_SIGMA).ravel()
 
-    return least_squares(residual, theta0, jac="2-point", x_scale="jac", method="lm")
+    return least_squares(residual, problem.start[0], jac="2-point", x_scale="jac", method="lm")
 
 
 def b5b_shape_error(tensor, J):
@@ -89,8 +71,6 @@ def b5b_shape_error(tensor, J):
 
 
 def run_b5b(n, n_samples, n_scipy, n_ivp):
-    from attjax.identification._telemetry import TensorProblem, linear_start, theta_to_tensor
-
     t, J, omega, bias = b5b_problem(n, n_samples)
     t0 = time.perf_counter()
     fit = aj.fit(aj.History(t, omega=omega, sigma=B5B_SIGMA), aj.TensorModel())
@@ -112,28 +92,20 @@ def run_b5b(n, n_samples, n_scipy, n_ivp):
             median_bias_error=float(np.median(np.abs(fit.gyro_bias - bias))),
         )
     }  # fmt: skip
-    model, blocks = b5b_peer_model(t, omega)
-    layout = TensorProblem(len(t), 5, True, 1)
-
-    @functools.partial(jax.jit, static_argnums=0)
-    def residual(model, x, data):
-        return model.residuals(x[None], data)[0]
-
-    jac = jax.jit(jax.jacfwd(residual, argnums=1), static_argnums=0)
     pick = np.linspace(0, n - 1, n_scipy).astype(int)
-    starts = {i: linear_start(layout, t, omega[i], {})[0] for i in pick}
-    scipy_tensor_fit(omega[0], starts[pick[0]], model, blocks, residual, jac)  # compiled: not timed
+    problem = aj.least_squares_problem(aj.History(t, omega=omega, sigma=B5B_SIGMA), aj.TensorModel())
+    one = {i: problem.take([i]) for i in pick}
+    scipy_tensor_fit(one[pick[0]])  # compiled: not timed
     peers = {
-        "scipy least_squares on attjax's jitted model": (
-            pick, lambda i: scipy_tensor_fit(omega[i], starts[i], model, blocks, residual, jac)),
+        "scipy least_squares on attjax's jitted model": (pick, lambda i: scipy_tensor_fit(one[i])),
         "scipy least_squares + solve_ivp (2-point Jacobian)": (
-            pick[:n_ivp], lambda i: scipy_ivp_tensor_fit(t, omega[i], starts[i])),
+            pick[:n_ivp], lambda i: scipy_ivp_tensor_fit(t, omega[i], one[i])),
     }  # fmt: skip
     for name, (subset, fit_one) in peers.items():
         t0 = time.perf_counter()
         results = [fit_one(i) for i in subset]
         elapsed = time.perf_counter() - t0
-        found = np.asarray(theta_to_tensor(jnp.asarray(np.stack([r.x[:5] for r in results]))))
+        found = np.asarray(problem.estimates(np.stack([r.x for r in results]))["tensor"])
         rows[name] = dict(
             seconds_per_fit=elapsed / len(subset), fits=len(subset), samples=len(t),
             median_shape_error=float(np.median(b5b_shape_error(found, J[subset]))),

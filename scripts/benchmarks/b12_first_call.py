@@ -145,14 +145,14 @@ def scipy_tensor_fit(csv_path):
     tensor's shape, ``omega0`` and the gyro bias, from attjax's own linear start."""
     import numpy as np
 
-    from attjax.identification._telemetry import TensorProblem, linear_start
+    import attjax as aj
+
+    from .b05b_tensor_fit import scipy_ivp_tensor_fit
 
     data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     t, omega = data[:, 0], data[:, 1:4]
-    theta0 = linear_start(TensorProblem(len(t), 5, True, 1), t, omega, {})[0]
-    from .b05b_tensor_fit import scipy_ivp_tensor_fit
-
-    return scipy_ivp_tensor_fit(t, omega, theta0)
+    problem = aj.least_squares_problem(aj.History(t, omega=omega), aj.TensorModel())
+    return scipy_ivp_tensor_fit(t, omega, problem)
 
 
 def run_row(name, spec, csv_path, cache, pythonpath, workdir):
