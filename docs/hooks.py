@@ -100,6 +100,7 @@ def benchmark_markdown(markdown, bench):
     b9 = cases["B9"]
     values = {
         "machine": benchmark_tables.machine(bench),
+        "notes": bench.get("notes", ""),
         "b4_derivatives": (
             f"A gradient over all rates costs {b4['gradient_cost_vs_forward']:.2g} forward evaluations,"
             f" over the whole state {b4['state_gradient_cost_vs_forward']:.2g},"
