@@ -23,6 +23,7 @@ and so do the segments of multiple shooting. The times are data to the compiled 
 
 import dataclasses
 import math
+import typing
 
 import jax.numpy as jnp
 import numpy as np
@@ -265,6 +266,58 @@ def initial_guess(t, omega):
 
 
 # --- the fit -------------------------------------------------------------------------
+class PrincipalStart(typing.NamedTuple):
+    """A principal fit's start (``principal_start``): the rates ``omega`` ``(B, n_t, 3)`` and
+    attitudes ``q`` ``(B, n_t, 4)`` (zero without), the reference attitude ``q_ref`` ``(B, 4)``,
+    the parameters' ``layout``, ``theta`` and their ``scale`` ``(B, P)``, the rates' period and
+    noise per body from the local fits, the RK4 ``substeps`` per median spacing, and the rates'
+    rms ``data_rms`` ``(B,)``."""
+
+    omega: object
+    q: object
+    q_ref: object
+    layout: object
+    theta: object
+    scale: object
+    period: object
+    noise: object
+    substeps: int
+    data_rms: object
+
+
+def principal_start(history, model):
+    """The data-driven start of a principal fit of ``history`` (``initial_guess`` per body, or
+    the ``model``'s ``ratios_guess``): a ``PrincipalStart``."""
+    t, sigma = history.t, history.sigma
+    omega = history.omega[None] if history.single else history.omega
+    B, n_t = omega.shape[:2]
+    attitude = history.has_attitudes
+    q = history.q.reshape(B, n_t, 4) if attitude else np.zeros((B, n_t, 4))
+    guesses = [initial_guess(t, w) for w in omega]
+    ratios0 = np.array([g[0] for g in guesses])
+    if model.ratios_guess is not None:  # physical, checked by the model
+        if model.ratios_guess.ndim == 2 and len(model.ratios_guess) != B:
+            raise ValueError(f"ratios_guess has {len(model.ratios_guess)} rows for {B} spacecraft")
+        ratios0 = np.broadcast_to(model.ratios_guess, (B, 2)).copy()
+    omega0 = np.array([g[1] for g in guesses])
+    period = np.array([g[2] for g in guesses])
+    noise = np.array([g[3] for g in guesses])
+    substeps = model.substeps
+    if substeps is None:
+        substeps = _model_substeps(
+            omega, np.median(np.diff(t)), t[-1] - t[0], noise if sigma is None else np.asarray(sigma, float)
+        )
+    data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))  # per body: the scale of the rates
+    rate_scale = np.where(data_rms > 0, data_rms, 1.0)
+    q_ref = q[:, 0] if attitude else np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
+    layout = principal_layout(attitude)
+    theta = layout.join({"u": np.asarray(ratios_to_u(jnp.asarray(ratios0))), "omega0": omega0,
+                         "delta": np.zeros((B, 3))})  # fmt: skip
+    scale = layout.join({"u": np.ones((B, 2)), "omega0": np.repeat(rate_scale[:, None], 3, 1),
+                         "delta": np.ones((B, 3))})  # fmt: skip
+    return PrincipalStart(omega, q, q_ref, layout, theta, scale, period, noise, substeps, data_rms)
+
+
 def fit_principal(history, model, solver, max_relative_error):
     """The principal model's fit (``fit`` with a ``PrincipalModel``) of a ``History`` with rates
     and no inputs: an ``InertiaFit``.
@@ -277,35 +330,12 @@ def fit_principal(history, model, solver, max_relative_error):
     each weighted by its noise."""
     t, sigma, sigma_attitude, single = history.t, history.sigma, history.sigma_attitude, history.single
     adam = isinstance(solver, Adam)
-    ratios_guess, substeps, kind = model.ratios_guess, model.substeps, model.propagator
-    omega = history.omega[None] if single else history.omega
+    start = principal_start(history, model)
+    omega, q, q_ref, layout, theta, scale, period, noise, substeps, data_rms = start
+    kind = model.propagator
     B, n_t = omega.shape[:2]
     attitude = history.has_attitudes
-    q = history.q.reshape(B, n_t, 4) if attitude else np.zeros((B, n_t, 4))
-
-    guesses = [initial_guess(t, w) for w in omega]
-    ratios0 = np.array([g[0] for g in guesses])
-    if ratios_guess is not None:  # physical, checked by the model
-        if ratios_guess.ndim == 2 and len(ratios_guess) != B:
-            raise ValueError(f"ratios_guess has {len(ratios_guess)} rows for {B} spacecraft")
-        ratios0 = np.broadcast_to(ratios_guess, (B, 2)).copy()
-    omega0 = np.array([g[1] for g in guesses])
-    period = np.array([g[2] for g in guesses])
-    noise = np.array([g[3] for g in guesses])
-    if substeps is None:
-        substeps = _model_substeps(
-            omega, np.median(np.diff(t)), t[-1] - t[0], noise if sigma is None else np.asarray(sigma, float)
-        )
-
-    data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))  # per body: the scale of the rates
-    rate_scale = np.where(data_rms > 0, data_rms, 1.0)
-    q_ref = q[:, 0] if attitude else np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
-    layout = principal_layout(attitude)
     P = layout.size
-    start = {"u": np.asarray(ratios_to_u(jnp.asarray(ratios0))), "omega0": omega0, "delta": np.zeros((B, 3))}
-    theta = layout.join(start)
-    scale = layout.join({"u": np.ones((B, 2)), "omega0": np.repeat(rate_scale[:, None], 3, 1),
-                         "delta": np.ones((B, 3))})  # fmt: skip
     rates = layout.columns(*RATES_FIT.names)
     windows = windows_of(n_t, (t[-1] - t[0]) / (n_t - 1), period)
 

@@ -12,15 +12,7 @@ from ..dynamics._rotations import quaternion_multiply, small_rotation
 from ._fit import check_principal_history, default_model
 from ._fit_result import DELTA_NAMES, RATE_NAMES
 from ._history import History
-from ._identify import (
-    _model_substeps,
-    _natural,
-    initial_guess,
-    model_and_clock,
-    principal_layout,
-    ratios_to_u,
-    tensor_arguments,
-)
+from ._identify import _natural, model_and_clock, principal_start, tensor_arguments
 from ._least_squares import jacobian, model_step, residuals
 from ._models import PrincipalModel, TensorModel
 from ._telemetry import first_noise, model_and_data, tensor_start
@@ -181,37 +173,20 @@ def _tensor_problem(history, model):
 
 def _principal_problem(history, model):
     check_principal_history(history)
-    t, sigma, sigma_attitude = history.t, history.sigma, history.sigma_attitude
-    omega = history.omega[None] if history.single else history.omega
-    B, n_t = omega.shape[:2]
-    attitude = history.has_attitudes
+    sigma, sigma_attitude, attitude = history.sigma, history.sigma_attitude, history.has_attitudes
     if attitude and sigma_attitude is None:
         raise ValueError(
             "a principal problem with attitudes weighs them by the History's sigma_attitude: give it"
         )
-    q = history.q.reshape(B, n_t, 4) if attitude else np.zeros((B, n_t, 4))
-    guesses = [initial_guess(t, w) for w in omega]
-    ratios0 = np.array([g[0] for g in guesses])
-    if model.ratios_guess is not None:
-        ratios0 = np.broadcast_to(model.ratios_guess, (B, 2)).copy()
-    omega0, noise = np.array([g[1] for g in guesses]), np.array([g[3] for g in guesses])
-    rate_sigma = noise if sigma is None else np.broadcast_to(np.asarray(sigma, float), (B,))
-    substeps = model.substeps
-    if substeps is None:
-        substeps = _model_substeps(omega, np.median(np.diff(t)), t[-1] - t[0], rate_sigma)
-    forward, clock = model_and_clock(t, substeps, model.propagator)
+    start = principal_start(history, model)
+    B = len(start.theta)
+    forward, clock = model_and_clock(history.t, start.substeps, model.propagator)
     forward = dataclasses.replace(forward, attitude=attitude)
-    layout = principal_layout(attitude)
-    data_rms = np.sqrt(np.mean(omega**2, axis=(1, 2)))
-    rate_scale = np.where(data_rms > 0, data_rms, 1.0)
-    start = layout.join({"u": np.asarray(ratios_to_u(jnp.asarray(ratios0))), "omega0": omega0,
-                         "delta": np.zeros((B, 3))})  # fmt: skip
-    scale = layout.join({"u": np.ones((B, 2)), "omega0": np.repeat(rate_scale[:, None], 3, 1),
-                         "delta": np.ones((B, 3))})  # fmt: skip
-    q_ref = q[:, 0] if attitude else np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
+    rate_sigma = start.noise if sigma is None else np.broadcast_to(np.asarray(sigma, float), (B,))
     attitude_sigma = np.broadcast_to(np.asarray(1.0 if not attitude else sigma_attitude, float), (B,))
     weights = (jnp.asarray(1 / rate_sigma), jnp.asarray(1 / attitude_sigma))
-    data = (jnp.asarray(q_ref), jnp.asarray(omega), jnp.asarray(q), weights, clock)
+    data = (jnp.asarray(start.q_ref), jnp.asarray(start.omega), jnp.asarray(start.q), weights, clock)
+    layout = start.layout
     # u = (log(s_x / s_z), log(s_y / s_z)) of the mass's second moments (see the fit's notes)
     names = layout.labels(u=("u_1", "u_2"), omega0=RATE_NAMES, delta=DELTA_NAMES)
-    return LeastSquaresProblem(start, scale, names, forward, data, "principal", q_ref=q_ref)
+    return LeastSquaresProblem(start.theta, start.scale, names, forward, data, "principal", q_ref=start.q_ref)
