@@ -28,15 +28,13 @@ import typing
 import jax.numpy as jnp
 import numpy as np
 
-from ..analytic._exact import exact
 from ..base._compile import bucket, jit
 from ..base._pytree import unchecked
 from ..dynamics._inertia import Inertia
 from ..dynamics._quaternion import QuaternionState
-from ..dynamics._rotations import attitude_error, quaternion_multiply, small_rotation
-from ..dynamics._state import from_rows
+from ..dynamics._rotations import quaternion_multiply, small_rotation
 from ..dynamics._vector_field import unchecked_dynamics
-from ..solvers._integrate import on_grid, time_blocks
+from ..solvers._integrate import time_blocks
 from ._fit_result import DELTA_NAMES, RATE_NAMES, RATIO_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._least_squares import (
     covariance_from_information,
@@ -46,13 +44,19 @@ from ._least_squares import (
     oscillation_period,
     residuals,
     solve,
-    window_mask,
     windows_of,
 )
 from ._models import Adam
-from ._parameters import Layout
+from ._parameters import Layout, principal_layout, ratios_to_u, u_to_ratios
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
-from ._telemetry import MAX_PADDED_SAMPLES, fit_tensor, local_polynomial, padded_samples
+from ._telemetry import (
+    MAX_PADDED_SAMPLES,
+    TensorData,
+    TensorProblem,
+    fit_tensor,
+    local_polynomial,
+    padded_samples,
+)
 from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
 
 MIN_SAMPLES = 3
@@ -62,72 +66,32 @@ TENSOR_MIN_SAMPLES = 5
 
 
 # --- parametrisation -----------------------------------------------------------------
-def principal_layout(attitude, natural=False):
-    """The principal fit's parameters: ``u`` (or, ``natural``, the ratios), ``omega0`` and, with
-    attitudes, the rotation ``delta`` of ``q0``."""
-    return Layout.of(**{"ratios" if natural else "u": 2}, omega0=3, delta=3 * attitude)
-
-
 RATES_FIT = principal_layout(False)  # the rates-only first fit: its columns lead every layout
 
 
-def ratios_to_u(ratios):
-    y, z = ratios[..., 0], ratios[..., 1]
-    sx, sy, sz = (y + z - 1) / 2, (1 + z - y) / 2, (1 + y - z) / 2
-    return jnp.stack([jnp.log(sx / sz), jnp.log(sy / sz)], -1)
-
-
-def u_to_ratios(u):
-    sx, sy = jnp.exp(u[..., 0]), jnp.exp(u[..., 1])
-    Ix = sy + 1
-    return jnp.stack([(sx + 1) / Ix, (sx + sy) / Ix], -1)
-
-
 # --- the model -----------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class _Model:
-    """Static description of the forward model: ``n_t`` samples, RK4's blocks of ``every``
-    steps ending at the samples ``index`` (see ``time_blocks``), the method, what is measured.
-    The times themselves are data, the ``clock`` (``model_and_clock``), so that fits at other
-    times of one layout share their compiled programs."""
-
-    n_t: int
-    every: int
-    index: tuple
-    kind: str  # "rk4" or "exact"
-    attitude: bool
-
-    def states(self, ratios, omega0, q0, clock):
-        n = ratios.shape[0]
-        inertia = unchecked(Inertia, Ix=jnp.ones(n, ratios.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
-        state0 = unchecked(QuaternionState, omega=omega0, q=q0)
-        times, starts, ends = (jnp.asarray(x, ratios.dtype) for x in clock)
-        if self.kind == "exact":
-            return exact(state0, inertia, times)
-        ys, _ = on_grid(
-            state0, unchecked_dynamics(inertia, None, None), (starts, ends), self.every, self.index, (n,)
-        )
-        return from_rows(ys, (n,), time_axis=True)
-
-    def residuals(self, theta, data):
-        """Weighted residuals ``(B, m)`` of the parameters ``theta`` (see ``_natural``) on
-        ``data = (q_ref, omega_obs, q_obs, weights, clock)``."""
-        q_ref, omega_obs, q_obs, weights, clock = data
-        return _residuals(self, *_natural(theta, q_ref, self.attitude), omega_obs, q_obs, weights, clock)
-
-    def mask(self, n_window):
-        """0/1 weights ``(B, m)`` keeping the first ``n_window[b]`` samples of each body."""
-        return window_mask(self.n_t, 6 if self.attitude else 3, n_window)
-
-
 def model_and_clock(t, substeps, kind):
     """``(model, clock)`` of rates sampled at the times ``t`` (s, any increasing spacing), in RK4
-    steps of at most the median spacing over ``substeps``: the static ``_Model`` and its data,
-    ``clock = (times, starts, ends)``, the times from the first and RK4's blocks."""
+    steps of at most the median spacing over ``substeps``: the principal ``TensorProblem`` (rates
+    only; ``dataclasses.replace`` adds the attitudes) and ``clock = (times, starts, ends,
+    index)``, the times from the first, RK4's blocks and the block after which each sample
+    falls. The clock is data, so that fits at other times of one layout share their programs."""
     times = np.asarray(t, float) - t[0]
     every, starts, ends, index = time_blocks(times, float(np.median(np.diff(times))) / substeps)
-    model = _Model(len(times), every, tuple(int(i) for i in index), kind, attitude=False)
-    return model, (times, starts, ends)
+    blocks = tuple(int(i) for i in index)
+    model = TensorProblem(len(times), 0, False, every, principal=True, propagator=kind, sample_blocks=blocks)
+    return model, (times, starts, ends, index)
+
+
+def principal_data(q_ref, omega, q, weights, clock, attitude):
+    """The principal model's ``TensorData``: the rates ``omega`` ``(B, n_t, 3)``, with attitudes
+    ``q`` ``(B, n_t, 4)`` and their reference ``q_ref`` ``(B, 4)``, each group weighted by its
+    ``weights`` ``(B,)`` (one over its noise, as ``(B, 1, 1)``: one per body, broadcast over the
+    samples), on the ``clock``."""
+    times, starts, ends, index = clock
+    w_rate, w_att = (jnp.asarray(w)[:, None, None] for w in weights)
+    return TensorData(omega, w_rate, (starts, ends), q_ref=q_ref, q_obs=q if attitude else None,
+                      q_weights=w_att if attitude else None, index=index, times=times)  # fmt: skip
 
 
 def _natural(theta, q_ref, attitude):
@@ -135,17 +99,6 @@ def _natural(theta, q_ref, attitude):
     x = principal_layout(attitude).split(theta)
     q0 = quaternion_multiply(small_rotation(x["delta"]), q_ref) if attitude else q_ref
     return u_to_ratios(x["u"]), x["omega0"], q0
-
-
-def _residuals(model, ratios, omega0, q0, omega_obs, q_obs, weights, clock):
-    """Weighted residuals ``(B, m)``: rates over ``sigma``, then attitude over its sigma."""
-    traj = model.states(ratios, omega0, q0, clock)
-    w_rate, w_att = weights
-    r = ((traj.omega - omega_obs) * w_rate[:, None, None]).reshape(len(ratios), -1)
-    if model.attitude:
-        a = attitude_error(traj.q, q_obs) * w_att[:, None, None]
-        r = jnp.concatenate([r, a.reshape(len(ratios), -1)], -1)
-    return r
 
 
 # --- recovery from a local minimum: multiple shooting ---------------------------------
@@ -197,14 +150,14 @@ def _recover(model, theta, t, data, noise, first_window, solver):
     """Multiple shooting from the fitted ratios ``theta`` (``RATES_FIT``; ``segment_length``),
     then the whole history in one shot from its result, on the rate fit's ``data``, by the
     ``LevenbergMarquardt`` ``solver``: ``(theta, iterations, converged, n_segments)``."""
-    omega = data[1]
+    omega = np.asarray(data.omega)
     B, n_t = omega.shape[:2]
     length = segment_length(first_window, n_t)
     observed = segmented(omega, length)
     present = segmented(np.ones((1, n_t)), length)[0]
     K = observed.shape[1]
-    _, block_starts, block_ends = data[-1]  # the clock
-    blocks = (model.every, block_starts, block_ends, np.asarray(model.index))
+    block_starts, block_ends = data.grid
+    blocks = (model.every, block_starts, block_ends, np.asarray(data.index))
     every, grid, positions = segment_blocks(blocks, length)
     segments = _Segments(n_t, K, length, every)
     smooth = [local_polynomial(t, w, min(default_window(n_t), n_t))[0] for w in omega]
@@ -344,7 +297,13 @@ def fit_principal(history, model, solver, max_relative_error):
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
     unit = (jnp.ones(B), jnp.ones(B))
     theta[:, rates], iterations, converged = solve(
-        solver, rate_model, theta[:, rates], scale[:, rates], (q_ref, omega, q, unit, clock), windows, noise
+        solver,
+        rate_model,
+        theta[:, rates],
+        scale[:, rates],
+        principal_data(q_ref, omega, q, unit, clock, False),
+        windows,
+        noise,
     )
     sigmas, rms = _noise(rate_model, clock, theta[:, rates], q_ref, omega, q, sigma, None, P, data_rms)
     # Perhaps a local minimum: residuals significantly above the noise the data show by
@@ -355,7 +314,9 @@ def fit_principal(history, model, solver, max_relative_error):
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
         at = np.flatnonzero(suspect)
-        rate_data = (q_ref[at], omega[at], q[at], (jnp.ones(len(at)), jnp.ones(len(at))), clock)
+        rate_data = principal_data(
+            q_ref[at], omega[at], q[at], (jnp.ones(len(at)), jnp.ones(len(at))), clock, False
+        )
         retry, more, retry_converged, n_segments = _recover(
             rate_model, theta[at][:, rates], t, rate_data, noise[at], windows[0][at].max(), solver
         )
@@ -372,7 +333,12 @@ def fit_principal(history, model, solver, max_relative_error):
         for _ in range(2):  # refit with the noise-weighted attitudes, then re-estimate the noise
             weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
             theta, more, converged = solve(
-                solver, full_model, theta, scale, (q_ref, omega, q, weights, clock), windows[-1:]
+                solver,
+                full_model,
+                theta,
+                scale,
+                principal_data(q_ref, omega, q, weights, clock, True),
+                windows[-1:],
             )
             iterations = iterations + more
             sigmas, rms = _noise(
@@ -412,7 +378,7 @@ def _noise(model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_
     compiled ``residuals`` at unit weights)."""
     B, n_t = omega.shape[:2]
     unit = (jnp.ones(B), jnp.ones(B))
-    r = residuals(model, jnp.asarray(theta), (q_ref, omega, q, unit, clock))
+    r = residuals(model, jnp.asarray(theta), principal_data(q_ref, omega, q, unit, clock, model.attitude))
     rms_rates, *rms_attitude = np.sqrt(np.mean(np.asarray(r).reshape(B, -1, n_t * 3) ** 2, axis=2)).T
     m = n_t * (6 if model.attitude else 3)
     dof = max(m - P, 1) / m
@@ -434,14 +400,17 @@ def _noise(model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_
 
 
 @jit(static_argnames=("model",))
-def _information(model, natural, q0, omega_obs, q_obs, weights, clock):
+def _information(model, natural, data):
     """Fisher information ``J^T J`` of the whitened residuals in the natural parameters
-    ``(Iy/Ix, Iz/Ix, p0, q0, r0[, delta])``, ``(B, P, P)``."""
+    ``(Iy/Ix, Iz/Ix, p0, q0, r0[, delta])``, ``(B, P, P)``, on the principal model's ``data``
+    (``q_ref`` the fitted ``q0``)."""
 
     def whitened(nat):
         x = principal_layout(model.attitude, natural=True).split(nat)
-        q_start = quaternion_multiply(small_rotation(x["delta"]), q0) if model.attitude else q0
-        return _residuals(model, x["ratios"], x["omega0"], q_start, omega_obs, q_obs, weights, clock)
+        q_start = (
+            quaternion_multiply(small_rotation(x["delta"]), data.q_ref) if model.attitude else data.q_ref
+        )
+        return model.natural_residuals(x["ratios"], x["omega0"], q_start, data)
 
     _, J = jacobian(whitened, natural)
     return jnp.einsum("bmp,bmq->bpq", J, J)
@@ -477,11 +446,8 @@ def _result(
     weights = (1 / jnp.asarray(sigmas[0]), 1 / jnp.asarray(sigmas[1]))
     layout = principal_layout(model.attitude, natural=True)
     natural = layout.join({"ratios": ratios, "omega0": omega0, "delta": np.zeros((B, 3))})
-    F = np.asarray(
-        _information(
-            model, jnp.asarray(natural), jnp.asarray(q0), jnp.asarray(omega), jnp.asarray(q), weights, clock
-        )
-    )
+    data = principal_data(jnp.asarray(q0), jnp.asarray(omega), jnp.asarray(q), weights, clock, model.attitude)
+    F = np.asarray(_information(model, jnp.asarray(natural), data))
     S = np.ones((B, F.shape[-1]))
     S[:, layout.columns("omega0")] = data_rms[:, None]
     covariance = covariance_from_information(F, S)

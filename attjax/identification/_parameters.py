@@ -80,3 +80,24 @@ class Layout:
 
     def without(self, *names):
         return Layout(tuple(block for block in self.blocks if block[0] not in names))
+
+
+def principal_layout(attitude, natural=False):
+    """The principal fit's parameters: ``u`` (or, ``natural``, the ratios), ``omega0`` and, with
+    attitudes, the rotation ``delta`` of ``q0``."""
+    return Layout.of(**{"ratios" if natural else "u": 2}, omega0=3, delta=3 * attitude)
+
+
+def ratios_to_u(ratios):
+    """The principal fit's coordinates ``u = (log(s_x / s_z), log(s_y / s_z))`` of the ratios
+    ``(Iy/Ix, Iz/Ix)``, with ``s`` the mass's second moments (every ``u`` is a physical body)."""
+    y, z = ratios[..., 0], ratios[..., 1]
+    sx, sy, sz = (y + z - 1) / 2, (1 + z - y) / 2, (1 + y - z) / 2
+    return jnp.stack([jnp.log(sx / sz), jnp.log(sy / sz)], -1)
+
+
+def u_to_ratios(u):
+    """The ratios ``(Iy/Ix, Iz/Ix)`` of the coordinates ``u`` (``ratios_to_u``'s inverse)."""
+    sx, sy = jnp.exp(u[..., 0]), jnp.exp(u[..., 1])
+    Ix = sy + 1
+    return jnp.stack([(sx + 1) / Ix, (sx + sy) / Ix], -1)

@@ -12,7 +12,7 @@ from ..dynamics._rotations import quaternion_multiply, small_rotation
 from ._fit import check_principal_history, default_model
 from ._fit_result import DELTA_NAMES, RATE_NAMES
 from ._history import History
-from ._identify import _natural, model_and_clock, principal_start, tensor_arguments
+from ._identify import _natural, model_and_clock, principal_data, principal_start, tensor_arguments
 from ._least_squares import jacobian, model_step, residuals
 from ._models import PrincipalModel, TensorModel
 from ._telemetry import first_noise, model_and_data, tensor_start
@@ -102,11 +102,7 @@ class LeastSquaresProblem:
     def take(self, rows):
         """The problem of the spacecraft ``rows`` (an index array) alone."""
         rows = np.atleast_1d(np.asarray(rows))
-        if self.kind == "principal":
-            q_ref, omega, q, weights, clock = self.data
-            data = (q_ref[rows], omega[rows], q[rows], tuple(w[rows] for w in weights), clock)
-        else:
-            data = self.data.take(rows)
+        data = self.data.take(rows)
         q_ref = None if self.q_ref is None else self.q_ref[rows]
         taken = dict(start=self.start[rows], scale=self.scale[rows], data=data, q_ref=q_ref)
         return dataclasses.replace(self, **taken)
@@ -185,7 +181,8 @@ def _principal_problem(history, model):
     rate_sigma = start.noise if sigma is None else np.broadcast_to(np.asarray(sigma, float), (B,))
     attitude_sigma = np.broadcast_to(np.asarray(1.0 if not attitude else sigma_attitude, float), (B,))
     weights = (jnp.asarray(1 / rate_sigma), jnp.asarray(1 / attitude_sigma))
-    data = (jnp.asarray(start.q_ref), jnp.asarray(start.omega), jnp.asarray(start.q), weights, clock)
+    samples = (jnp.asarray(x) for x in (start.q_ref, start.omega, start.q))
+    data = principal_data(*samples, weights, clock, attitude)
     layout = start.layout
     # u = (log(s_x / s_z), log(s_y / s_z)) of the mass's second moments (see the fit's notes)
     names = layout.labels(u=("u_1", "u_2"), omega0=RATE_NAMES, delta=DELTA_NAMES)

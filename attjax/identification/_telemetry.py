@@ -36,9 +36,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..analytic._exact import exact
 from ..base._compile import bucket, jit
 from ..base._pytree import unchecked
 from ..base._spline import CubicSpline, spline_second_derivatives
+from ..dynamics._inertia import Inertia
 from ..dynamics._quaternion import QuaternionState
 from ..dynamics._rotations import attitude_error, quaternion_multiply, small_rotation
 from ..dynamics._state import from_rows
@@ -58,7 +60,7 @@ from ._least_squares import (
     windows_of,
 )
 from ._models import HUBER, LevenbergMarquardt
-from ._parameters import Layout
+from ._parameters import Layout, principal_layout, u_to_ratios
 from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
 from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
 
@@ -353,6 +355,7 @@ class TensorData(typing.NamedTuple):
     torque_model: object = None
     components: object = np.array(False)
     index: object = None
+    times: object = None
 
     def take(self, rows):
         """The data of the bodies ``rows`` (an index array): the fields per body sliced, the
@@ -387,7 +390,12 @@ class TensorProblem:
     of ``extras``: with attitudes ``delta`` (``q0 = small_rotation(delta) * q_ref``), with
     ``bias`` the gyro bias, with ``scale_factors`` the gyro's (the measured rates are ``(1 +
     scale) omega(t) + bias``) and with ``disturbance`` a constant body torque; ``data`` a
-    ``TensorData``."""
+    ``TensorData``.
+
+    With ``principal``, the same forward model is the principal fit's, constrained to a body
+    whose gyro frame is principal: ``theta`` is ``principal_layout``'s (``u``, ``omega0``, with
+    attitudes ``delta``), the body's moments ``(1, Iy/Ix, Iz/Ix)`` with no inputs, propagated by
+    RK4 or (``propagator="exact"``) the exact solution at ``data.times``."""
 
     n_t: int
     n_tensor: int
@@ -397,6 +405,9 @@ class TensorProblem:
     scale_factors: bool = False
     rates: bool = True
     attitude: bool = False
+    principal: bool = False
+    propagator: str = "rk4"
+    sample_blocks: tuple | None = None  # a principal model's data.index, static: gathers compile to slices
 
     @property
     def extras(self):
@@ -407,7 +418,10 @@ class TensorProblem:
 
     @property
     def layout(self):
-        """``theta``'s blocks: the tensor's (``TENSOR_BLOCKS``), ``omega0``, then ``extras``."""
+        """``theta``'s blocks: the tensor's (``TENSOR_BLOCKS``), ``omega0``, then ``extras``; for a
+        principal model ``principal_layout``'s."""
+        if self.principal:
+            return principal_layout(self.attitude)
         return tensor_layout(self.n_tensor, omega0=3, **{name: 3 for name in self.extras})
 
     def parts(self, theta, components):
@@ -428,9 +442,13 @@ class TensorProblem:
         """The model's measurements minus the data, unweighted, ``(B, n_t, 3)`` per group: the
         rates ``(1 + scale) omega(t) + bias``, then the attitude errors (rad)."""
         states, v = self.states(theta, data)
+        rates = states.omega if self.principal else self.measured_rates(states.omega, v)
+        return self._misfits(states, rates, data)
+
+    def _misfits(self, states, rates, data):
         groups = []
         if self.rates:
-            groups.append(self.measured_rates(states.omega, v) - data.omega)
+            groups.append(rates - data.omega)
         if self.attitude:
             groups.append(attitude_error(states.q, data.q_obs))
         return groups
@@ -438,6 +456,12 @@ class TensorProblem:
     def states(self, theta, data):
         """``(states, vectors)``: the states at the samples, fields ``(B, n_t, ...)``, and
         ``parts``' vectors."""
+        if self.principal:
+            x = self.layout.split(theta)
+            q0 = quaternion_multiply(small_rotation(x["delta"]), data.q_ref) if self.attitude else data.q_ref
+            return self.principal_states(u_to_ratios(x["u"]), x["omega0"], q0, data), fitted_vectors(
+                {}, theta
+            )
         J, omega0, v = self.parts(theta, data.components)
         q0 = jnp.zeros((len(theta), 4), theta.dtype).at[:, 3].set(1)
         if self.attitude:
@@ -445,6 +469,25 @@ class TensorProblem:
         state0 = unchecked(QuaternionState, omega=omega0, q=q0)
         ys, _ = on_grid(state0, self.dynamics(J, v, data), data.grid, self.every, data.index, (len(theta),))
         return from_rows(ys, (len(theta),), time_axis=True), v
+
+    def principal_states(self, ratios, omega0, q0, data):
+        """A principal model's states at the samples, fields ``(B, n_t, ...)``: the body of
+        principal moments ``(1, Iy/Ix, Iz/Ix)`` from ``omega0`` and ``q0``, by RK4 on the blocks of
+        ``data`` or by the exact solution at its ``times``."""
+        n = len(ratios)
+        inertia = unchecked(Inertia, Ix=jnp.ones(n, ratios.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
+        state0 = unchecked(QuaternionState, omega=omega0, q=q0)
+        if self.propagator == "exact":
+            return exact(state0, inertia, jnp.asarray(data.times, ratios.dtype))
+        grid = tuple(jnp.asarray(x, ratios.dtype) for x in data.grid)
+        index = data.index if self.sample_blocks is None else self.sample_blocks
+        ys, _ = on_grid(state0, unchecked_dynamics(inertia, None, None), grid, self.every, index, (n,))
+        return from_rows(ys, (n,), time_axis=True)
+
+    def natural_residuals(self, ratios, omega0, q0, data):
+        """A principal model's residuals (as ``residuals``) in the natural parameters."""
+        states = self.principal_states(ratios, omega0, q0, data)
+        return self._weighted(self._misfits(states, states.omega, data), data, len(ratios))
 
     def dynamics(self, J, vectors, data):
         """The bodies' ``Dynamics``: the tensors ``J`` ``(B, 3, 3)``, the rotor and torque
@@ -468,9 +511,12 @@ class TensorProblem:
 
     def residuals(self, theta, data):
         """The misfits over their noise, ``(B, n_t * 3)`` per group, concatenated."""
+        return self._weighted(self.misfits(theta, data), data, len(theta))
+
+    @staticmethod
+    def _weighted(misfits, data, B):
         weights = [w for w in (data.weights, data.q_weights) if w is not None]
-        groups = zip(self.misfits(theta, data), weights, strict=True)
-        return jnp.concatenate([(r * w).reshape(len(theta), -1) for r, w in groups], -1)
+        return jnp.concatenate([(r * w).reshape(B, -1) for r, w in zip(misfits, weights, strict=True)], -1)
 
     def mask(self, n_window):
         return window_mask(self.n_t, 3 * (self.rates + self.attitude), n_window)
