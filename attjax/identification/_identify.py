@@ -295,15 +295,9 @@ def fit_principal(history, model, solver, max_relative_error):
     rate_model, clock = model_and_clock(t, substeps, kind)
     full_model = dataclasses.replace(rate_model, attitude=attitude)
     # Rates first (any weight: one group), then with attitudes, weighted by the estimated noise.
-    unit = (jnp.ones(B), jnp.ones(B))
+    rate_data = principal_data(q_ref, omega, q, (jnp.ones(B), jnp.ones(B)), clock, False)
     theta[:, rates], iterations, converged = solve(
-        solver,
-        rate_model,
-        theta[:, rates],
-        scale[:, rates],
-        principal_data(q_ref, omega, q, unit, clock, False),
-        windows,
-        noise,
+        solver, rate_model, theta[:, rates], scale[:, rates], rate_data, windows, noise
     )
     sigmas, rms = _noise(rate_model, clock, theta[:, rates], q_ref, omega, q, sigma, None, P, data_rms)
     # Perhaps a local minimum: residuals significantly above the noise the data show by
@@ -314,11 +308,8 @@ def fit_principal(history, model, solver, max_relative_error):
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
         at = np.flatnonzero(suspect)
-        rate_data = principal_data(
-            q_ref[at], omega[at], q[at], (jnp.ones(len(at)), jnp.ones(len(at))), clock, False
-        )
         retry, more, retry_converged, n_segments = _recover(
-            rate_model, theta[at][:, rates], t, rate_data, noise[at], windows[0][at].max(), solver
+            rate_model, theta[at][:, rates], t, rate_data.take(at), noise[at], windows[0][at].max(), solver
         )
         iterations[at] += more
         _, retry_rms = _noise(
@@ -344,26 +335,8 @@ def fit_principal(history, model, solver, max_relative_error):
             sigmas, rms = _noise(
                 full_model, clock, theta, q_ref, omega, q, sigma, sigma_attitude, P, data_rms
             )
-    return _result(
-        full_model,
-        clock,
-        theta,
-        q_ref,
-        omega,
-        q,
-        sigmas,
-        rms,
-        data_rms,
-        iterations,
-        converged,
-        max_relative_error,
-        period,
-        noise,
-        t,
-        single,
-        recovered,
-        n_segments,
-    )
+    return _result(full_model, clock, start, theta, sigmas, rms, iterations, converged, max_relative_error, t,
+                   single, recovered, n_segments)  # fmt: skip
 
 
 def _model_substeps(omega, dt, span, noise):
@@ -416,29 +389,15 @@ def _information(model, natural, data):
     return jnp.einsum("bmp,bmq->bpq", J, J)
 
 
-def _result(
-    model,
-    clock,
-    theta,
-    q_ref,
-    omega,
-    q,
-    sigmas,
-    rms,
-    data_rms,
-    iterations,
-    converged,
-    max_relative_error,
-    period,
-    noise,
-    t,
-    single,
-    recovered,
-    n_segments,
-):
-    """The ``InertiaFit`` at the optimum ``theta``; ``rms`` are its residuals' (rates,
-    attitudes), ``data_rms`` the rates' own scale, per body; ``recovered`` the bodies that
-    multiple shooting over ``n_segments`` took out of a local minimum."""
+def _result(model, clock, start, theta, sigmas, rms, iterations, converged, max_relative_error, t, single,
+            recovered, n_segments):  # fmt: skip
+    """The ``InertiaFit`` at the optimum ``theta`` from the fit's ``start`` (its data, noise,
+    period and rates' scale ``data_rms``); ``rms`` are its residuals' (rates, attitudes), per
+    body; ``recovered`` the bodies that multiple shooting over ``n_segments`` took out of a local
+    minimum."""
+    omega, q, q_ref, period, noise, data_rms = (
+        getattr(start, k) for k in ("omega", "q", "q_ref", "period", "noise", "data_rms")
+    )
     B = omega.shape[0]
     ratios, omega0, q0 = (
         np.asarray(x) for x in _natural(jnp.asarray(theta), jnp.asarray(q_ref), model.attitude)

@@ -67,8 +67,6 @@ class LeastSquaresProblem:
     parameters: tuple
     model: object
     data: object
-    kind: str
-    q_ref: object = None
 
     def residuals(self, theta):
         """The whitened residuals ``(B, m)`` at ``theta`` ``(B, P)``."""
@@ -89,8 +87,8 @@ class LeastSquaresProblem:
             ``gyro_scale_factors``, ``disturbance_torque`` and ``q0`` the model fits.
         """
         theta = jnp.asarray(theta)
-        if self.kind == "principal":
-            ratios, omega0, q0 = _natural(theta, jnp.asarray(self.q_ref), self.model.attitude)
+        if self.model.principal:
+            ratios, omega0, q0 = _natural(theta, jnp.asarray(self.data.q_ref), self.model.attitude)
             return dict(ratios=ratios, omega0=omega0, q0=q0)
         J, omega0, vectors = _tensor_parts(self.model, theta)
         out = dict(tensor=J, omega0=omega0)
@@ -102,9 +100,7 @@ class LeastSquaresProblem:
     def take(self, rows):
         """The problem of the spacecraft ``rows`` (an index array) alone."""
         rows = np.atleast_1d(np.asarray(rows))
-        data = self.data.take(rows)
-        q_ref = None if self.q_ref is None else self.q_ref[rows]
-        taken = dict(start=self.start[rows], scale=self.scale[rows], data=data, q_ref=q_ref)
+        taken = dict(start=self.start[rows], scale=self.scale[rows], data=self.data.take(rows))
         return dataclasses.replace(self, **taken)
 
 
@@ -164,7 +160,7 @@ def _tensor_problem(history, model):
     vector_names = {name: tuple(f"{name}_{axis}" for axis in "xyz") for name in forward.extras}
     names = layout.labels(log_trace=("log_trace",), log_diagonal=("log_L11", "log_L22"),
                           off_diagonal=("L10", "L20", "L21"), omega0=RATE_NAMES, **vector_names)  # fmt: skip
-    return LeastSquaresProblem(start.theta, start.scale, names, forward, data, "tensor")
+    return LeastSquaresProblem(start.theta, start.scale, names, forward, data)
 
 
 def _principal_problem(history, model):
@@ -186,4 +182,4 @@ def _principal_problem(history, model):
     layout = start.layout
     # u = (log(s_x / s_z), log(s_y / s_z)) of the mass's second moments (see the fit's notes)
     names = layout.labels(u=("u_1", "u_2"), omega0=RATE_NAMES, delta=DELTA_NAMES)
-    return LeastSquaresProblem(start.theta, start.scale, names, forward, data, "principal", q_ref=start.q_ref)
+    return LeastSquaresProblem(start.theta, start.scale, names, forward, data)
