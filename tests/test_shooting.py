@@ -9,7 +9,6 @@ import attjax as aj
 from attjax.identification import _identify as identify
 from attjax.identification import _telemetry as telemetry
 from attjax.identification._least_squares import jacobian
-from attjax.identification._shooting import segment_blocks, segmented
 from attjax.solvers._integrate import time_blocks
 from conftest import as_state, random_unit_quaternions
 
@@ -73,14 +72,22 @@ def test_tensor_segments_jacobian_from_few_passes_equals_the_dense_one(monkeypat
     assert_compressed_jacobian_is_dense(segments, x + 1e-4 * rng.normal(size=x.shape), shots)
 
 
-def test_principal_segments_jacobian_from_few_passes_equals_the_dense_one(rng):
-    """The principal fit's segments (ratios shared, each segment's rates its own), 5 segments."""
-    B, K, length = 2, 5, 6
-    t = np.arange(K * length) * 2.0
-    every, grid, positions = segment_blocks(time_blocks(t, 0.5), length)
-    omega = rng.normal(size=(B, len(t), 3)) * 0.02
-    data = (segmented(omega, length), segmented(np.ones((1, len(t))), length)[0], np.full(B, 1e4), 10.0,
-            grid, positions)  # fmt: skip
-    segments = identify._Segments(len(t), K, length, every)
-    theta = np.concatenate([rng.normal(size=(B, 2)), 0.02 * rng.normal(size=(B, 3 * K))], 1)
-    assert_compressed_jacobian_is_dense(segments, jnp.asarray(theta), data)
+def test_principal_segments_jacobian_from_few_passes_equals_the_dense_one(monkeypatch, rng):
+    """The principal fit's segments, the same ``Segments`` on the principal model (ratios
+    shared, each segment's rates its own), 5 segments."""
+    B = 2
+    t = np.arange(30) * 2.0
+    q_ref = np.tile([0.0, 0.0, 0.0, 1.0], (B, 1))
+    state0 = as_state(np.array([[0.02, 0.03, 0.01], [-0.01, 0.02, 0.03]]), q_ref)
+    omega = np.asarray(aj.exact(state0, aj.Inertia(1.0, 1.5, 2.2), jnp.asarray(t)).omega)
+    model, clock = identify.model_and_clock(t, 4, "rk4")
+    weights = (np.full(B, 1e4), np.ones(B))
+    data = identify.principal_data(q_ref, omega, np.zeros((B, len(t), 4)), weights, clock, False)
+    theta = np.concatenate([rng.normal(size=(B, 2)), omega[:, 0]], 1)
+
+    def run():
+        telemetry.recover(model, theta, np.ones((B, 5)), data, np.full((1, B), 1e4), 12, 10, len(t))
+
+    segments, x, shots = captured_segments(monkeypatch, telemetry, run)
+    assert segments.n_segments == 5 and segments.layout.names == ("u", "omega")
+    assert_compressed_jacobian_is_dense(segments, x + 1e-4 * rng.normal(size=x.shape), shots)

@@ -13,7 +13,8 @@ The rates ``omega0`` are free; the initial attitude (when quaternions are observ
 
 Recovery. A fit that stops in a local minimum (residuals significantly above the data's
 noise: near the separatrix, where the time spent by the unstable axis moves every later
-oscillation) is refitted by multiple shooting (``_Segments``) and then once more over the whole history.
+oscillation) is refitted by multiple shooting (the tensor fit's ``Segments`` and ``recover``,
+on the principal model) and then once more over the whole history.
 
 The times may have any increasing spacing: the start's local fits take any (``local_polynomial``),
 the RK4 model takes each interval in equal steps (``time_blocks``, as ``propagate``'s ``times``),
@@ -29,11 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..base._compile import bucket, jit
-from ..base._pytree import unchecked
-from ..dynamics._inertia import Inertia
-from ..dynamics._quaternion import QuaternionState
 from ..dynamics._rotations import quaternion_multiply, small_rotation
-from ..dynamics._vector_field import unchecked_dynamics
 from ..solvers._integrate import time_blocks
 from ._fit_result import DELTA_NAMES, RATE_NAMES, RATIO_NAMES, InertiaFit, explain_degeneracy, fitted_period
 from ._least_squares import (
@@ -47,8 +44,7 @@ from ._least_squares import (
     windows_of,
 )
 from ._models import Adam
-from ._parameters import Layout, principal_layout, ratios_to_u, u_to_ratios
-from ._shooting import CONTINUITY_WEIGHTS, segment_blocks, segment_length, segmented, shoot, shooting_sparsity
+from ._parameters import principal_layout, ratios_to_u, u_to_ratios
 from ._telemetry import (
     MAX_PADDED_SAMPLES,
     TensorData,
@@ -56,6 +52,7 @@ from ._telemetry import (
     fit_tensor,
     local_polynomial,
     padded_samples,
+    recover,
 )
 from ._verdicts import MODEL_FLOOR, explains, local_minimum_margin, rate_floor, unexplained_message
 
@@ -99,83 +96,6 @@ def _natural(theta, q_ref, attitude):
     x = principal_layout(attitude).split(theta)
     q0 = quaternion_multiply(small_rotation(x["delta"]), q_ref) if attitude else q_ref
     return u_to_ratios(x["u"]), x["omega0"], q0
-
-
-# --- recovery from a local minimum: multiple shooting ---------------------------------
-@dataclasses.dataclass(frozen=True)
-class _Segments:
-    """Multiple shooting on the rates (see ``_shooting``): the history cut into
-    ``n_segments`` segments of ``length`` samples, each propagated from rates of its own:
-    ``theta`` has ``layout``'s ``u`` and the ``starts`` ``(omega_1, ..., omega_K)``. Residuals are the
-    misfit of every sample and the jump from each segment's end to the next one's start,
-    weighted by ``continuity``.
-
-    ``data = (omega_obs, present, weights, continuity, grid, positions)``: the rates laid out
-    ``(B, K, L, 3)`` (zero past the history's end), ``present`` ``(K, L)`` (0 there), the
-    weights ``1 / sigma`` ``(B,)``, the continuity weight, and the segments' blocks and
-    sample positions (``segment_blocks``), in RK4 blocks of ``every`` steps."""
-
-    n_t: int
-    n_segments: int
-    length: int
-    every: int
-
-    @property
-    def layout(self):
-        return Layout.of(u=2, starts=3 * self.n_segments)
-
-    @property
-    def sparsity(self):
-        return shooting_sparsity(2, 1, self.n_segments, self.length, 1)
-
-    def residuals(self, theta, data):
-        omega_obs, present, weights, continuity, grid, positions = data
-        B, K = theta.shape[0], self.n_segments
-        x = self.layout.split(theta)
-        ratios = u_to_ratios(x["u"])
-        inertia = unchecked(Inertia, Ix=jnp.ones(B, theta.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
-        starts = x["starts"].reshape(B, K, 3)
-        q = jnp.zeros((B, K, 4), theta.dtype).at[..., 3].set(1)
-        state0 = unchecked(QuaternionState, omega=starts, q=q)
-        states = shoot(state0, unchecked_dynamics(inertia, None, None), self.every, grid, positions, (B,))
-        misfit = (states.omega[:, :, :-1] - omega_obs) * present[None, :, :, None]
-        jumps = (states.omega[:, :-1, -1] - starts[:, 1:]) * continuity
-        return jnp.concatenate([misfit.reshape(B, -1), jumps.reshape(B, -1)], 1) * weights[:, None]
-
-    def mask(self, n_window):
-        return jnp.ones((len(n_window), 3 * (self.n_segments * self.length + self.n_segments - 1)))
-
-
-def _recover(model, theta, t, data, noise, first_window, solver):
-    """Multiple shooting from the fitted ratios ``theta`` (``RATES_FIT``; ``segment_length``),
-    then the whole history in one shot from its result, on the rate fit's ``data``, by the
-    ``LevenbergMarquardt`` ``solver``: ``(theta, iterations, converged, n_segments)``."""
-    omega = np.asarray(data.omega)
-    B, n_t = omega.shape[:2]
-    length = segment_length(first_window, n_t)
-    observed = segmented(omega, length)
-    present = segmented(np.ones((1, n_t)), length)[0]
-    K = observed.shape[1]
-    block_starts, block_ends = data.grid
-    blocks = (model.every, block_starts, block_ends, np.asarray(data.index))
-    every, grid, positions = segment_blocks(blocks, length)
-    segments = _Segments(n_t, K, length, every)
-    smooth = [local_polynomial(t, w, min(default_window(n_t), n_t))[0] for w in omega]
-    starts = np.stack([s[::length] for s in smooth])  # (B, K, 3)
-    u = RATES_FIT.split(theta)["u"]
-    x = segments.layout.join({"u": u, "starts": starts.reshape(B, -1)})
-    rate_scale = np.sqrt(np.mean(omega**2, axis=(1, 2)))[:, None]
-    x_scale = segments.layout.join({"u": np.ones((B, 2)), "starts": np.repeat(rate_scale, 3 * K, 1)})
-    iterations = np.zeros(B, int)
-    for weight in CONTINUITY_WEIGHTS:
-        shots = (observed, present, 1 / noise, weight, grid, positions)
-        x, more, _ = solve(solver, segments, x, x_scale, shots, [np.full(B, n_t)])
-        iterations += more
-    fitted = segments.layout.split(x)
-    one_shot = RATES_FIT.join({"u": fitted["u"], "omega0": fitted["starts"][:, :3]})  # the first segment's
-    one_scale = RATES_FIT.join({"u": np.ones((B, 2)), "omega0": np.repeat(rate_scale, 3, 1)})
-    one_shot, more, converged = solve(solver, model, one_shot, one_scale, data, [np.full(B, n_t)])
-    return one_shot, iterations + more, converged, K
 
 
 # --- the data-driven start -----------------------------------------------------------
@@ -308,9 +228,12 @@ def fit_principal(history, model, solver, max_relative_error):
     recovered, n_segments = np.zeros(B, bool), 0
     if suspect.any():
         at = np.flatnonzero(suspect)
-        retry, more, retry_converged, n_segments = _recover(
-            rate_model, theta[at][:, rates], t, rate_data.take(at), noise[at], windows[0][at].max(), solver
-        )
+        weights = (1 / jnp.asarray(noise[at]), jnp.ones(len(at)))
+        some = principal_data(q_ref[at], omega[at], q[at], weights, clock, False)
+        retry, more, retry_converged, n_segments = recover(
+            rate_model, theta[at][:, rates], scale[at][:, rates], some, 1 / noise[at][None],
+            windows[0][at].max(), solver, n_t,
+        )  # fmt: skip
         iterations[at] += more
         _, retry_rms = _noise(
             rate_model, clock, retry, q_ref[at], omega[at], q[at], sigma, None, P, data_rms[at]

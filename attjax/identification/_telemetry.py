@@ -20,7 +20,7 @@ evaluated on the attitudes' local fits (``torque_model_terms``). Levenberg-Marqu
 the whole history first, and for the bodies whose fit does not converge there and explain
 the data, again from their start over a growing horizon (``solve``'s ``whole_first``). A fit
 whose residuals stay significantly above the noise is refitted by multiple shooting
-(``TensorSegments``, ``recover``), then once more in one shot.
+(``Segments``, ``recover``), then once more in one shot.
 
 Uncertainty. The covariance is taken in the tensor's own components (``components_to_tensor``:
 the log trace, then the unit-trace shape's), which stay regular on a flat body, the edge of the
@@ -424,6 +424,17 @@ class TensorProblem:
             return principal_layout(self.attitude)
         return tensor_layout(self.n_tensor, omega0=3, **{name: 3 for name in self.extras})
 
+    def body(self, theta, layout, data):
+        """``(dynamics, vectors)`` of the shared parameters of ``theta`` in ``layout`` (the
+        model's, or its segments'): the bodies' ``Dynamics`` (a principal model's moments ``(1,
+        Iy/Ix, Iz/Ix)`` with no inputs, else the tensor of ``theta_to_tensor`` with ``data``'s
+        inputs) and ``fitted_vectors``' of the blocks ``bias``, ``scale`` and ``torque``."""
+        parts = layout.split(theta)
+        vectors = fitted_vectors({name: parts[name] for name in VECTORS[1:] if name in parts}, theta)
+        if self.principal:
+            return principal_dynamics(u_to_ratios(parts["u"])), vectors
+        return self.dynamics(theta_to_tensor(theta[:, tensor_columns(layout)]), vectors, data), vectors
+
     def parts(self, theta, components):
         """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale`` and
         ``torque`` to ``(B, 3)``, zero when not fitted; ``components``: the tensor's parameters
@@ -475,13 +486,13 @@ class TensorProblem:
         principal moments ``(1, Iy/Ix, Iz/Ix)`` from ``omega0`` and ``q0``, by RK4 on the blocks of
         ``data`` or by the exact solution at its ``times``."""
         n = len(ratios)
-        inertia = unchecked(Inertia, Ix=jnp.ones(n, ratios.dtype), Iy=ratios[:, 0], Iz=ratios[:, 1])
         state0 = unchecked(QuaternionState, omega=omega0, q=q0)
+        dynamics = principal_dynamics(ratios)
         if self.propagator == "exact":
-            return exact(state0, inertia, jnp.asarray(data.times, ratios.dtype))
+            return exact(state0, dynamics.inertia, jnp.asarray(data.times, ratios.dtype))
         grid = tuple(jnp.asarray(x, ratios.dtype) for x in data.grid)
         index = data.index if self.sample_blocks is None else self.sample_blocks
-        ys, _ = on_grid(state0, unchecked_dynamics(inertia, None, None), grid, self.every, index, (n,))
+        ys, _ = on_grid(state0, dynamics, grid, self.every, index, (n,))
         return from_rows(ys, (n,), time_axis=True)
 
     def natural_residuals(self, ratios, omega0, q0, data):
@@ -522,6 +533,13 @@ class TensorProblem:
         return window_mask(self.n_t, 3 * (self.rates + self.attitude), n_window)
 
 
+def principal_dynamics(ratios):
+    """The torque-free ``Dynamics`` of bodies of principal moments ``(1, Iy/Ix, Iz/Ix)``, the
+    ``ratios`` ``(B, 2)``."""
+    ones = jnp.ones(len(ratios), ratios.dtype)
+    return unchecked_dynamics(unchecked(Inertia, Ix=ones, Iy=ratios[:, 0], Iz=ratios[:, 1]), None, None)
+
+
 def fitted_vectors(parts, theta):
     """``delta``, ``bias``, ``scale`` and ``torque`` ``(B, 3)`` of the named ``parts`` of ``theta``,
     zero where not fitted."""
@@ -546,7 +564,7 @@ def tensor_layout(n_tensor, **blocks):
 
 
 class Shots(typing.NamedTuple):
-    """``TensorSegments``' data: a ``TensorData`` laid out per segment (``segmented``: rates,
+    """``Segments``' data: a ``TensorData`` laid out per segment (``segmented``: rates,
     attitudes and weights ``(B, K, L, ...)``, zero weights past the history's end, ``q_ref``
     each segment's first measured attitude ``(B, K, 4)``, ``grid`` the segments' blocks ``(K,
     n_blocks)``), the samples' ``positions`` ``(K, L + 1)`` (``segment_blocks``), the jumps'
@@ -559,14 +577,15 @@ class Shots(typing.NamedTuple):
 
 
 @dataclasses.dataclass(frozen=True)
-class TensorSegments:
-    """Multiple shooting for the tensor fit (see ``_shooting``): ``shot``'s model cut into
-    ``n_segments`` segments of ``length`` samples, each propagated from rates (and an attitude)
-    of its own over the history's blocks of ``every`` steps. ``theta`` ``(B, P)``: the tensor's
-    parameters, the shared 3-vectors of ``shot.extras`` (all but ``delta``), then each
-    segment's ``omega`` ``(3 K)``, and with attitudes each one's ``delta`` ``(3 K)``; the data
-    are ``Shots``. Residuals: every sample's misfit, then the jumps from each segment's end to
-    the next one's start (rates, then attitudes), over their noise and times ``continuity``."""
+class Segments:
+    """Multiple shooting for a fit (see ``_shooting``): ``shot``'s model (a tensor or a principal
+    ``TensorProblem``) cut into ``n_segments`` segments of ``length`` samples, each propagated
+    from rates (and an attitude) of its own over the history's blocks of ``every`` steps.
+    ``theta`` ``(B, P)``: the model's parameters shared by all segments (all but ``omega0`` and
+    ``delta``), then each segment's ``omega`` ``(3 K)``, and with attitudes each one's ``delta``
+    ``(3 K)``; the data are ``Shots``. Residuals: every sample's misfit, then the jumps from each
+    segment's end to the next one's start (rates, then attitudes), over their noise and times
+    ``continuity``."""
 
     shot: TensorProblem
     n_segments: int
@@ -579,21 +598,21 @@ class TensorSegments:
 
     @property
     def shared(self):
-        return tuple(name for name in self.shot.extras if name != "delta")
+        """The layout of the parameters shared by all segments."""
+        return self.shot.layout.without("omega0", "delta")
 
     @property
     def layout(self):
-        """``theta``'s blocks: the tensor's, the ``shared`` 3-vectors, each segment's ``omega``
-        and, with attitudes, each one's ``delta``."""
+        """``theta``'s blocks: the ``shared`` ones, each segment's ``omega`` and, with
+        attitudes, each one's ``delta``."""
         K = self.n_segments
-        return tensor_layout(self.shot.n_tensor, **{name: 3 for name in self.shared}, omega=3 * K,
-                             delta=3 * K * self.shot.attitude)  # fmt: skip
+        return Layout.of(**dict(self.shared.blocks), omega=3 * K, delta=3 * K * self.shot.attitude)
 
     @property
     def sparsity(self):
         m = self.shot
-        n_shared = self.layout.without("omega", "delta").size
-        return shooting_sparsity(n_shared, 1 + m.attitude, self.n_segments, self.length, m.rates + m.attitude)
+        groups = m.rates + m.attitude
+        return shooting_sparsity(self.shared.size, 1 + m.attitude, self.n_segments, self.length, groups)
 
     def starts(self, theta):
         """``(omega, delta)`` of each segment ``(B, K, 3)`` (``delta`` ``None`` without attitudes)."""
@@ -603,19 +622,18 @@ class TensorSegments:
 
     def residuals(self, theta, shots):
         m, data, B = self.shot, shots.data, len(theta)
-        layout = self.layout
-        J = theta_to_tensor(theta[:, tensor_columns(layout)])
-        parts = layout.split(theta)
-        vectors = fitted_vectors({name: parts[name] for name in self.shared}, theta)
+        dynamics, vectors = m.body(theta, self.layout, data)
         omega0, delta = self.starts(theta)
         q0 = jnp.zeros((B, self.n_segments, 4), theta.dtype).at[..., 3].set(1)
         if m.attitude:
             q0 = quaternion_multiply(small_rotation(delta), data.q_ref)
         state0 = unchecked(QuaternionState, omega=omega0, q=q0)
-        states = shoot(state0, m.dynamics(J, vectors, data), self.every, data.grid, shots.positions, (B,))
+        states = shoot(state0, dynamics, self.every, data.grid, shots.positions, (B,))
         parts, k = [], 0
         if m.rates:
-            misfit = (m.measured_rates(states.omega[:, :, :-1], vectors) - data.omega) * data.weights
+            rates = states.omega[:, :, :-1]
+            rates = rates if m.principal else m.measured_rates(rates, vectors)
+            misfit = (rates - data.omega) * data.weights
             jumps = (states.omega[:, :-1, -1] - omega0[:, 1:]) * shots.jump_weights[k][:, None, None]
             parts += [misfit, jumps * shots.continuity]
             k += 1
@@ -632,32 +650,32 @@ class TensorSegments:
 
 
 def recover(model, theta, scale, data, jump_weights, first_window, solver, n_t):
-    """Multiple shooting (``TensorSegments``, ``segment_length``) from the fitted ``theta`` ``(B,
-    P)`` of the one-shot ``model`` (parameter scales ``scale``) on its weighted ``data`` of
-    ``n_t`` samples (before their padding), then the whole history in one shot from its result:
-    ``(theta, iterations, converged, n_segments)``. Each segment starts from the one-shot fit's
-    own state at its first sample. The segments are laid out on the samples themselves, not
-    padded to buckets."""
+    """Multiple shooting (``Segments``, ``segment_length``) from the fitted ``theta`` ``(B, P)``
+    of the one-shot ``model`` (a tensor or a principal ``TensorProblem``; parameter scales
+    ``scale``) on its weighted ``data`` of ``n_t`` samples (before their padding), then the whole
+    history in one shot from its result: ``(theta, iterations, converged, n_segments)``. Each
+    segment starts from the one-shot fit's own state at its first sample. The segments are laid
+    out on the samples themselves, not padded to buckets."""
     B = len(theta)
     length = segment_length(first_window, n_t)
     index = np.asarray(data.index)[:n_t]
     starts, ends = (np.asarray(x)[: index[-1]] for x in data.grid)
     every, grid, positions = segment_blocks((model.every, starts, ends, index), length)
-    segments = TensorSegments(model, positions.shape[0], length, every)
+    segments = Segments(model, positions.shape[0], length, every)
     first = np.arange(0, n_t, length)
     states = _states(model, jnp.asarray(theta), data)
     q_ref = None if data.q_obs is None else np.asarray(data.q_obs)[:, first]  # each segment's first
     per_sample = {name: getattr(data, name) for name in ("omega", "weights", "q_obs", "q_weights")}
-    per_sample = {name: None if x is None else segmented(np.asarray(x)[:, :n_t], length)
+    per_sample = {name: None if x is None else segmented(_per_sample(x, n_t), length)
                   for name, x in per_sample.items()}  # fmt: skip
     laid_out = data._replace(grid=grid, q_ref=q_ref, index=None, **per_sample)
-    shared = tensor_columns(model.layout, *segments.shared)
     starts = [states.omega[:, first].reshape(B, -1)]
     if model.attitude:  # the one shot's attitudes at the segments' starts, as rotations of q_ref
         starts.append(
             np.asarray(attitude_error(jnp.asarray(states.q[:, first]), jnp.asarray(q_ref))).reshape(B, -1)
         )
-    x = np.concatenate([theta[:, shared], *starts], 1)
+    shared = model.layout.columns(*segments.shared.names)
+    x = np.concatenate([np.asarray(theta)[:, shared], *starts], 1)
     start_scales = [np.tile(scale[:, model.layout.columns("omega0")], len(first))] + [
         np.ones((B, 3 * len(first)))
     ] * model.attitude
@@ -668,14 +686,21 @@ def recover(model, theta, scale, data, jump_weights, first_window, solver, n_t):
         whole = [np.full(B, segments.n_t)]
         x, more, _ = solve(solver, segments, x, x_scale, shots, whole)
         iterations += more
-    one_shot = theta.copy()
-    one_shot[:, shared] = x[:, tensor_columns(segments.layout, *segments.shared)]
+    one_shot = np.array(theta)
+    one_shot[:, shared] = x[:, segments.layout.columns(*segments.shared.names)]
     omega, delta = (None if v is None else np.asarray(v)[:, 0] for v in segments.starts(jnp.asarray(x)))
     one_shot[:, model.layout.columns("omega0")] = omega  # the first segment's start is the history's
     if model.attitude:
         one_shot[:, model.layout.columns("delta")] = delta
     one_shot, more, converged = solve(solver, model, one_shot, scale, data, [np.full(B, n_t)])
     return one_shot, iterations + more, converged, segments.n_segments
+
+
+def _per_sample(x, n_t):
+    """The first ``n_t`` samples of ``x`` ``(B, n, ...)``, broadcast over them where ``n`` is 1
+    (a weight per body)."""
+    x = np.asarray(x)
+    return np.broadcast_to(x, (x.shape[0], max(x.shape[1], n_t), *x.shape[2:]))[:, :n_t]
 
 
 @jit(static_argnums=0)
