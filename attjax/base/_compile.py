@@ -91,18 +91,21 @@ def jit(fn=None, **jit_options):
     return Program(fn, **jit_options)
 
 
-def bucket(n):
-    """The padded size of a count ``n`` (of bodies, times or samples): ``n`` up to 8, then the
-    next multiple of a quarter of the largest power of two below it (10, 12, 14, 16, 20, 24,
-    28, 32, 40, ...): four sizes per octave, so padding adds less than 25%, and other counts in
+def bucket(n, per_octave=4):
+    """The padded size of a count ``n`` (of bodies, times or samples): ``n`` up to
+    ``2 per_octave``, then the next multiple of ``1 / per_octave`` of the largest power of two
+    below it (by default 10, 12, 14, 16, 20, 24, 28, 32, 40, ...): ``per_octave`` sizes per
+    octave (a power of two), so padding adds less than ``1 / per_octave``, and other counts in
     a bucket run its compiled program.
 
     >>> [bucket(n) for n in (1, 8, 9, 17, 100, 200, 1000)]
     [1, 8, 10, 20, 112, 224, 1024]
+    >>> bucket(100_000), bucket(100_000, per_octave=16)
+    (114688, 102400)
     """
-    if n <= 8:
+    if n <= 2 * per_octave:
         return n
-    step = (1 << ((n - 1).bit_length() - 1)) // 4
+    step = (1 << ((n - 1).bit_length() - 1)) // per_octave
     return -(-n // step) * step
 
 

@@ -23,7 +23,7 @@ from typing import ClassVar
 
 import jax.numpy as jnp
 
-from ..base._numerics import safe_div, safe_sqrt
+from ..base._numerics import arccos, safe_div, safe_sqrt
 from ..base._pytree import unchecked
 from ..dynamics._inertia import Inertia
 from ..dynamics._invariants import separatrix_margin
@@ -128,7 +128,7 @@ class SweepSummaries(AbstractObserver):
         size = jnp.sqrt(sum(m * m for m in M))
         cos = jnp.clip(M[2] / size, -1, 1)
         cos_rate = (dM[2] - cos * sum(a * b for a, b in zip(M, dM, strict=True)) / size) / size
-        return jnp.arccos(cos), -safe_div(cos_rate, safe_sqrt(1 - cos * cos))
+        return arccos(cos), -safe_div(cos_rate, safe_sqrt(1 - cos * cos))
 
     def init(self, t0, y0, field):
         terms = field.terms
@@ -149,7 +149,7 @@ class SweepSummaries(AbstractObserver):
         acc["M0"] = jnp.sqrt(sum(g * g for g in M0))
         if terms.free:
             acc["cos_scale"] = cos_scale = I.Iz / acc["M0"]
-            acc["theta"] = jnp.arccos(jnp.clip(cos_scale * r, -1, 1))
+            acc["theta"] = arccos(jnp.clip(cos_scale * r, -1, 1))
             acc["theta_rate"] = -safe_div(cos_scale * f[2], safe_sqrt(1 - (cos_scale * r) ** 2))
         else:
             acc["t"] = acc["t0"] = jnp.asarray(t0)
@@ -170,7 +170,7 @@ class SweepSummaries(AbstractObserver):
         out = {"M0": acc["M0"]}
         if terms.free:
             out["cos_scale"] = cos_scale = acc["cos_scale"]
-            theta = jnp.arccos(jnp.clip(cos_scale * rn, -1, 1))
+            theta = arccos(jnp.clip(cos_scale * rn, -1, 1))
             theta_rate = -safe_div(cos_scale * f, safe_sqrt(1 - (cos_scale * rn) ** 2))
         else:
             theta, theta_rate = self._nutation(terms, y.omega, rates, t)
@@ -236,8 +236,8 @@ class SweepSummaries(AbstractObserver):
         ]
         if terms.free:
             cos_scale = acc["cos_scale"]
-            nutation_min = jnp.arccos(jnp.clip(cos_scale * acc["r_max"], -1, 1))
-            nutation_max = jnp.arccos(jnp.clip(cos_scale * acc["r_min"], -1, 1))
+            nutation_min = arccos(jnp.clip(cos_scale * acc["r_max"], -1, 1))
+            nutation_max = arccos(jnp.clip(cos_scale * acc["r_min"], -1, 1))
         else:
             nutation_min, nutation_max = acc["theta_min"], acc["theta_max"]
         margin = separatrix_margin(unchecked(Inertia, Ix=Ix, Iy=Iy, Iz=Iz), tuple(omega0))

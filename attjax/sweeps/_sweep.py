@@ -30,6 +30,7 @@ from ._summaries import SUMMARY_FIELDS, SweepSummaries, finish_on_host
 
 SWEEP_FORMAT = "attjax.sweep"
 RESULT_FILE = "sweep.npz"
+LARGE_SWEEP = 2**15  # bodies per device from which a one-chunk sweep pads to 16 sizes per octave
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -290,10 +291,12 @@ def sweep(
     # Every device gets at least two bodies: XLA compiles one-element arrays as scalars, whose
     # rounding differs (measured 1e-15 in momentum_drift), so a one-body sweep would not
     # reproduce the same body in a batch bit for bit.
-    # A sweep of one chunk is padded to a bucket of bodies per device (under 25% more), so that
-    # sweeps of other sizes in the bucket run the same compiled program.
+    # A sweep of one chunk is padded to a bucket of bodies per device, so that sweeps of other
+    # sizes in the bucket run the same compiled program: under 25% more bodies, and under 1/16
+    # more from LARGE_SWEEP bodies per device on, where the run costs more than its compilation.
     per_device = max(2, -(-min(chunk_size, n_bodies) // len(devices)))
-    padded = (bucket(per_device) if n_bodies <= chunk_size else per_device) * len(devices)
+    per_octave = 16 if per_device >= LARGE_SWEEP else 4
+    padded = (bucket(per_device, per_octave) if n_bodies <= chunk_size else per_device) * len(devices)
     n_chunks = -(-n_bodies // chunk_size)
     run_chunk = _chunk_runner(spec, devices, padded)
     out = {}
