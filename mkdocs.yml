@@ -57,6 +57,7 @@ nav:
       - Representations and checks: representations.md
       - Closed forms and the exact solution: exact.md
       - Torques, tensors and gyrostats: torques.md
+      - The environment: environment.md
       - Long horizons: splitting.md
       - Identification: identification.md
       - Sweeps: sweeps.md

@@ -1,8 +1,8 @@
 """attjax: batched, differentiable spacecraft attitude propagation in JAX.
 
 Bodies: ``Inertia`` (principal moments) or ``InertiaTensor`` (products of inertia too),
-with ``principal_axes``; torques (``GravityGradient`` on a ``CircularOrbit``,
-``ConstantTorque``, or functions of your own) and a rotor momentum (a gyrostat), gathered
+with ``principal_axes``; torques (``GravityGradient`` on a ``CircularOrbit`` or a
+``KeplerOrbit``, ``ConstantTorque``, or functions of your own) and a rotor momentum (a gyrostat), gathered
 in a ``Dynamics``; ``vector_field`` gives the right-hand side to diffrax.
 
 Sweeps: ``sweep`` runs Monte Carlo ensembles over ``Iy/Ix`` (and ``Iz/Ix``) and initial
@@ -64,16 +64,24 @@ from .dynamics._state import to_euler as to_euler
 from .dynamics._state import to_quaternion as to_quaternion
 from .dynamics._tensor import InertiaTensor as InertiaTensor
 from .dynamics._tensor import principal_axes as principal_axes
-from .dynamics._torques import EARTH_MU as EARTH_MU
-from .dynamics._torques import EARTH_RADIUS as EARTH_RADIUS
 from .dynamics._torques import AbstractTorque as AbstractTorque
-from .dynamics._torques import CircularOrbit as CircularOrbit
 from .dynamics._torques import ConstantTorque as ConstantTorque
 from .dynamics._torques import GravityGradient as GravityGradient
 from .dynamics._torques import TorqueHistory as TorqueHistory
 from .dynamics._torques import TorqueSum as TorqueSum
 from .dynamics._torques import jacobi_integral as jacobi_integral
 from .dynamics._vector_field import Dynamics as Dynamics
+from .environment._frames import EarthRotation as EarthRotation
+from .environment._frames import gmst as gmst
+from .environment._frames import teme_to_inertial as teme_to_inertial
+from .environment._orbits import EARTH_J2 as EARTH_J2
+from .environment._orbits import EARTH_MU as EARTH_MU
+from .environment._orbits import EARTH_RADIUS as EARTH_RADIUS
+from .environment._orbits import CircularOrbit as CircularOrbit
+from .environment._orbits import EphemerisOrbit as EphemerisOrbit
+from .environment._orbits import KeplerOrbit as KeplerOrbit
+from .environment._orbits import eccentric_anomaly as eccentric_anomaly
+from .environment._time import Epoch as Epoch
 from .identification._fit import default_model as default_model
 from .identification._fit import fit as fit
 from .identification._fit import fit_inertia as fit_inertia
@@ -115,6 +123,14 @@ from .sweeps._sweep import rate_ratio_grid as rate_ratio_grid
 from .sweeps._sweep import sweep as sweep
 
 __all__ = [
+    "EphemerisOrbit",
+    "Epoch",
+    "eccentric_anomaly",
+    "KeplerOrbit",
+    "EARTH_J2",
+    "teme_to_inertial",
+    "gmst",
+    "EarthRotation",
     "AbstractObserver",
     "AbstractSolver",
     "AbstractTorque",

@@ -81,6 +81,11 @@ def test_status_example_runs():
 
 
 def test_every_runnable_example_is_tested():
-    tested = {"exact.md", "torques.md", "splitting.md", "identification.md", "sweeps.md"}
+    tested = {"exact.md", "torques.md", "splitting.md", "identification.md", "sweeps.md", "environment.md"}
     tested |= {"representations.md", "extending.md"}  # extending.md: tests/test_docs.py
     assert {p.name for p in DOCS.glob("*.md") if blocks(p.name)} == tested
+
+
+def test_environment_examples_run():
+    printed, _, code = run("environment.md")
+    assert printed == comments(code)

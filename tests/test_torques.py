@@ -528,7 +528,8 @@ def test_torque_of_the_wrong_shape_is_named_at_trace_time():
         aj.propagate(TUMBLE, PITCH_BODY, dt=1.0, n_steps=10, torque=wrong)
     with pytest.raises(TypeError, match="a torque must be callable"):
         aj.propagate(TUMBLE, PITCH_BODY, dt=1.0, n_steps=10, torque=[1.0, 2.0, 3.0])
-    with pytest.raises(TypeError, match="GravityGradient needs a CircularOrbit"):
+    not_an_orbit = r"GravityGradient needs an orbit \(CircularOrbit, KeplerOrbit, .*got float"
+    with pytest.raises(TypeError, match=not_an_orbit):
         aj.GravityGradient(7.0e6)
 
 

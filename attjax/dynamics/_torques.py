@@ -1,4 +1,4 @@
-"""External torques: the torque protocol, circular orbits, gravity gradient, constant torques.
+"""External torques: the torque protocol, gravity gradient, constant torques, torque histories.
 
 A torque is any callable ``torque(t, state, args) -> (3,)``, body-frame components, written
 for one body: ``state`` is the body's ``QuaternionState`` (``omega`` ``(3,)``, ``q`` ``(4,)``)
@@ -25,8 +25,8 @@ on ``omega``: the splittings' kick is exact (and symplectic) only for torques th
 
 A measured torque (thrusters, magnetorquers) given as samples is a ``TorqueHistory``.
 Torques add: ``GravityGradient(orbit) + ConstantTorque(body=...) + my_function``, or a
-list. Only circular orbits are built in; a Keplerian orbit (or any other) is a torque of
-your own whose ``t`` gives the position.
+list. Gravity gradient takes any orbit (``attjax.environment``): circular, Keplerian (with
+J2's drift), or one of your own with ``position(t)`` and ``mu``.
 """
 
 import abc
@@ -42,8 +42,6 @@ from ..base._checks import (
     check_increasing,
     check_last_axis,
     concrete,
-    first_bad,
-    where_text,
 )
 from ..base._pytree import (
     batch_shape_of,
@@ -54,14 +52,11 @@ from ..base._pytree import (
     unchecked,
 )
 from ..base._spline import CubicSpline, spline_second_derivatives
+from ..environment._orbits import CircularOrbit
 from ..typing import FloatArray, Times, Vector3
 from ._rotations import components, rotate_components
 from ._state import attitude_matrix, body_rates
 from ._tensor import InertiaTerms
-
-EARTH_MU = 3.986004418e14
-EARTH_RADIUS = 6.378137e6  # m, WGS 84's equatorial radius: the least radius of an orbit about EARTH_MU
-"""The Earth's gravitational parameter, m^3/s^2 (the default of ``CircularOrbit``)."""
 
 
 class AbstractTorque(abc.ABC):
@@ -185,111 +180,6 @@ def as_torque(torque):
     return total if total.terms else None
 
 
-def _check_positive(name, value):
-    bad = ~(value > 0)
-    if bad.any():
-        i = first_bad(bad)
-        raise ValueError(f"{name} must be positive, got {value[i] if value.ndim else value}{where_text(i)}")
-
-
-@pytree_dataclass
-class CircularOrbit:
-    """A circular Keplerian orbit: the spacecraft's direction from the central body at any ``t``.
-
-    The argument of latitude is ``u = arg_lat0 + n t`` with ``n = sqrt(mu / radius^3)``. It
-    offers ``radial(t)``, ``normal()``, ``position(t)``, ``velocity(t)``, the orbit frame
-    ``frame(t)`` (rows: along-track, minus the orbit normal, nadir), ``mean_motion`` and
-    ``period``. Each element may be an array carrying the ensemble's batch axes.
-
-    Arguments:
-        radius: m. About the Earth (``mu = EARTH_MU``) at least ``EARTH_RADIUS`` (6,378,137 m):
-            a smaller one lies inside the planet (a radius of 1 km, a mistake for 7,000 km, makes
-            the torque 3e11 times too large). Other ``mu`` take any positive radius.
-        inclination: rad.
-        raan: the right ascension of the ascending node, rad.
-        arg_lat0: the argument of latitude at ``t = 0``, rad.
-        mu: the gravitational parameter, m^3/s^2 (the Earth's by default).
-
-    Raises:
-        ValueError: for elements that are not finite, a radius or ``mu`` that is not positive,
-            or a radius inside the Earth.
-
-    >>> orbit = CircularOrbit(7.0e6)
-    >>> round(float(orbit.period), 3)
-    5828.517
-    >>> orbit.radial(0.0).tolist()
-    [1.0, 0.0, 0.0]
-    """
-
-    radius: object
-    inclination: object = 0.0
-    raan: object = 0.0
-    arg_lat0: object = 0.0
-    mu: object = EARTH_MU
-    event_ndim: ClassVar = {"radius": 0, "inclination": 0, "raan": 0, "arg_lat0": 0, "mu": 0}
-
-    def __post_init__(self):
-        values = concrete(self.radius, self.inclination, self.raan, self.arg_lat0, self.mu)
-        if values is None:
-            return
-        for field, value in zip(self.event_ndim, values, strict=True):
-            check_finite(f"CircularOrbit.{field}", value)
-        _check_positive("CircularOrbit.radius", values[0])
-        _check_positive("CircularOrbit.mu", values[4])
-        radius, mu = np.broadcast_arrays(values[0], values[4])
-        inside = (mu == EARTH_MU) & (radius < EARTH_RADIUS)
-        if inside.any():
-            i = first_bad(inside)
-            radius = radius[i] if radius.ndim else radius
-            raise ValueError(
-                f"CircularOrbit.radius must be at least the Earth's radius, {EARTH_RADIUS:.0f} m, about "
-                f"the Earth (mu = EARTH_MU), got {float(radius):g} m{where_text(i)}: inside the planet "
-                "(radius is in metres, from the Earth's centre)"
-            )
-        batch_shape_of(self)
-
-    @property
-    def mean_motion(self):
-        """``n = sqrt(mu / R^3)``, rad/s."""
-        return jnp.sqrt(self.mu / jnp.asarray(self.radius) ** 3)
-
-    @property
-    def period(self):
-        """``2 pi / n``, s."""
-        return 2 * jnp.pi / self.mean_motion
-
-    def radial(self, t):
-        """``r_hat`` (inertial), the unit vector from the Earth's centre to the spacecraft, ``(..., 3)``."""
-        u = self.arg_lat0 + self.mean_motion * jnp.asarray(t)
-        cu, su = jnp.cos(u), jnp.sin(u)
-        co, so = jnp.cos(self.raan), jnp.sin(self.raan)
-        ci, si = jnp.cos(self.inclination), jnp.sin(self.inclination)
-        return jnp.stack(jnp.broadcast_arrays(co * cu - so * su * ci, so * cu + co * su * ci, su * si), -1)
-
-    def normal(self):
-        """``h_hat`` (inertial), the orbit normal along ``r x v``, ``(..., 3)``."""
-        co, so = jnp.cos(self.raan), jnp.sin(self.raan)
-        ci, si = jnp.cos(self.inclination), jnp.sin(self.inclination)
-        return jnp.stack(jnp.broadcast_arrays(so * si, -co * si, ci), -1)
-
-    def position(self, t):
-        """Position (m, inertial), ``(..., 3)``."""
-        return jnp.asarray(self.radius)[..., None] * self.radial(t)
-
-    def velocity(self, t):
-        """Velocity (m/s, inertial), ``R n h_hat x r_hat``, ``(..., 3)``."""
-        scale = (jnp.asarray(self.radius) * self.mean_motion)[..., None]
-        return scale * jnp.cross(jnp.broadcast_to(self.normal(), self.radial(t).shape), self.radial(t))
-
-    def frame(self, t):
-        """The local orbit frame's attitude ``A_ON`` (inertial to orbit), ``(..., 3, 3)``: rows
-        ``o1 = h_hat x r_hat`` (along-track, roll), ``o2 = -h_hat`` (pitch), ``o3 = -r_hat``
-        (nadir, yaw). A body whose attitude is ``A_BO A_ON`` has ``A_BO`` relative to it."""
-        r = self.radial(t)
-        h = jnp.broadcast_to(self.normal(), r.shape)
-        return jnp.stack([jnp.cross(h, r), -h, -r], -2)
-
-
 def _orbit_plane(orbit):
     """The inertial unit vectors ``P`` (``u = 0``, the ascending node) and ``Q`` (``u = 90 deg``),
     as component tuples: ``r_hat(t) = cos u P + sin u Q``."""
@@ -324,16 +214,41 @@ class _GravityGradientRows:
         return 0.5 * self.scale * sum(a * b for a, b in zip(c, self.inertia.times(c), strict=True))
 
 
+class _OrbitGravityGradientRows:
+    """``GravityGradient`` on component rows for any orbit: the actual ``|r|`` at each ``t``."""
+
+    def __init__(self, model, inertia):
+        self.orbit, self.mu, self.inertia = model.orbit, model.orbit.mu, inertia
+
+    def direction(self, t, q):
+        """``(c, 3 mu / |r|^3)``: the body components of ``r_hat``, and the torque's scale."""
+        r = self.orbit.position(t)
+        r = tuple(r[..., k] for k in range(3))
+        inverse = 1 / jnp.sqrt(sum(x * x for x in r))
+        return rotate_components(q, tuple(x * inverse for x in r)), 3 * self.mu * inverse**3
+
+    def __call__(self, t, omega, q):
+        c, scale = self.direction(t, q)
+        return tuple(scale * x for x in self.inertia.cross_times(c))
+
+    def potential(self, t, q):
+        c, scale = self.direction(t, q)
+        return 0.5 * scale * sum(a * b for a, b in zip(c, self.inertia.times(c), strict=True))
+
+
 @pytree_dataclass
 class GravityGradient(AbstractTorque):
-    """The gravity-gradient torque of a point-mass central body on a circular orbit.
+    """The gravity-gradient torque of a point-mass central body, on any orbit.
 
-    ``tau = 3 n^2 c x (J c)``, with ``c = A r_hat`` the body components of the direction from
-    the centre and ``J`` the body's inertia (from ``args``). Conservative: its potential is
-    ``V = 3/2 n^2 c . J c``, and on a circular orbit ``jacobi_integral`` is conserved.
+    ``tau = 3 mu / |r|^3 c x (J c)``, with ``c = A r_hat`` the body components of the direction
+    from the centre, ``|r|`` the orbit's actual radius at ``t`` and ``J`` the body's inertia
+    (from ``args``); on a ``CircularOrbit`` the scale is ``3 n^2``. Conservative at each ``t``:
+    its potential is ``V = 3/2 mu / |r|^3 c . J c``, and on a circular orbit ``jacobi_integral``
+    is conserved.
 
     Arguments:
-        orbit: a ``CircularOrbit`` (its elements may be batched, one orbit per body).
+        orbit: a ``CircularOrbit``, a ``KeplerOrbit``, or any pytree with ``position(t)`` (m,
+            inertial, ``(..., 3)``) and ``mu``. Its elements may be batched, one orbit per body.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> gg = GravityGradient(CircularOrbit(7.0e6))
@@ -343,16 +258,21 @@ class GravityGradient(AbstractTorque):
     ('-1.7432e-06', True)
     """
 
-    orbit: CircularOrbit
+    orbit: object
     event_ndim: ClassVar = {"orbit": None}
     reads_rates: ClassVar[bool] = False
 
     def __post_init__(self):
-        if not isinstance(self.orbit, CircularOrbit):
-            raise TypeError(f"GravityGradient needs a CircularOrbit, got {type(self.orbit).__name__}")
+        if not (callable(getattr(self.orbit, "position", None)) and hasattr(self.orbit, "mu")):
+            raise TypeError(
+                "GravityGradient needs an orbit (CircularOrbit, KeplerOrbit, or one with position(t) "
+                f"and mu), got {type(self.orbit).__name__}"
+            )
 
     def rows(self, inertia):
-        return _GravityGradientRows(self, inertia)
+        if isinstance(self.orbit, CircularOrbit):
+            return _GravityGradientRows(self, inertia)
+        return _OrbitGravityGradientRows(self, inertia)
 
     def __call__(self, t, state, args):
         fast = self.rows(InertiaTerms(args.inertia))
@@ -513,6 +433,7 @@ def jacobi_integral(state, inertia, orbit, t: Times, rotor_momentum: Vector3 | N
         ``(*batch,)``, in energy units (J with kg m^2).
 
     Raises:
+        TypeError: for an orbit that is not circular (the integral is not conserved on others).
         ValueError: for a rotor momentum, which changes the integral.
 
     >>> import jax.numpy as jnp, attjax as aj
@@ -522,6 +443,8 @@ def jacobi_integral(state, inertia, orbit, t: Times, rotor_momentum: Vector3 | N
     True
     """
 
+    if not isinstance(orbit, CircularOrbit):
+        raise TypeError(f"jacobi_integral is conserved on a CircularOrbit only, got {type(orbit).__name__}")
     if rotor_momentum is not None:
         raise ValueError("jacobi_integral is for rigid bodies; a rotor momentum changes the integral")
     A = attitude_matrix(state, inertia)

@@ -1,0 +1,1 @@
+"""The environment: the epoch and its time scales, frames, and orbits."""
