@@ -46,6 +46,7 @@ from .dynamics._invariants import angular_momentum_inertial as angular_momentum_
 from .dynamics._invariants import kinetic_energy as kinetic_energy
 from .dynamics._invariants import quaternion_norm as quaternion_norm
 from .dynamics._invariants import separatrix_margin as separatrix_margin
+from .dynamics._magnetic import MagneticDipole as MagneticDipole
 from .dynamics._quaternion import QuaternionState as QuaternionState
 from .dynamics._quaternion import quaternion_rhs as quaternion_rhs
 from .dynamics._rhs import vector_field as vector_field
@@ -74,6 +75,8 @@ from .dynamics._vector_field import Dynamics as Dynamics
 from .environment._frames import EarthRotation as EarthRotation
 from .environment._frames import gmst as gmst
 from .environment._frames import teme_to_inertial as teme_to_inertial
+from .environment._geomagnetic import IGRF as IGRF
+from .environment._geomagnetic import DipoleField as DipoleField
 from .environment._orbits import EARTH_J2 as EARTH_J2
 from .environment._orbits import EARTH_MU as EARTH_MU
 from .environment._orbits import EARTH_RADIUS as EARTH_RADIUS
@@ -123,6 +126,9 @@ from .sweeps._sweep import rate_ratio_grid as rate_ratio_grid
 from .sweeps._sweep import sweep as sweep
 
 __all__ = [
+    "MagneticDipole",
+    "DipoleField",
+    "IGRF",
     "EphemerisOrbit",
     "Epoch",
     "eccentric_anomaly",

@@ -1,0 +1,138 @@
+"""The geomagnetic field against ppigrf (the same IGRF-14 coefficients), at the poles, its
+dipole in closed form, and the magnetic dipole torque."""
+
+import datetime
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import ppigrf
+import pytest
+
+import attjax as aj
+from conftest import as_state, random_unit_quaternions
+
+YEAR = 365.25 * 86400.0
+
+
+def spherical(B, theta, phi):
+    """Earth-fixed Cartesian components ``B`` ``(n, 3)`` as ``(B_r, B_theta, B_phi)``."""
+    st, ct, sp, cp = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
+    unit = [np.stack(v, -1) for v in ((st * cp, st * sp, ct), (ct * cp, ct * sp, -st), (-sp, cp, 0 * sp))]
+    return np.stack([np.sum(B * u, -1) for u in unit], -1)
+
+
+def at(r_km, theta, phi):
+    st = np.sin(theta)
+    return 1e3 * r_km[:, None] * np.stack([st * np.cos(phi), st * np.sin(phi), np.cos(theta)], -1)
+
+
+def reference(r_km, theta, phi, date):
+    """ppigrf's ``(B_r, B_theta, B_phi)`` (nT) at geocentric ``r`` (km), ``theta``, ``phi`` (rad)."""
+    parts = ppigrf.igrf_gc(r_km, np.degrees(theta), np.degrees(phi), date)
+    return np.stack([x[0] for x in parts], -1)
+
+
+def relative(got, want):
+    return np.max(np.linalg.norm(got - want, axis=-1) / np.linalg.norm(want, axis=-1))
+
+
+def test_igrf_is_ppigrfs_field_at_1000_random_points_and_dates(rng):
+    """20 dates from 1972 (the epochs' first year) to 2030, 50 points each from the surface to
+    geostationary altitude: 1e-9 relative (measured: 1.8e-15)."""
+    worst = 0.0
+    for _ in range(20):
+        date = datetime.datetime(1972, 1, 1) + datetime.timedelta(seconds=float(rng.uniform(0, 57.9 * YEAR)))
+        r, phi = rng.uniform(6371.2, 42164.0, 50), rng.uniform(-np.pi, np.pi, 50)
+        theta = np.arccos(rng.uniform(-1, 1, 50))
+        B = 1e9 * np.asarray(aj.IGRF(date).earth_fixed(0.0, at(r, theta, phi)))
+        worst = max(worst, relative(spherical(B, theta, phi), reference(r, theta, phi, date)))
+    assert worst < 1e-9, worst
+
+
+def test_the_field_is_finite_and_continuous_at_the_poles():
+    """At colatitudes 1e-8 and 180 - 1e-8 degrees the field is ppigrf's (1e-9), and it joins the
+    field on the axis itself, which attjax evaluates without dividing by sin(theta)."""
+    date = datetime.datetime(2020, 6, 1)
+    field = aj.IGRF(date)
+    for pole in (1e-8, 180 - 1e-8):
+        theta, phi = np.radians(np.array([pole, pole])), np.radians(np.array([0.0, 123.0]))
+        r = np.array([6371.2, 7000.0])
+        B = 1e9 * np.asarray(field.earth_fixed(0.0, at(r, theta, phi)))
+        assert relative(spherical(B, theta, phi), reference(r, theta, phi, date)) < 1e-9
+        on_axis = np.array([[0.0, 0.0, 1e3 * 6371.2 * np.cos(theta[0])]])
+        axis = 1e9 * np.asarray(field.earth_fixed(0.0, on_axis))
+        assert np.isfinite(axis).all()
+        # 1e-10 rad from the axis: the field changes by about that fraction
+        np.testing.assert_allclose(B[0], axis[0], rtol=0, atol=1e-8 * np.linalg.norm(axis))
+
+
+def test_the_field_turns_with_the_earth_and_is_differentiable_in_time_and_position():
+    field = aj.IGRF("2024-03-20T03:06:00Z")
+    r = jnp.array([5.0e6, -3.0e6, 3.5e6])
+    A = aj.EarthRotation(field.epoch)(600.0)
+    np.testing.assert_allclose(field(600.0, r), A.T @ field.earth_fixed(600.0, A @ r), rtol=1e-14)
+    dB_dt = jax.jacfwd(field, 0)(600.0, r)
+    central = (field(601.0, r) - field(599.0, r)) / 2.0  # the Earth's turn: (7e-5 rad/s)^2 h^2, 5e-9
+    np.testing.assert_allclose(dB_dt, central, rtol=1e-6)
+    dB_dr = jax.jacfwd(field, 1)(600.0, r)
+    columns = [(field(600.0, r + e) - field(600.0, r - e)) / 2.0 for e in jnp.eye(3)]  # 1 m steps
+    np.testing.assert_allclose(
+        dB_dr, jnp.stack(columns, -1), rtol=1e-7, atol=1e-7 * float(jnp.abs(dB_dr).max())
+    )
+    # a potential field: curl-free (a symmetric gradient) and divergence-free
+    gradient = np.asarray(jax.jacfwd(field.earth_fixed, 1)(0.0, A @ r))
+    np.testing.assert_allclose(gradient, gradient.T, rtol=0, atol=1e-12 * np.abs(gradient).max())
+    assert abs(np.trace(gradient)) < 1e-12 * np.abs(gradient).max()
+
+
+def test_the_dipole_is_igrfs_first_degree_in_closed_form(rng):
+    dipole, first_degree = aj.DipoleField("2025-06-01"), aj.IGRF("2025-06-01", degree=1)
+    g, h = (np.asarray(x) for x in first_degree.coefficients(0.0))
+    np.testing.assert_array_equal(dipole.coefficients, [g[1, 0], g[1, 1], h[1, 1]])
+    r = rng.normal(size=(100, 3)) * 7e6
+    np.testing.assert_allclose(dipole(0.0, r), first_degree(0.0, r), rtol=1e-13, atol=1e-13 * 6e-5)
+
+
+def test_the_dipole_torque_is_m_cross_the_body_field_batched_per_body(rng):
+    field, orbit = aj.IGRF("2025-01-01"), aj.KeplerOrbit(6.9e6, 0.001, 1.7, 0.4, 0.0, 0.0, j2=aj.EARTH_J2)
+    dipole = aj.DipoleField("2025-01-01")
+    q = random_unit_quaternions(rng, 2)
+    moment = jnp.array([[0.0, 0.0, 0.01], [0.02, -0.01, 0.005]])
+    state = as_state(np.zeros((2, 3)), q)
+    args = aj.Dynamics(aj.Inertia(0.03, 0.03, 0.01))
+    t = 250.0
+    B = np.asarray(field(t, orbit.position(t)))
+    want = np.cross(np.asarray(moment), np.asarray(aj.attitude_matrix(state)) @ B)
+    got = jax.vmap(lambda m, s: aj.MagneticDipole(field, orbit, m)(t, s, args))(moment, state)
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+
+    def run(state, m):  # one run with a moment per body equals each body's own run (the dipole
+        torque = aj.MagneticDipole(dipole, orbit, m)  # compiles in 4 s, IGRF's degree 13 in 10 s
+        final = aj.SaveAt(final=True)
+        return aj.propagate(
+            state, aj.Inertia(0.03, 0.03, 0.01), dt=1.0, n_steps=300, saveat=final, torque=torque
+        ).ys
+
+    start = as_state(np.array([[0.01, -0.02, 0.005], [0.0, 0.01, 0.02]]), q)
+    both = run(start, moment)
+    for k in range(2):
+        alone = run(as_state(np.asarray(start.omega)[k], q[k]), moment[k])
+        np.testing.assert_allclose(np.asarray(both.omega)[k, -1], np.asarray(alone.omega)[-1], rtol=1e-13)
+
+
+@pytest.mark.bad_input
+def test_bad_fields_and_dipoles_are_refused_naming_the_value():
+    with pytest.raises(ValueError, match="IGRF.degree must be an integer from 1 to 13, got 14"):
+        aj.IGRF("2025-01-01", degree=14)
+    with pytest.raises(ValueError, match="IGRF-14 spans 1900.0 to 2030.0"):
+        aj.IGRF("2031-01-01")
+    with pytest.raises(ValueError, match="DipoleField.coefficients must be 3 finite numbers"):
+        aj.DipoleField("2025-01-01", coefficients=np.array([np.nan, 0.0, 0.0]))
+    orbit, dipole = aj.CircularOrbit(7e6), aj.DipoleField("2025-01-01")
+    with pytest.raises(ValueError, match="MagneticDipole.moment must be finite, got nan"):
+        aj.MagneticDipole(dipole, orbit, np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match=r"MagneticDipole.moment must have shape \(..., 3\)"):
+        aj.MagneticDipole(dipole, orbit, np.array([0.0, 1.0]))
+    with pytest.raises(TypeError, match="MagneticDipole.orbit must have position"):
+        aj.MagneticDipole(dipole, 7e6, np.zeros(3))
