@@ -61,3 +61,41 @@ def test_mrp_conversions_round_trip(rng):
         np.testing.assert_allclose(
             basilisk_reference.mrp_to_matrix(basilisk_reference.matrix_to_mrp(A)), A, atol=1e-14
         )
+
+
+def basilisk_dipole_field(coefficients, positions):
+    """Basilisk's ``magneticFieldCenteredDipole`` (IGRF's first degree, in tesla) at inertial
+    positions, with the planet-fixed frame set to the inertial one (``J20002Pfix = I``)."""
+    from Basilisk.architecture import messaging
+    from Basilisk.simulation import magneticFieldCenteredDipole
+
+    field = magneticFieldCenteredDipole.MagneticFieldCenteredDipole()
+    field.g10, field.g11, field.h11 = (1e-9 * c for c in coefficients)  # nT -> T: its unit
+    field.planetRadius = 6371.2e3
+    planet = messaging.SpicePlanetStateMsgPayload()
+    planet.J20002Pfix = np.eye(3).tolist()
+    planet_msg = messaging.SpicePlanetStateMsg().write(planet)
+    field.planetPosInMsg.subscribeTo(planet_msg)
+    state = messaging.SCStatesMsgPayload()
+    state_msg = messaging.SCStatesMsg()
+    field.addSpacecraftToModel(state_msg)
+    out = []
+    for r in positions:
+        state.r_BN_N = list(map(float, r))
+        state_msg.write(state)
+        field.Reset(0)
+        field.UpdateState(0)
+        out.append(field.envOutMsgs[0].read().magField_N)
+    return np.array(out)
+
+
+def test_the_dipole_field_is_basilisks_centred_dipole(rng):
+    """IGRF-14's 2025 dipole at 20 random positions from 6,400 to 42,000 km: 1e-12 relative."""
+    coefficients = np.array([-29350.0, -1410.3, 4545.5])  # g10, g11, h11, nT
+    positions = rng.normal(size=(20, 3))
+    positions *= rng.uniform(6.4e6, 4.2e7, (20, 1)) / np.linalg.norm(positions, axis=1, keepdims=True)
+    field = aj.DipoleField("2025-01-01", coefficients=coefficients, rotation=lambda t: np.eye(3))
+    np.testing.assert_array_equal(aj.DipoleField("2025-01-01").coefficients, coefficients)  # the 2025 column
+    want = basilisk_dipole_field(coefficients, positions)
+    got = np.asarray(field(0.0, positions))
+    assert np.max(np.linalg.norm(got - want, axis=1) / np.linalg.norm(want, axis=1)) < 1e-12
