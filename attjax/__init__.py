@@ -46,7 +46,9 @@ from .dynamics._invariants import angular_momentum_inertial as angular_momentum_
 from .dynamics._invariants import kinetic_energy as kinetic_energy
 from .dynamics._invariants import quaternion_norm as quaternion_norm
 from .dynamics._invariants import separatrix_margin as separatrix_margin
+from .dynamics._magnetic import EddyCurrentDamping as EddyCurrentDamping
 from .dynamics._magnetic import MagneticDipole as MagneticDipole
+from .dynamics._magnetic import conducting_sphere as conducting_sphere
 from .dynamics._quaternion import QuaternionState as QuaternionState
 from .dynamics._quaternion import quaternion_rhs as quaternion_rhs
 from .dynamics._rhs import vector_field as vector_field
@@ -126,6 +128,8 @@ from .sweeps._sweep import rate_ratio_grid as rate_ratio_grid
 from .sweeps._sweep import sweep as sweep
 
 __all__ = [
+    "conducting_sphere",
+    "EddyCurrentDamping",
     "MagneticDipole",
     "DipoleField",
     "IGRF",

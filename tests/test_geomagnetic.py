@@ -169,3 +169,67 @@ def test_a_residual_dipole_over_an_orbit_matches_dop853():
     A_ref = np.asarray(aj.attitude_matrix(as_state(ref[:3], ref[3:] / np.linalg.norm(ref[3:]))))
     assert np.abs(A - A_ref).max() < 1e-9, np.abs(A - A_ref).max()
     np.testing.assert_allclose(np.asarray(sol.ys.omega)[-1], ref[:3], rtol=0, atol=1e-11)
+
+
+def uniform_field(t, r):
+    return jnp.array([3e-5, -1e-5, 2e-5])  # T, the same everywhere (a static function)
+
+
+def test_eddy_currents_only_remove_kinetic_energy_in_a_uniform_field(rng):
+    """omega . tau = -(omega x B) . M (omega x B) at random states, for an anisotropic positive
+    definite M; along a tumbling run the kinetic energy falls at every sample."""
+    L = rng.normal(size=(3, 3))
+    M = 1e5 * (L @ L.T + 0.1 * np.eye(3))
+    damping = aj.EddyCurrentDamping(uniform_field, aj.CircularOrbit(7e6), M)
+    inertia = aj.Inertia(2.0, 3.0, 4.0)
+    omega = rng.normal(size=(5, 3)) * 0.1
+    state = as_state(omega, random_unit_quaternions(rng, 5))
+    tau = np.asarray(jax.vmap(lambda s: damping(0.0, s, aj.Dynamics(inertia)))(state))
+    B_body = np.einsum(
+        "nij,j->ni", np.asarray(aj.attitude_matrix(state)), np.asarray(uniform_field(0.0, 0.0))
+    )
+    u = np.cross(omega, B_body)
+    np.testing.assert_allclose(np.sum(omega * tau, 1), -np.einsum("ni,ij,nj->n", u, M, u), rtol=1e-12)
+    run = aj.propagate(state, inertia, dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=100), torque=damping).ys
+    w = np.asarray(run.omega)
+    energy = 0.5 * np.sum(np.array([2.0, 3.0, 4.0]) * w * w, -1)
+    assert np.all(np.diff(energy, axis=1) < 0)
+
+
+def test_a_conducting_sphere_spins_down_with_its_time_constant():
+    """An aluminium sphere (R = 0.5 m) spinning across a uniform 30 uT field: |omega| decays as
+    exp(-t / T) with T = I / (M B^2), M = (2 pi / 15) sigma R^5 (here T = 3.4e5 s). Over 1e5 s
+    at 1 s, RK4's quaternion leaves the unit sphere by 5.1e-6 (0.1 rad a step), which the field
+    in the body feels: the rates follow the closed form to 1e-5 (measured 3.8e-6; 1.2e-7 at
+    0.5 s), and the time constant fitted to them to 1e-4."""
+    radius, sigma, density = 0.5, 3.5e7, 2700.0
+    mass = density * 4 / 3 * np.pi * radius**3
+    moment_of_inertia = 0.4 * mass * radius**2
+    field = lambda t, r: jnp.array([3e-5, 0.0, 0.0])  # noqa: E731
+    M = aj.conducting_sphere(radius, sigma)
+    damping = aj.EddyCurrentDamping(field, aj.CircularOrbit(7e6), M)
+    T = moment_of_inertia / (M[0, 0] * 3e-5**2)
+    state0 = as_state(np.array([0.0, 0.06, 0.08]), np.array([0.0, 0.0, 0.0, 1.0]))
+    body = aj.Inertia(moment_of_inertia, moment_of_inertia, moment_of_inertia)
+    every = aj.SaveAt(every=20_000)
+    sol = aj.propagate(state0, body, dt=1.0, n_steps=100_000, saveat=every, torque=damping)
+    rate = np.linalg.norm(np.asarray(sol.ys.omega), axis=-1)
+    np.testing.assert_allclose(rate, 0.1 * np.exp(-np.asarray(sol.ts) / T), rtol=1e-5)
+    fitted = -1 / np.polyfit(np.asarray(sol.ts), np.log(rate), 1)[0]
+    assert fitted == pytest.approx(T, rel=1e-4)
+    assert 3.3e5 < T < 3.5e5
+
+
+@pytest.mark.bad_input
+def test_bad_eddy_current_tensors_are_refused_naming_the_value():
+    orbit = aj.CircularOrbit(7e6)
+    with pytest.raises(ValueError, match="must be symmetric"):
+        aj.EddyCurrentDamping(
+            uniform_field, orbit, np.array([[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        )
+    with pytest.raises(ValueError, match="positive semi-definite .* eigenvalue -1"):
+        aj.EddyCurrentDamping(uniform_field, orbit, np.diag([1.0, -1.0, 2.0]))
+    with pytest.raises(ValueError, match=r"must have shape \(..., 3, 3\), got \(3,\)"):
+        aj.EddyCurrentDamping(uniform_field, orbit, np.ones(3))
+    with pytest.raises(TypeError, match="field must be a field model"):
+        aj.EddyCurrentDamping(3.0, orbit, np.eye(3))

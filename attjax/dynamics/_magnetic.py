@@ -1,11 +1,12 @@
-"""Magnetic torques: a dipole fixed in the body in a geomagnetic field along an orbit."""
+"""Magnetic torques along an orbit: a dipole fixed in the body, and eddy-current damping."""
 
 from typing import ClassVar
 
 import jax.numpy as jnp
+import numpy as np
 
 from ..base._checks import check_finite, check_last_axis, concrete
-from ..base._pytree import batch_shape_of, pytree_dataclass
+from ..base._pytree import batch_shape_of, pytree_dataclass, static_functions
 from ._rotations import components, cross_components, rotate_components
 from ._torques import AbstractTorque, _unit
 
@@ -46,9 +47,9 @@ class MagneticDipole(AbstractTorque):
     (True, 0.0)
     """
 
-    field: object
-    orbit: object
-    moment: object
+    field: object = static_functions()
+    orbit: object = None
+    moment: object = None
     event_ndim: ClassVar = {"field": None, "orbit": None, "moment": 1}
     reads_rates: ClassVar[bool] = False
 
@@ -70,3 +71,115 @@ class MagneticDipole(AbstractTorque):
 
     def __call__(self, t, state, args):
         return jnp.stack(self.rows(None)(t, None, _unit(state.q)), -1)
+
+
+def conducting_sphere(radius, conductivity):
+    """The magnetic tensor ``M`` ``(3, 3)`` (A m^2 per rad/s per T) of a solid conducting sphere
+    of ``radius`` (m) and ``conductivity`` (S/m), rotating slowly in a uniform field:
+    ``(2 pi / 15) sigma R^5 I``.
+
+    The low-frequency limit (the induced field neglected). The motional field of a sphere
+    spinning at ``omega`` across ``B`` is ``(omega x r) x B``; with the charge that keeps the
+    current inside the sphere, the current is ``sigma omega B / 2 (z, 0, -x)`` (``omega`` along
+    ``z``, ``B`` along ``x``). It dissipates ``P = (2 pi / 15) sigma omega^2 B^2 R^5``, which
+    is ``omega . tau`` for the model's torque ``tau = -M B^2 omega``. (Hertz, 1880; the same
+    derivation for a hollow sphere is in Youngquist et al., *Am. J. Phys.* 84, 181, 2016.)
+
+    Arguments:
+        radius: m.
+        conductivity: S/m (aluminium: about 3.5e7).
+
+    Returns:
+        ``M``, ``(3, 3)``.
+
+    >>> float(conducting_sphere(1.0, 15 / (2 * np.pi))[0, 0])
+    1.0
+    """
+    return (2 * np.pi / 15) * conductivity * radius**5 * np.eye(3)
+
+
+class _EddyCurrentRows:
+    """``EddyCurrentDamping`` on component rows."""
+
+    def __init__(self, model):
+        self.field, self.orbit = model.field, model.orbit
+        self.tensor = jnp.asarray(model.tensor)
+
+    def __call__(self, t, omega, q):
+        B = rotate_components(q, components(self.field(t, self.orbit.position(t))))
+        u = cross_components(omega, B)  # omega x B
+        M = self.tensor
+        m = tuple(sum(M[..., i, j] * u[j] for j in range(3)) for i in range(3))
+        return cross_components(m, B)
+
+
+@pytree_dataclass
+class EddyCurrentDamping(AbstractTorque):
+    """The eddy-current torque on a conducting body spinning in a magnetic field: the induced
+    moment ``m = M (omega x B)`` and the torque ``tau = m x B`` (body components), with ``M`` the
+    body's magnetic tensor (Ortiz Gomez and Walker, "Eddy currents applied to de-tumbling of
+    space debris", *Acta Astronautica* 114, 34-53, 2015; ``conducting_sphere`` gives a solid
+    sphere's).
+
+    ``omega`` is the body's inertial rate: the field's own change along the orbit (a rotation
+    at about the orbital rate) is neglected against the body's spin. For a positive
+    semi-definite ``M`` in a uniform field the torque only removes kinetic energy:
+    ``omega . tau = -(omega x B) . M (omega x B) <= 0``. It reads the rates, so the splittings
+    kick with it to first order only.
+
+    Arguments:
+        field: a field model ``field(t, r) -> (..., 3)`` T (``IGRF``, ``DipoleField``, or a
+            function of your own).
+        orbit: the spacecraft's orbit (its ``position(t)``).
+        tensor: ``M`` ``(..., 3, 3)``, A m^2 s / T, symmetric positive semi-definite; may carry
+            the ensemble's batch axes.
+
+    Raises:
+        ValueError: for a tensor that is not finite, not ``(..., 3, 3)``, not symmetric, or not
+            positive semi-definite.
+
+    >>> import jax.numpy as jnp, attjax as aj
+    >>> uniform = lambda t, r: jnp.array([3e-5, 0.0, 0.0])  # T
+    >>> damping = EddyCurrentDamping(uniform, aj.CircularOrbit(7e6), conducting_sphere(0.5, 3.5e7))
+    >>> s = aj.QuaternionState(jnp.array([0.0, 0.0, 0.1]), jnp.array([0.0, 0.0, 0.0, 1.0]))
+    >>> tau = damping(0.0, s, aj.Dynamics(aj.Inertia(141.0, 141.0, 141.0)))
+    >>> f"{float(tau[2]):.3e}", float(tau[0])  # -M B^2 omega, about the spin axis only
+    ('-4.123e-05', 0.0)
+    """
+
+    field: object = static_functions()
+    orbit: object = None
+    tensor: object = None
+    event_ndim: ClassVar = {"field": None, "orbit": None, "tensor": 2}
+    reads_rates: ClassVar[bool] = True
+
+    def __post_init__(self):
+        if not callable(self.field):
+            raise TypeError(f"EddyCurrentDamping.field must be a field model field(t, r), got {self.field!r}")
+        if not callable(getattr(self.orbit, "position", None)):
+            raise TypeError(
+                f"EddyCurrentDamping.orbit must have position(t), got {type(self.orbit).__name__}"
+            )
+        values = concrete(self.tensor)
+        if values is None:
+            return
+        M = values[0]
+        if M.ndim < 2 or M.shape[-2:] != (3, 3):
+            raise ValueError(f"EddyCurrentDamping.tensor must have shape (..., 3, 3), got {M.shape}")
+        check_finite("EddyCurrentDamping.tensor", M)
+        if not np.allclose(M, np.swapaxes(M, -1, -2), rtol=1e-12, atol=1e-12 * np.abs(M).max()):
+            raise ValueError(f"EddyCurrentDamping.tensor must be symmetric, got {M.tolist()}")
+        lowest = np.linalg.eigvalsh(M).min()
+        if lowest < -1e-12 * max(np.abs(M).max(), 1e-300):
+            raise ValueError(
+                "EddyCurrentDamping.tensor must be positive semi-definite (it dissipates), got an "
+                f"eigenvalue {lowest:g}"
+            )
+        batch_shape_of(self)
+
+    def rows(self, inertia):
+        return _EddyCurrentRows(self)
+
+    def __call__(self, t, state, args):
+        omega = components(jnp.asarray(state.omega))
+        return jnp.stack(self.rows(None)(t, omega, _unit(state.q)), -1)
