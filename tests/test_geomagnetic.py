@@ -233,3 +233,46 @@ def test_bad_eddy_current_tensors_are_refused_naming_the_value():
         aj.EddyCurrentDamping(uniform_field, orbit, np.ones(3))
     with pytest.raises(TypeError, match="field must be a field model"):
         aj.EddyCurrentDamping(3.0, orbit, np.eye(3))
+
+
+def test_the_three_representations_and_the_splitting_take_magnetic_torques():
+    """A residual dipole and eddy currents in the dipole field on a J2 orbit, a body spinning
+    about its x axis at 45 degrees from the inertial z axis (away from both the ZXZ angles' and
+    Andoyer's singularities): ZXZ angles and Andoyer variables (through the momentum: these
+    torques have no potential) follow the quaternion run to their RK4 truncation, and the
+    splitting (its kick is first order with eddy currents, which read the rates) to its own.
+    Measured: 1.1e-9, 1.2e-10 and 1.3e-10 in A after 1,000 s at 0.5 s; bounded at 1e-8."""
+    orbit = aj.KeplerOrbit(aj.EARTH_RADIUS + 5e5, 0.001, 1.7, 0.4, 0.0, 0.0, j2=aj.EARTH_J2)
+    field = aj.DipoleField("2025-01-01")
+    eddy = aj.EddyCurrentDamping(field, orbit, 1e3 * np.diag([1.0, 2.0, 1.5]))
+    torque = aj.MagneticDipole(field, orbit, np.array([0.01, -0.02, 0.015])) + eddy
+    body = aj.Inertia(0.03, 0.025, 0.01)
+    s = np.sin(np.pi / 4)
+    q0 = np.asarray(aj.matrix_to_quaternion(np.array([[0, s, s], [1, 0, 0], [0, s, -s]])))
+    start = as_state(np.array([0.02, 0.001, -0.0015]), q0)
+    kw = dict(dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=1000), torque=torque)
+    A = np.asarray(aj.attitude_matrix(aj.propagate(start, body, **kw).ys))
+    euler = aj.propagate(aj.to_euler(start), body, **kw).ys
+    andoyer = aj.to_quaternion(aj.propagate(aj.to_andoyer(start, body), body, **kw).ys, body)
+    split = aj.propagate(start, body, solver=aj.Splitting(), **kw).ys
+    for other in (euler, andoyer, split):
+        np.testing.assert_allclose(np.asarray(aj.attitude_matrix(other)), A, rtol=0, atol=1e-8)
+
+
+def test_a_sweep_takes_a_residual_dipole_per_body():
+    """The sweep's grid with one moment per initial condition: each body's summaries are those
+    of its own sweep."""
+    orbit = aj.KeplerOrbit(aj.EARTH_RADIUS + 5e5, 0.001, 1.7, 0.4, 0.0, 0.0)
+    field = aj.DipoleField("2025-01-01")
+    omega0 = np.array([[0.01, 0.002, 0.02], [0.005, -0.01, 0.015]])
+    moments = np.array([[0.0, 0.0, 0.05], [0.03, -0.02, 0.0]])
+    kw = dict(dt=1.0, n_steps=400, summary_every=10)
+
+    def dipole(moment):
+        return aj.MagneticDipole(field, orbit, moment)
+
+    both = aj.sweep(np.array([1.5]), 2.0, omega0, torque=dipole(moments[None, None]), **kw)
+    for k in range(2):
+        alone = aj.sweep(np.array([1.5]), 2.0, omega0[k : k + 1], torque=dipole(moments[k]), **kw)
+        np.testing.assert_allclose(both.nutation_mean[..., k], alone.nutation_mean[..., 0], rtol=1e-12)
+        np.testing.assert_allclose(both.energy_drift[..., k], alone.energy_drift[..., 0], rtol=1e-9)
