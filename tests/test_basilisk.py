@@ -1,5 +1,6 @@
 """Independent references for torqued bodies: Basilisk (the AVS Lab's simulator: hub with
-products of inertia and its GravityGradientEffector on the same orbit) and scipy DOP853."""
+products of inertia and its GravityGradientEffector on the same orbit; its centred dipole
+field and MtbEffector) and scipy DOP853."""
 
 import sys
 from pathlib import Path
@@ -99,3 +100,88 @@ def test_the_dipole_field_is_basilisks_centred_dipole(rng):
     want = basilisk_dipole_field(coefficients, positions)
     got = np.asarray(field(0.0, positions))
     assert np.max(np.linalg.norm(got - want, axis=1) / np.linalg.norm(want, axis=1)) < 1e-12
+
+
+def basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients, dt=0.1):
+    """Basilisk's ``MtbEffector`` torque (three rods along the body axes, commanded to
+    ``moment``) in its ``magneticFieldCenteredDipole`` after one task step from the state given,
+    with the state and the field it used: ``(tau, sigma_BN, r_BN_N, B_N)``."""
+    from Basilisk.architecture import messaging
+    from Basilisk.simulation import MtbEffector, magneticFieldCenteredDipole, spacecraft
+    from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
+
+    sim = SimulationBaseClass.SimBaseClass()
+    sim.CreateNewProcess("dynamics").addTask(sim.CreateNewTask("task", macros.sec2nano(dt)))
+    sc = spacecraft.Spacecraft()
+    sc.ModelTag = "body"
+    sc.hub.mHub = 4.0
+    sc.hub.r_BcB_B = [[0.0], [0.0], [0.0]]
+    sc.hub.IHubPntBc_B = np.asarray(J, float).tolist()
+    sc.hub.r_CN_NInit = np.asarray(r0, float).reshape(3, 1).tolist()
+    sc.hub.v_CN_NInit = np.asarray(v0, float).reshape(3, 1).tolist()
+    sc.hub.sigma_BNInit = basilisk_reference.matrix_to_mrp(A0).reshape(3, 1).tolist()
+    sc.hub.omega_BN_BInit = np.asarray(omega0, float).reshape(3, 1).tolist()
+    sim.AddModelToTask("task", sc)
+    gravity = simIncludeGravBody.gravBodyFactory()
+    earth = gravity.createEarth()
+    earth.isCentralBody, earth.mu = True, basilisk_reference.EARTH_MU
+    gravity.addBodiesTo(sc)
+    field = magneticFieldCenteredDipole.MagneticFieldCenteredDipole()
+    field.g10, field.g11, field.h11 = (1e-9 * c for c in coefficients)
+    field.planetRadius = 6371.2e3
+    planet = messaging.SpicePlanetStateMsgPayload()
+    planet.J20002Pfix = np.eye(3).tolist()
+    planet_msg = messaging.SpicePlanetStateMsg().write(planet)
+    field.planetPosInMsg.subscribeTo(planet_msg)
+    field.addSpacecraftToModel(sc.scStateOutMsg)
+    sim.AddModelToTask("task", field)
+    params = messaging.MTBArrayConfigMsgPayload()
+    params.numMTB = 3
+    params.GtMatrix_B = list(np.eye(3).ravel()) + [0.0] * (108 - 9)  # row-major, padded
+    params.maxMtbDipoles = [1e3] * 3 + [0.0] * 33  # no saturation
+    params_msg = messaging.MTBArrayConfigMsg().write(params)
+    command = messaging.MTBCmdMsgPayload()
+    command.mtbDipoleCmds = list(map(float, moment)) + [0.0] * 33
+    command_msg = messaging.MTBCmdMsg().write(command)
+    mtb = MtbEffector.MtbEffector()
+    mtb.mtbCmdInMsg.subscribeTo(command_msg)
+    mtb.mtbParamsInMsg.subscribeTo(params_msg)
+    mtb.magInMsg.subscribeTo(field.envOutMsgs[0])
+    sc.addDynamicEffector(mtb)
+    sim.AddModelToTask("task", mtb)
+    sim.InitializeSimulation()
+    sim.ConfigureStopTime(macros.sec2nano(dt))
+    sim.ExecuteSimulation()
+    state = sc.scStateOutMsg.read()
+    B_N = np.array(field.envOutMsgs[0].read().magField_N)
+    mtb.computeForceTorque(dt, dt)  # its recorder reads zero at t = 0: the torque after one step
+    return np.array(mtb.torqueExternalPntB_B).ravel(), np.array(state.sigma_BN), np.array(state.r_BN_N), B_N
+
+
+def test_the_magnetic_dipole_torque_is_basilisks_mtb_effector(rng):
+    """At 5 random states on a 6,900 km orbit, a constant dipole of three rods in Basilisk's
+    centred dipole: attjax's MagneticDipole at Basilisk's own state and position gives its
+    torque to 1e-12 relative."""
+    import types
+
+    coefficients = np.array([-29350.0, -1410.3, 4545.5])
+    J = np.array([[0.03, 0.001, 0.0], [0.001, 0.025, -0.002], [0.0, -0.002, 0.01]])
+    field = aj.DipoleField("2025-01-01", coefficients=coefficients, rotation=lambda t: np.eye(3))
+    worst = 0.0
+    for _ in range(5):
+        q0 = rng.normal(size=4)
+        A0 = np.asarray(aj.quaternion_to_matrix(q0 / np.linalg.norm(q0)))
+        direction = rng.normal(size=3)
+        r0 = 6.9e6 * direction / np.linalg.norm(direction)
+        v0 = 7600.0 * np.cross(r0, rng.normal(size=3))
+        v0 = 7600.0 * v0 / np.linalg.norm(v0)
+        moment = rng.normal(size=3) * 0.02
+        omega0 = rng.normal(size=3) * 0.02
+        tau_b, sigma, r, _ = basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients)
+        q = np.asarray(aj.matrix_to_quaternion(basilisk_reference.mrp_to_matrix(sigma)))
+        orbit = types.SimpleNamespace(position=lambda t, r=r: r)  # where Basilisk evaluated its field
+        torque = aj.MagneticDipole(field, orbit, moment)
+        state = aj.QuaternionState(np.zeros(3), q)
+        tau = np.asarray(torque(0.1, state, aj.Dynamics(aj.InertiaTensor(J))))
+        worst = max(worst, np.linalg.norm(tau - tau_b) / np.linalg.norm(tau_b))
+    assert worst < 1e-12, worst  # measured: 8.5e-16
