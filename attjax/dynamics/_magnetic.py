@@ -52,6 +52,9 @@ class MagneticDipole(AbstractTorque):
     moment: object = None
     event_ndim: ClassVar = {"field": None, "orbit": None, "moment": 1}
     reads_rates: ClassVar[bool] = False
+    # the field costs more than the step: with IGRF at degree 13, 10,000 bodies x 600 steps,
+    # 1 compiles in 6.4 s and runs at 3.3e7 body-steps/s, 2 in 9.7 s at 3.0e7 (measured)
+    max_unroll: ClassVar[int] = 1
 
     def __post_init__(self):
         if not callable(self.field):
@@ -152,6 +155,7 @@ class EddyCurrentDamping(AbstractTorque):
     tensor: object = None
     event_ndim: ClassVar = {"field": None, "orbit": None, "tensor": 2}
     reads_rates: ClassVar[bool] = True
+    max_unroll: ClassVar[int] = 1  # as MagneticDipole's
 
     def __post_init__(self):
         if not callable(self.field):

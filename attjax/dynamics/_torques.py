@@ -78,6 +78,10 @@ class AbstractTorque(abc.ABC):
       torque is ``vmap``-ed over the bodies.
     - ``potential(t, state, args) -> ()`` (optional): for a conservative torque, ``V`` with
       ``tau = -dV/dtheta``, which the Andoyer representation adds to its Hamiltonian.
+    - ``max_unroll`` (class attribute, default ``None``: the representation's choice): the most
+      steps the loop may unroll with this torque. A torque that costs more than the step
+      itself (a field model along an orbit) sets 1: unrolling then doubles the compilation
+      and gains nothing.
 
     >>> import jax.numpy as jnp, attjax as aj
     >>> class Damper(aj.AbstractTorque):
@@ -90,6 +94,7 @@ class AbstractTorque(abc.ABC):
     """
 
     reads_rates: ClassVar[bool] = True
+    max_unroll: ClassVar[int | None] = None
 
     @abc.abstractmethod
     def __call__(self, t, state, args):

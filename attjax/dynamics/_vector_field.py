@@ -235,12 +235,14 @@ def unroll_cap(dynamics, representation):
     """The most steps the loop may unroll for these dynamics: no cap torque-free and rotor-free
     with principal moments; else the representation's ``driven_unroll`` (2 for quaternions and
     ZXZ angles, 10-20% faster than 1 on torqued tensors at twice the compile time, while 5 gains
-    1% more and 10 takes minutes to compile); 1 with a ``vmap``-ed torque."""
+    1% more and 10 takes minutes to compile); 1 with a ``vmap``-ed torque; at most each
+    torque's ``max_unroll``."""
     if dynamics.torque is None and dynamics.rotor_momentum is None and isinstance(dynamics.inertia, Inertia):
         return None
     if dynamics.torque is not None and not all(has_rows(term) for term in dynamics.torque.terms):
         return 1
-    return representation.driven_unroll
+    caps = [getattr(term, "max_unroll", None) for term in (dynamics.torque.terms if dynamics.torque else ())]
+    return min([representation.driven_unroll, *(cap for cap in caps if cap is not None)])
 
 
 def _per_body(method, terms, t, state, dynamics, axes):
