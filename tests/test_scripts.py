@@ -308,3 +308,15 @@ def test_fit_inertia_script_names_the_bad_line_or_column(
     with pytest.raises(SystemExit) as exit_info:
         fit_script.main([str(data)])
     assert exit_info.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_torque_magnitudes_script_draws_which_torque_dominates(tmp_path, capsys):
+    """The environment guide's figure: the residual dipole's torque over gravity gradient's at
+    300 km over the magnetic equator (both fall as 1/r^3: 12.9x, measured)."""
+    import torque_magnitudes
+
+    out = tmp_path / "torques.png"
+    assert torque_magnitudes.main(["--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    ratio = float(capsys.readouterr().out.split("torque is ")[1].split("x")[0])
+    assert 10 < ratio < 16
