@@ -78,3 +78,19 @@ def _tridiagonal(lower, diagonal, upper, rhs):
     for k in range(n - 2, -1, -1):
         d[..., k, :] -= c[k] * d[..., k + 1, :]
     return d
+
+
+def hermite(s, h, y0, dy0, y1, dy1):
+    """The cubic Hermite interpolant through ``(y0, dy0)`` and ``(y1, dy1)`` at the ends of an
+    interval of length ``h``, at the fraction ``s`` in ``[0, 1]`` of it.
+
+    >>> float(hermite(0.5, 2.0, 0.0, 0.0, 1.0, 0.0))  # halfway up a smooth step
+    0.5
+    """
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * y0
+        + (s3 - 2 * s2 + s) * h * dy0
+        + (3 * s2 - 2 * s3) * y1
+        + (s3 - s2) * h * dy1
+    )

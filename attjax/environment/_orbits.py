@@ -15,6 +15,7 @@ import numpy as np
 
 from ..base._checks import check_finite, check_increasing, concrete, first_bad, where_text
 from ..base._pytree import batch_shape_of, pytree_dataclass
+from ..base._spline import hermite
 from ._frames import teme_to_inertial
 from ._time import Epoch
 
@@ -450,14 +451,7 @@ class EphemerisOrbit:
     def position(self, t):
         """Position (m, inertial), ``(..., 3)``; NaN outside the samples' times."""
         s, h, (r0, r1, v0, v1), inside = self._segment(t)
-        s2, s3 = s * s, s * s * s
-        r = (
-            (2 * s3 - 3 * s2 + 1) * r0
-            + (s3 - 2 * s2 + s) * h * v0
-            + (3 * s2 - 2 * s3) * r1
-            + (s3 - s2) * h * v1
-        )
-        return jnp.where(inside, r, jnp.nan)
+        return jnp.where(inside, hermite(s, h, r0, v0, r1, v1), jnp.nan)
 
     def velocity(self, t):
         """Velocity (m/s, inertial), the interpolant's derivative, ``(..., 3)``; NaN outside."""

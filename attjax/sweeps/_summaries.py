@@ -25,6 +25,7 @@ import jax.numpy as jnp
 
 from ..base._numerics import arccos, safe_div, safe_sqrt
 from ..base._pytree import unchecked
+from ..base._spline import hermite
 from ..dynamics._inertia import Inertia
 from ..dynamics._invariants import separatrix_margin
 from ..solvers._observers import AbstractObserver
@@ -79,13 +80,7 @@ def _hermite_turn(r_a, f_a, r_b, f_b, h):
     ok = turns & (den > 0)
     s = jnp.where(ok, 2 * C / jnp.where(ok, den, 1), 1)
     s = jnp.clip(s, 0, 1)
-    s2, s3 = s * s, s * s * s
-    value = (
-        (2 * s3 - 3 * s2 + 1) * r_a
-        + (s3 - 2 * s2 + s) * h * f_a
-        + (3 * s2 - 2 * s3) * r_b
-        + (s3 - s2) * h * f_b
-    )
+    value = hermite(s, h, r_a, f_a, r_b, f_b)
     return turns, s, jnp.where(turns, value, r_b)
 
 
