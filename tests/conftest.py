@@ -85,11 +85,18 @@ def attitude_matrix_np(q):
     return (s * s - v @ v) * np.eye(3) + 2 * np.outer(v, v) - 2 * s * cross
 
 
-def dop853_reference(state, J, orbit, samples, rotor=None, damping=0.0):
+def gravity_gradient_np(r_body, J):
+    """``3 mu / |r|^5 r_B x J r_B``, the gravity-gradient torque of the Earth at the position
+    ``r_body`` (body components, m), in numpy."""
+    return 3 * aj.EARTH_MU / np.linalg.norm(r_body) ** 5 * np.cross(r_body, J @ r_body)
+
+
+def dop853_reference(state, J, orbit, samples, rotor=None, damping=0.0, torque=None):
     """scipy DOP853 at rtol 2.5e-14 (the torques notes: 1e-14 relative) on Euler's equations,
     ``J w' = tau - w x (J w + h)`` with ``q' = Omega(w) q / 2``, written here in numpy: gravity
-    gradient from the position (``3 mu / |r|^5 r_B x J r_B``) on ``orbit``, a constant rotor
-    momentum ``h`` and a damping torque ``-damping w``. Returns ``(omega, A)`` at ``samples``."""
+    gradient from the position (``gravity_gradient_np``) on ``orbit`` (none if ``None``), a
+    constant rotor momentum ``h``, a damping torque ``-damping w`` and any ``torque(t, w, A)``.
+    Returns ``(omega, A)`` at ``samples``."""
     J = np.asarray(J, float)
     J_inverse = np.linalg.inv(J)
     h = np.zeros(3) if rotor is None else np.asarray(rotor, float)
@@ -97,8 +104,12 @@ def dop853_reference(state, J, orbit, samples, rotor=None, damping=0.0):
 
     def f(t, y):
         w, q = y[:3], y[3:]
-        r = attitude_matrix_np(q / np.linalg.norm(q)) @ np.asarray(orbit.position(t))
-        tau = 3 * aj.EARTH_MU / np.linalg.norm(r) ** 5 * np.cross(r, J @ r) - damping * w
+        A = attitude_matrix_np(q / np.linalg.norm(q))
+        tau = -damping * w
+        if orbit is not None:
+            tau = tau + gravity_gradient_np(A @ np.asarray(orbit.position(t)), J)
+        if torque is not None:
+            tau = tau + torque(t, w, A)
         p, qq, rr = w
         Omega = np.array([[0, rr, -qq, p], [-rr, 0, p, qq], [qq, -p, 0, rr], [-p, -qq, -rr, 0]])
         return np.concatenate([J_inverse @ (tau - np.cross(w, J @ w + h)), 0.5 * Omega @ q])

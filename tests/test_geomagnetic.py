@@ -8,10 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 import ppigrf
 import pytest
-from scipy.integrate import solve_ivp
 
 import attjax as aj
-from conftest import as_state, random_unit_quaternions
+from conftest import as_state, dop853_reference, random_unit_quaternions
 
 YEAR = 365.25 * 86400.0
 
@@ -141,34 +140,26 @@ def test_bad_fields_and_dipoles_are_refused_naming_the_value():
 
 def test_a_residual_dipole_over_an_orbit_matches_dop853():
     """A 3U CubeSat with a 0.02 A m^2 residual dipole in the IGRF dipole, on a J2 orbit at
-    500 km, over one orbit: RK4 against DOP853 of the same equations at rtol 1e-12 (the field
-    and the orbit evaluated by attjax, each checked above and in test_orbits): the attitude
-    to 1e-9. RK4's error is 1.5e-9 at dt = 1 s, so dt = 0.5 s (measured: 9.7e-11)."""
+    500 km, over one orbit: RK4 against DOP853 of the same equations (conftest's, the field and
+    the orbit evaluated by attjax, each checked above and in test_orbits): the attitude to
+    1e-9. RK4's error is 1.5e-9 at dt = 1 s, so dt = 0.5 s (measured: 9.7e-11)."""
     orbit = aj.KeplerOrbit(aj.EARTH_RADIUS + 5e5, 0.001, 1.7, 0.4, 0.0, 0.0, j2=aj.EARTH_J2)
     field = aj.DipoleField("2025-01-01")
     moment, inertia = np.array([0.005, -0.01, 0.02]), np.array([0.03, 0.03, 0.01])
-    omega0, q0 = np.array([0.002, -0.003, 0.004]), np.array([0.1, -0.2, 0.3, 0.927])
-    q0 = q0 / np.linalg.norm(q0)
+    q0 = np.array([0.1, -0.2, 0.3, 0.927])
+    state0 = as_state(np.array([0.002, -0.003, 0.004]), q0 / np.linalg.norm(q0))
     horizon = round(float(orbit.period))
     torque, final = aj.MagneticDipole(field, orbit, moment), aj.SaveAt(final=True)
-    sol = aj.propagate(as_state(omega0, q0), aj.Inertia(*inertia), dt=0.5, n_steps=2 * horizon, saveat=final,
-                       torque=torque)  # fmt: skip
+    sol = aj.propagate(state0, aj.Inertia(*inertia), dt=0.5, n_steps=2 * horizon, saveat=final, torque=torque)
     field_along = jax.jit(lambda t: field(t, orbit.position(t)))
 
-    def rhs(t, y):
-        w, q = y[:3], y[3:]
-        A = np.asarray(aj.attitude_matrix(as_state(w, q / np.linalg.norm(q))))
-        tau = np.cross(moment, A @ np.asarray(field_along(t)))
-        dw = (tau - np.cross(w, inertia * w)) / inertia
-        v, s = q[:3], q[3]
-        return np.concatenate([dw, 0.5 * np.concatenate([s * w + np.cross(v, w), [-v @ w]])])
+    def residual(t, w, A):
+        return np.cross(moment, A @ np.asarray(field_along(t)))
 
-    y0 = np.concatenate([omega0, q0])
-    ref = solve_ivp(rhs, (0, horizon), y0, "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+    omega_ref, A_ref = dop853_reference(state0, np.diag(inertia), None, [0.0, horizon], torque=residual)
     A = np.asarray(aj.attitude_matrix(sol.ys))[-1]
-    A_ref = np.asarray(aj.attitude_matrix(as_state(ref[:3], ref[3:] / np.linalg.norm(ref[3:]))))
-    assert np.abs(A - A_ref).max() < 1e-9, np.abs(A - A_ref).max()
-    np.testing.assert_allclose(np.asarray(sol.ys.omega)[-1], ref[:3], rtol=0, atol=1e-11)
+    assert np.abs(A - A_ref[-1]).max() < 1e-9, np.abs(A - A_ref[-1]).max()
+    np.testing.assert_allclose(np.asarray(sol.ys.omega)[-1], omega_ref[-1], rtol=0, atol=1e-11)
 
 
 def uniform_field(t, r):

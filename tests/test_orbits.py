@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import attjax as aj
-from conftest import as_state, random_unit_quaternions
+from conftest import as_state, dop853_reference, gravity_gradient_np, random_unit_quaternions
 
 MU, RE, J2 = aj.EARTH_MU, aj.EARTH_RADIUS, aj.EARTH_J2
 J_BODY = np.array([[0.030, 0.002, -0.001], [0.002, 0.025, 0.0015], [-0.001, 0.0015, 0.012]])
@@ -97,11 +97,6 @@ def test_a_circular_kepler_orbit_is_the_circular_orbit_and_batches_like_one():
     np.testing.assert_array_equal(both.position(100.0)[1], single.position(100.0))
 
 
-def gravity_gradient_numpy(r, A, J):
-    c = A @ (r / np.linalg.norm(r))
-    return 3 * MU / np.linalg.norm(r) ** 3 * np.cross(c, J @ c)
-
-
 def test_gravity_gradient_takes_the_actual_radius_of_any_orbit(rng):
     """On an ellipse the torque is 3 mu / |r|^3 c x Jc at each t (a numpy reference); on a circle
     through KeplerOrbit it is the CircularOrbit's, to rounding."""
@@ -113,7 +108,7 @@ def test_gravity_gradient_takes_the_actual_radius_of_any_orbit(rng):
     for t in (0.0, 1234.0):
         tau = np.asarray(jax.vmap(lambda s, t=t: aj.GravityGradient(orbit)(t, s, args))(state))
         r = np.asarray(orbit.position(t))
-        want = np.stack([gravity_gradient_numpy(r, A[k], J_BODY) for k in range(3)])
+        want = np.stack([gravity_gradient_np(A[k] @ r, J_BODY) for k in range(3)])
         np.testing.assert_allclose(tau, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
     circle, kepler = aj.CircularOrbit(7.0e6, 0.9, 0.4, 0.3), aj.KeplerOrbit(7.0e6, 0.0, 0.9, 0.4, 0.0, 0.3)
     one = jax.vmap(lambda s: aj.GravityGradient(circle)(500.0, s, args))(state)
@@ -123,26 +118,15 @@ def test_gravity_gradient_takes_the_actual_radius_of_any_orbit(rng):
 
 def test_a_tumbling_body_on_an_ellipse_matches_dop853():
     """RK4 (dt = 1 s, 2,000 s) with gravity gradient on an eccentric J2 orbit, through the
-    torque's fast rows, against DOP853 of the same equations at rtol 1e-12: RK4's error."""
+    torque's fast rows, against DOP853 of the same equations (conftest's): RK4's error."""
     orbit = aj.KeplerOrbit(7.2e6, 0.05, 0.9, 0.1, 0.2, 0.0, j2=J2)
-    J = J_BODY
-    omega0, q0 = np.array([0.002, -0.001, 0.0015]), np.array([0.1, -0.2, 0.3, 0.927])
-    q0 = q0 / np.linalg.norm(q0)
-    sol = aj.propagate(as_state(omega0, q0), aj.InertiaTensor(J), dt=1.0, n_steps=2000,
-                       saveat=aj.SaveAt(final=True), torque=aj.GravityGradient(orbit))  # fmt: skip
-
-    def rhs(t, y):
-        w, q = y[:3], y[3:]
-        A = np.asarray(aj.attitude_matrix(as_state(w, q / np.linalg.norm(q))))
-        tau = gravity_gradient_numpy(np.asarray(orbit.position(t)), A, J)
-        dw = np.linalg.solve(J, tau - np.cross(w, J @ w))
-        v, s = q[:3], q[3]
-        dq = 0.5 * np.concatenate([s * w + np.cross(v, w), [-v @ w]])
-        return np.concatenate([dw, dq])
-
-    ref = solve_ivp(rhs, (0, 2000.0), np.concatenate([omega0, q0]), "DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
-    np.testing.assert_allclose(np.asarray(sol.ys.omega)[-1], ref[:3], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(np.asarray(sol.ys.q)[-1], ref[3:], rtol=0, atol=1e-10)
+    q0 = np.array([0.1, -0.2, 0.3, 0.927])
+    state0 = as_state(np.array([0.002, -0.001, 0.0015]), q0 / np.linalg.norm(q0))
+    sol = aj.propagate(state0, aj.InertiaTensor(J_BODY), dt=1.0, n_steps=2000, saveat=aj.SaveAt(final=True),
+                       torque=aj.GravityGradient(orbit))  # fmt: skip
+    omega_ref, A_ref = dop853_reference(state0, J_BODY, orbit, [0.0, 2000.0])
+    np.testing.assert_allclose(np.asarray(sol.ys.omega)[-1], omega_ref[-1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(aj.attitude_matrix(sol.ys))[-1], A_ref[-1], rtol=0, atol=1e-10)
 
 
 @pytest.mark.bad_input

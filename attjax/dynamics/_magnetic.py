@@ -11,6 +11,21 @@ from ._rotations import components, cross_components, rotate_components
 from ._torques import AbstractTorque, _unit
 
 
+def _body_field(field, orbit, t, q):
+    """The field at the orbit's position at ``t``, in body components (a tuple) for ``q``."""
+    return rotate_components(q, components(field(t, orbit.position(t))))
+
+
+def _check_field_and_orbit(model):
+    """``TypeError`` naming a magnetic torque's field that is not a model ``field(t, r)`` or its
+    orbit without ``position(t)``."""
+    name = type(model).__name__
+    if not callable(model.field):
+        raise TypeError(f"{name}.field must be a field model field(t, r), got {type(model.field).__name__}")
+    if not callable(getattr(model.orbit, "position", None)):
+        raise TypeError(f"{name}.orbit must have position(t), got {type(model.orbit).__name__}")
+
+
 class _MagneticDipoleRows:
     """``MagneticDipole`` on component rows: the field along the orbit once per stage time."""
 
@@ -18,8 +33,7 @@ class _MagneticDipoleRows:
         self.field, self.orbit, self.moment = model.field, model.orbit, components(model.moment)
 
     def __call__(self, t, omega, q):
-        B = self.field(t, self.orbit.position(t))
-        return cross_components(self.moment, rotate_components(q, components(B)))
+        return cross_components(self.moment, _body_field(self.field, self.orbit, t, q))
 
 
 @pytree_dataclass
@@ -57,12 +71,7 @@ class MagneticDipole(AbstractTorque):
     max_unroll: ClassVar[int] = 1
 
     def __post_init__(self):
-        if not callable(self.field):
-            raise TypeError(
-                f"MagneticDipole.field must be a field model field(t, r), got {type(self.field).__name__}"
-            )
-        if not callable(getattr(self.orbit, "position", None)):
-            raise TypeError(f"MagneticDipole.orbit must have position(t), got {type(self.orbit).__name__}")
+        _check_field_and_orbit(self)
         values = concrete(self.moment)
         if values is not None:
             check_last_axis("MagneticDipole.moment", values[0], 3)
@@ -109,7 +118,7 @@ class _EddyCurrentRows:
         self.tensor = jnp.asarray(model.tensor)
 
     def __call__(self, t, omega, q):
-        B = rotate_components(q, components(self.field(t, self.orbit.position(t))))
+        B = _body_field(self.field, self.orbit, t, q)
         u = cross_components(omega, B)  # omega x B
         M = self.tensor
         m = tuple(sum(M[..., i, j] * u[j] for j in range(3)) for i in range(3))
@@ -158,12 +167,7 @@ class EddyCurrentDamping(AbstractTorque):
     max_unroll: ClassVar[int] = 1  # as MagneticDipole's
 
     def __post_init__(self):
-        if not callable(self.field):
-            raise TypeError(f"EddyCurrentDamping.field must be a field model field(t, r), got {self.field!r}")
-        if not callable(getattr(self.orbit, "position", None)):
-            raise TypeError(
-                f"EddyCurrentDamping.orbit must have position(t), got {type(self.orbit).__name__}"
-            )
+        _check_field_and_orbit(self)
         values = concrete(self.tensor)
         if values is None:
             return

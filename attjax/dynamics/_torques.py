@@ -194,43 +194,32 @@ def _orbit_plane(orbit):
 
 
 class _GravityGradientRows:
-    """``GravityGradient`` on component rows, its orbit's constants computed once per run."""
+    """``GravityGradient`` on component rows: ``direction(t, q)`` gives ``c = A r_hat`` and the
+    scale ``3 mu / |r|^3``. On a circular orbit from its argument of latitude, with the constant
+    scale ``3 n^2`` (the orbit's constants computed once per run); on any other from its
+    position, with the actual ``|r|`` at each ``t``."""
 
     def __init__(self, model, inertia):
         orbit = model.orbit
-        self.n, self.u0 = orbit.mean_motion, jnp.asarray(orbit.arg_lat0)
-        self.scale = 3 * self.n**2
-        self.P, self.Q = _orbit_plane(orbit)
-        self.inertia = inertia
+        self.inertia, self.orbit = inertia, orbit
+        self.circular = isinstance(orbit, CircularOrbit)
+        if self.circular:
+            self.n, self.u0 = orbit.mean_motion, jnp.asarray(orbit.arg_lat0)
+            self.scale = 3 * self.n**2
+            self.P, self.Q = _orbit_plane(orbit)
 
     def direction(self, t, q):
-        """``c = A r_hat``, the body components of the direction from the Earth's centre."""
-        u = self.u0 + self.n * t
-        cu, su = jnp.cos(u), jnp.sin(u)
-        r = tuple(cu * p + su * x for p, x in zip(self.P, self.Q, strict=True))
-        return rotate_components(q, r)
-
-    def __call__(self, t, omega, q):
-        c = self.direction(t, q)
-        return tuple(self.scale * x for x in self.inertia.cross_times(c))
-
-    def potential(self, t, q):
-        c = self.direction(t, q)
-        return 0.5 * self.scale * sum(a * b for a, b in zip(c, self.inertia.times(c), strict=True))
-
-
-class _OrbitGravityGradientRows:
-    """``GravityGradient`` on component rows for any orbit: the actual ``|r|`` at each ``t``."""
-
-    def __init__(self, model, inertia):
-        self.orbit, self.mu, self.inertia = model.orbit, model.orbit.mu, inertia
-
-    def direction(self, t, q):
-        """``(c, 3 mu / |r|^3)``: the body components of ``r_hat``, and the torque's scale."""
+        """``(c, scale)``: the body components of the direction from the Earth's centre, and the
+        torque's scale ``3 mu / |r|^3``."""
+        if self.circular:
+            u = self.u0 + self.n * t
+            cu, su = jnp.cos(u), jnp.sin(u)
+            r = tuple(cu * p + su * x for p, x in zip(self.P, self.Q, strict=True))
+            return rotate_components(q, r), self.scale
         r = self.orbit.position(t)
         r = tuple(r[..., k] for k in range(3))
         inverse = 1 / jnp.sqrt(sum(x * x for x in r))
-        return rotate_components(q, tuple(x * inverse for x in r)), 3 * self.mu * inverse**3
+        return rotate_components(q, tuple(x * inverse for x in r)), 3 * self.orbit.mu * inverse**3
 
     def __call__(self, t, omega, q):
         c, scale = self.direction(t, q)
@@ -275,9 +264,7 @@ class GravityGradient(AbstractTorque):
             )
 
     def rows(self, inertia):
-        if isinstance(self.orbit, CircularOrbit):
-            return _GravityGradientRows(self, inertia)
-        return _OrbitGravityGradientRows(self, inertia)
+        return _GravityGradientRows(self, inertia)
 
     def __call__(self, t, state, args):
         fast = self.rows(InertiaTerms(args.inertia))

@@ -137,8 +137,9 @@ class EarthRotation:
 
 
 def teme_to_inertial(epoch, t, r):
-    """SGP4's TEME components in attjax's inertial frame: ``A_EI^T R3(GMST) r`` (the
-    ``EarthRotation`` inverted, SGP4's sidereal angle reapplied).
+    """SGP4's TEME components in attjax's inertial frame: ``A_EI^T R3(GMST) r = P^T N^T
+    R3(-eqeq) r`` (the ``EarthRotation`` inverted, SGP4's sidereal angle reapplied, which
+    leaves the equation of the equinoxes ``eqeq``).
 
     Arguments:
         epoch: the ``Epoch`` (or anything ``Epoch.of`` reads).
@@ -154,7 +155,8 @@ def teme_to_inertial(epoch, t, r):
     >>> round(float(np.linalg.norm(r)) / 7.0e6, 12)
     1.0
     """
-    t = jnp.asarray(t)
-    A_EI = EarthRotation(epoch)(t)
-    to_inertial = jnp.swapaxes(A_EI, -1, -2) @ _r3(gmst(Epoch.of(epoch), t))
+    epoch, t = Epoch.of(epoch), jnp.asarray(t)
+    N, equinoxes = nutation(epoch, t)
+    to_true_of_date = _r3(-equinoxes)  # TEME's mean equinox to the true one
+    to_inertial = jnp.swapaxes(N @ precession(epoch, t), -1, -2) @ to_true_of_date
     return jnp.einsum("...ij,...j->...i", to_inertial, jnp.asarray(r))

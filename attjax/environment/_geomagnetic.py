@@ -41,6 +41,16 @@ IGRF_FILE = pathlib.Path(__file__).parent / "data" / "IGRF14.shc"
 NANOTESLA = 1e-9
 
 
+def _set_epoch_and_rotation(field):
+    """A field model's ``Epoch`` (read by ``Epoch.of``) and its default rotation, the
+    ``EarthRotation`` of that epoch, set on the frozen ``field``; returns the epoch."""
+    epoch = Epoch.of(field.epoch)
+    object.__setattr__(field, "epoch", epoch)
+    if field.rotation is None:
+        object.__setattr__(field, "rotation", EarthRotation(epoch))
+    return epoch
+
+
 @functools.cache
 def igrf_table(path=IGRF_FILE):
     """``(julian_dates (K,), g (K, 14, 14), h (K, 14, 14))``: the IGRF table's epochs (UTC Julian
@@ -140,10 +150,7 @@ class IGRF:
     event_ndim: ClassVar = {"epoch": None, "degree": 0, "rotation": None, "knots": 1, "g": 3, "h": 3}
 
     def __post_init__(self):
-        epoch = Epoch.of(self.epoch)
-        object.__setattr__(self, "epoch", epoch)
-        if self.rotation is None:
-            object.__setattr__(self, "rotation", EarthRotation(epoch))
+        epoch = _set_epoch_and_rotation(self)
         if isinstance(self.degree, bool) or not isinstance(self.degree, int) or not 1 <= self.degree <= 13:
             raise ValueError(f"IGRF.degree must be an integer from 1 to 13, got {self.degree!r}")
         days, g, h = igrf_table()
@@ -227,10 +234,7 @@ class DipoleField:
     event_ndim: ClassVar = {"epoch": None, "coefficients": 1, "rotation": None, "radius": 0}
 
     def __post_init__(self):
-        epoch = Epoch.of(self.epoch)
-        object.__setattr__(self, "epoch", epoch)
-        if self.rotation is None:
-            object.__setattr__(self, "rotation", EarthRotation(epoch))
+        epoch = _set_epoch_and_rotation(self)
         if self.coefficients is None:
             g, h = (np.asarray(x) for x in IGRF(epoch, degree=1).coefficients(0.0))
             object.__setattr__(self, "coefficients", np.array([g[1, 0], g[1, 1], h[1, 1]]))

@@ -27,6 +27,18 @@ EARTH_J2 = 1.08262668e-3
 """The Earth's second zonal harmonic (EGM 96, unnormalised), for ``KeplerOrbit(j2=EARTH_J2)``."""
 
 
+def unit(v):
+    """``v / |v|`` along the last axis."""
+    return v / jnp.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def orbit_frame(r_hat, h_hat):
+    """The local orbit frame ``A_ON`` of the radial direction ``r_hat`` ``(..., 3)`` and the orbit
+    normal ``h_hat`` (broadcast against it): rows ``h_hat x r_hat``, ``-h_hat``, ``-r_hat``."""
+    h = jnp.broadcast_to(h_hat, r_hat.shape)
+    return jnp.stack([jnp.cross(h, r_hat), -h, -r_hat], -2)
+
+
 def _check_positive(name, value):
     bad = ~(value > 0)
     if bad.any():
@@ -127,9 +139,7 @@ class CircularOrbit:
         """The local orbit frame's attitude ``A_ON`` (inertial to orbit), ``(..., 3, 3)``: rows
         ``o1 = h_hat x r_hat`` (along-track, roll), ``o2 = -h_hat`` (pitch), ``o3 = -r_hat``
         (nadir, yaw). A body whose attitude is ``A_BO A_ON`` has ``A_BO`` relative to it."""
-        r = self.radial(t)
-        h = jnp.broadcast_to(self.normal(), r.shape)
-        return jnp.stack([jnp.cross(h, r), -h, -r], -2)
+        return orbit_frame(self.radial(t), self.normal())
 
 
 KEPLER_ITERATIONS = 12  # Newton's, from Danby's start: to rounding for e <= 0.999 (test_orbits)
@@ -277,10 +287,10 @@ class KeplerOrbit:
         s2 = jnp.sin(i) ** 2
         return -k * jnp.cos(i), k * (2 - 2.5 * s2), n + k * jnp.sqrt(1 - e * e) * (1 - 1.5 * s2)
 
-    def _perifocal(self, t):
+    def _perifocal(self, t, raan_rate, argp_rate):
         """``(P, Q, W)`` at ``t``: the unit vectors to the perigee, 90 degrees ahead of it in the
-        plane, and along the orbit normal, each ``(..., 3)``."""
-        raan_rate, argp_rate, _ = self.rates()
+        plane, and along the orbit normal, each ``(..., 3)``, for the node's and the perigee's
+        rates (``rates``)."""
         t = jnp.asarray(t)
         raan, argp, i = self.raan + raan_rate * t, self.argp + argp_rate * t, jnp.asarray(self.inclination)
         cO, sO, cw, sw, ci, si = (
@@ -299,9 +309,10 @@ class KeplerOrbit:
     def position(self, t):
         """Position (m, inertial), ``(..., 3)``."""
         t = jnp.asarray(t)
-        E = eccentric_anomaly(self.M0 + self.rates()[2] * t, self.e)
+        raan_rate, argp_rate, mean_rate = self.rates()
+        E = eccentric_anomaly(self.M0 + mean_rate * t, self.e)
         a, e = jnp.asarray(self.a), jnp.asarray(self.e)
-        P, Q, _ = self._perifocal(t)
+        P, Q, _ = self._perifocal(t, raan_rate, argp_rate)
         x, y = a * (jnp.cos(E) - e), a * jnp.sqrt(1 - e * e) * jnp.sin(E)
         return x[..., None] * P + y[..., None] * Q
 
@@ -312,19 +323,16 @@ class KeplerOrbit:
 
     def radial(self, t):
         """``r_hat`` (inertial), ``(..., 3)``."""
-        r = self.position(t)
-        return r / jnp.linalg.norm(r, axis=-1, keepdims=True)
+        return unit(self.position(t))
 
     def normal(self, t=0.0):
         """``h_hat`` (inertial), the orbit normal along ``r x v``, at ``t`` (it drifts with J2)."""
-        return self._perifocal(t)[2]
+        return self._perifocal(t, *self.rates()[:2])[2]
 
     def frame(self, t):
         """The local orbit frame's attitude ``A_ON`` (inertial to orbit), ``(..., 3, 3)``: rows
         ``h_hat x r_hat``, ``-h_hat``, ``-r_hat``, as ``CircularOrbit.frame``."""
-        r = self.radial(t)
-        h = jnp.broadcast_to(self.normal(t), r.shape)
-        return jnp.stack([jnp.cross(h, r), -h, -r], -2)
+        return orbit_frame(self.radial(t), self.normal(t))
 
 
 def _check_tle(line1, line2):
@@ -462,15 +470,12 @@ class EphemerisOrbit:
 
     def radial(self, t):
         """``r_hat`` (inertial), ``(..., 3)``."""
-        r = self.position(t)
-        return r / jnp.linalg.norm(r, axis=-1, keepdims=True)
+        return unit(self.position(t))
 
     def normal(self, t):
         """``h_hat`` (inertial), along ``r x v`` at ``t``."""
-        h = jnp.cross(self.position(t), self.velocity(t))
-        return h / jnp.linalg.norm(h, axis=-1, keepdims=True)
+        return unit(jnp.cross(self.position(t), self.velocity(t)))
 
     def frame(self, t):
         """The local orbit frame's attitude ``A_ON``, ``(..., 3, 3)``, as ``CircularOrbit.frame``."""
-        r, h = self.radial(t), self.normal(t)
-        return jnp.stack([jnp.cross(h, r), -h, -r], -2)
+        return orbit_frame(self.radial(t), self.normal(t))

@@ -154,17 +154,18 @@ class Kick:
 
     >>> import dataclasses, jax.numpy as jnp, attjax as aj
     >>> @dataclasses.dataclass(frozen=True)
-    ... class LieTrotter(aj.AbstractSolver):  # a kick over the step, then the exact free flow
+    ... class KickOnly(aj.AbstractSolver):  # the torque's change of the rates alone, attitude held
     ...     order = 1
-    ...     term_structure = (aj.FreeRigidBody, aj.Kick)
+    ...     term_structure = (aj.Kick,)
     ...     def step(self, terms, t, y, dt, state):
-    ...         free, kick = terms
-    ...         omega, q, _ = free.flow(kick.apply(t, y.omega, y.q, dt), y.q, dt)
-    ...         return y.replace(omega=omega, q=q), state
-    >>> s0 = aj.QuaternionState(jnp.array([0.002, 0.01, 0.004]), jnp.array([0.0, 0, 0, 1]))
-    >>> sol = aj.propagate(s0, aj.Inertia(1.0, 1.5, 2.0), dt=10.0, n_steps=5, solver=LieTrotter())
-    >>> sol.ys.omega.shape
-    (6, 3)
+    ...         (kick,) = terms
+    ...         return y.replace(omega=kick.apply(t, y.omega, y.q, dt)), state
+    >>> s0 = aj.QuaternionState(jnp.array([0.0, 0.0, 0.01]), jnp.array([0.0, 0, 0, 1]))
+    >>> torque = aj.ConstantTorque(body=jnp.array([0.0, 0.0, 1e-3]))  # about the principal z axis
+    >>> body = aj.Inertia(1.0, 1.5, 2.0)
+    >>> sol = aj.propagate(s0, body, dt=10.0, n_steps=5, solver=KickOnly(), torque=torque)
+    >>> round(float(sol.ys.omega[-1, 2] - sol.ys.omega[0, 2]), 12)  # tau / Iz over 50 s
+    0.025
     """
 
     def __init__(self, terms):
