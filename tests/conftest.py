@@ -101,13 +101,14 @@ def dop853_reference(state, J, orbit, samples, rotor=None, damping=0.0, torque=N
     J_inverse = np.linalg.inv(J)
     h = np.zeros(3) if rotor is None else np.asarray(rotor, float)
     times = np.asarray(samples, float)
+    position = None if orbit is None else jax.jit(lambda t: orbit.position(t))  # one dispatch per call
 
     def f(t, y):
         w, q = y[:3], y[3:]
         A = attitude_matrix_np(q / np.linalg.norm(q))
         tau = -damping * w
         if orbit is not None:
-            tau = tau + gravity_gradient_np(A @ np.asarray(orbit.position(t)), J)
+            tau = tau + gravity_gradient_np(A @ np.asarray(position(t)), J)
         if torque is not None:
             tau = tau + torque(t, w, A)
         p, qq, rr = w

@@ -131,7 +131,7 @@ def test_linear_estimate_is_exact_on_exact_derivatives(inputs):
         value, slope = telemetry.torque_model_terms(aj.dynamics._torques.as_torque(GRAVITY), jnp.zeros(40),
                                                     jnp.asarray(omega), jnp.asarray(q))  # fmt: skip
         assert np.all(np.asarray(value) == 0)
-    j, d_fit = telemetry.linear_tensor_estimate(
+    j, d_fit, _ = telemetry.linear_tensor_estimate(
         omega, np.asarray(rates.omega), h, tau=tau, disturbance=d is not None,
         tau_matrix=None if slope is None else np.asarray(slope),
     )  # fmt: skip

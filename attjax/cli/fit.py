@@ -4,6 +4,8 @@ tensor in the gyro frame (--tensor).
     attjax fit DATA.csv [--sigma 1e-5] [--plot fit.png]
     attjax fit DATA.csv --tensor [--no-bias] [--scale-factors] [--disturbance] [--huber]
     attjax fit DATA.csv --orbit RADIUS INCLINATION RAAN ARG_LAT0  # gravity gradient
+    attjax fit DATA.csv --tle TLE.txt --epoch ISO [--fit-dipole [--field dipole]]
+    attjax fit DATA.csv --orbit-elements A E I RAAN ARGP M0 --epoch ISO [--fit-dipole]
 
 DATA.csv has a header and the columns t,p,q,r (s, rad/s) and/or q1,q2,q3,q4 (scalar-last
 attitude quaternions, inertial to body), optionally h1,h2,h3 (the wheels' momentum in body
@@ -13,7 +15,11 @@ estimates a gyro bias when there are rates (and, with
 --scale-factors, the gyro's scale factors; with --disturbance, an unknown constant body
 torque; with --huber, it uses Huber's loss and lists the outliers; with --orbit, the
 gravity gradient of a circular orbit, radius in m and angles in degrees, the argument of
-latitude at t = 0, which needs attitudes). Prints the estimates
+latitude at t = 0, which needs attitudes; with --tle, the orbit of a two-line element set
+(SGP4, t in s after --epoch, a UTC instant), or with --orbit-elements a Keplerian orbit with
+J2, a in m and the angles in degrees at t = 0; with --fit-dipole, a residual magnetic
+dipole fixed in the body, in IGRF-14 at degree 13, or --field dipole for its centred dipole).
+Prints the estimates
 with their standard errors and writes a figure of the fit against the data with residuals
 (and, for a tensor, one of the principal axes in the body frame). With
 neither wheels nor known torques only the ratios (the tensor's shape) are identifiable:
@@ -108,6 +114,13 @@ def tensor_report(fit):
                 f"  disturbance torque {name} = {fit.disturbance_torque[k]:.4g} "
                 f"+- {fit.disturbance_torque_errors[k]:.2g} {unit}"
             )
+    if fit.residual_dipole is not None:
+        unit = "A m^2" if fit.scale_observable else "A m^2 per kg m^2 of the tensor's trace"
+        for k, name in enumerate("xyz"):
+            lines.append(
+                f"  residual dipole {name} = {fit.residual_dipole[k]:.4g} "
+                f"+- {fit.residual_dipole_errors[k]:.2g} {unit}"
+            )
     if fit.q0 is not None:
         at = fit.parameters.index("delta_x")
         errors = np.array2string(fit.standard_errors[at : at + 3], precision=3)
@@ -125,9 +138,9 @@ def tensor_report(fit):
     return "\n".join(lines)
 
 
-def model_measurements(t, fit, h, tau=None, torque_model=None):
+def model_measurements(t, fit, h, tau=None, torque_model=None, dipole=None):
     """The fitted model's measured rates ``(n, 3)`` and attitudes ``(n, 4)`` at ``t`` (with the
-    ``torque_model`` it was fitted with)."""
+    ``torque_model`` it was fitted with, and ``dipole``, the fitted dipole's model)."""
     state0 = aj.QuaternionState(fit.omega0, fit.q0 if fit.q0 is not None else np.array([0.0, 0, 0, 1]))
     if fit.tensor is None:
         traj = aj.exact(state0, fit.inertia, t - t[0])
@@ -136,6 +149,8 @@ def model_measurements(t, fit, h, tau=None, torque_model=None):
     torque = [] if tau is None else [aj.TorqueHistory(t, tau)]
     torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
     torque += [] if torque_model is None else [torque_model]
+    if fit.residual_dipole is not None:
+        torque.append(aj.MagneticDipole(dipole.field, dipole.orbit, fit.residual_dipole))
     step = np.diff(t).min() / 4
     traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, saveat=aj.SaveAt(times=t),
                         rotor_momentum=rotor, torque=torque or None).ys  # fmt: skip
@@ -163,14 +178,14 @@ def plot_axes(fit, path):
     plt.close(fig)
 
 
-def plot(t, omega, fit, path, h=None, tau=None, q=None, torque_model=None):
+def plot(t, omega, fit, path, h=None, tau=None, q=None, torque_model=None, dipole=None):
     """The fit against the measured rates, with their residuals, and the attitude residuals."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    model, q_model = model_measurements(t, fit, h, tau, torque_model)
+    model, q_model = model_measurements(t, fit, h, tau, torque_model, dipole)
     panels = (["rates", "rate residuals"] if omega is not None else []) + (
         ["attitude"] if q is not None else []
     )
@@ -210,6 +225,51 @@ def plot(t, omega, fit, path, h=None, tau=None, q=None, torque_model=None):
     plt.close(fig)
 
 
+TLE_SPACING = 30.0  # s between the SGP4 samples of a TLE's orbit: under a metre in LEO
+
+
+def orbit_of(args, t):
+    """``(orbit, description)`` of the orbit options (``None`` without one); ``ValueError`` for
+    more than one, or one without the epoch it needs."""
+    given = [name for name in ("orbit", "tle", "orbit_elements") if getattr(args, name) is not None]
+    if len(given) > 1:
+        raise ValueError(f"give one orbit, not {' and '.join('--' + n.replace('_', '-') for n in given)}")
+    if args.fit_dipole and not given:
+        raise ValueError("--fit-dipole needs the orbit: --tle TLE.txt, --orbit-elements or --orbit")
+    if (args.tle is not None or args.fit_dipole) and args.epoch is None:
+        raise ValueError("--tle and --fit-dipole need --epoch, the UTC instant of t = 0 (ISO 8601)")
+    if args.orbit is not None:
+        radius, *angles = args.orbit
+        orbit = aj.CircularOrbit(radius, *np.radians(angles))
+        return orbit, f"a circular orbit of radius {radius:g} m (period {float(orbit.period):.1f} s)"
+    if args.orbit_elements is not None:
+        a, e, *angles = args.orbit_elements
+        orbit = aj.KeplerOrbit(a, e, *np.radians(angles), j2=aj.EARTH_J2)
+        return (
+            orbit,
+            f"a Keplerian orbit with J2, a = {a:g} m, e = {e:g} (period {float(orbit.period):.1f} s)",
+        )
+    if args.tle is not None:
+        lines = [line.strip() for line in args.tle.read_text().splitlines() if line.strip()]
+        lines = [line for line in lines if line[:2] in ("1 ", "2 ")]
+        if len(lines) != 2:
+            raise ValueError(
+                f"{args.tle} must hold one two-line element set (lines 1 and 2), got {len(lines)} lines"
+            )
+        n = int(np.ceil((t[-1] - t[0]) / TLE_SPACING)) + 3
+        samples = t[0] - TLE_SPACING + TLE_SPACING * np.arange(n)
+        orbit = aj.EphemerisOrbit.from_tle(*lines, samples, args.epoch)
+        return orbit, f"the orbit of {args.tle.name} (SGP4, sampled every {TLE_SPACING:g} s)"
+    return None, None
+
+
+def dipole_field(args, orbit):
+    """The field of ``--fit-dipole`` (``None`` without it)."""
+    if not args.fit_dipole:
+        return None
+    return aj.IGRF(args.epoch) if args.field == "igrf" else aj.DipoleField(args.epoch)
+
+
 def main(argv=None):
     enable_x64()
     parser = argparse.ArgumentParser(
@@ -240,23 +300,42 @@ def main(argv=None):
         "--orbit", type=float, nargs=4, metavar=("RADIUS", "INCLINATION", "RAAN", "ARG_LAT0"),
         help="tensor fit with attitudes: gravity gradient on this circular orbit (m, deg, deg, deg at t = 0)",
     )  # fmt: skip
+    parser.add_argument(
+        "--tle", type=pathlib.Path, metavar="TLE.txt",
+        help="tensor fit with attitudes: gravity gradient on this TLE's orbit (SGP4; needs --epoch)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--orbit-elements", type=float, nargs=6, metavar=("A", "E", "I", "RAAN", "ARGP", "M0"),
+        help="tensor fit with attitudes: gravity gradient on this Kepler orbit with J2 (m, -, deg at t = 0)",
+    )  # fmt: skip
+    parser.add_argument("--epoch", help="the UTC instant of t = 0, ISO 8601 (with --tle, --fit-dipole)")
+    parser.add_argument(
+        "--fit-dipole",
+        action="store_true",
+        help="tensor fit: also fit a residual magnetic dipole (needs an orbit)",
+    )
+    parser.add_argument(
+        "--field", choices=("igrf", "dipole"), default="igrf",
+        help="--fit-dipole's field: IGRF-14 at degree 13 (default) or its centred dipole",
+    )  # fmt: skip
     add_cache_option(parser)
     args = parser.parse_args(argv)
     use_cache(args)
-    gravity = None
     try:
-        if args.orbit is not None:
-            radius, *angles = args.orbit
-            gravity = aj.GravityGradient(aj.CircularOrbit(radius, *np.radians(angles)))
-        tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors or gravity
         history = aj.read_history(args.data, sigma=args.sigma, sigma_attitude=args.sigma_attitude)
+        orbit, described = orbit_of(args, history.t)
+        gravity = None if orbit is None else aj.GravityGradient(orbit)
+        field = dipole_field(args, orbit)
+        dipole = None if field is None else aj.TensorModel(dipole_field=field, orbit=orbit).residual_dipole
+        tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors or gravity
         model = aj.default_model(history)
         if tensor_options or isinstance(model, aj.TensorModel):
             if args.guess is not None:
                 raise ValueError("the tensor fit takes no --guess (it needs none)")
             model = aj.TensorModel(gyro_bias=not args.no_bias and history.has_rates,
                                    scale_factors=args.scale_factors, disturbance=args.disturbance,
-                                   loss=aj.Huber() if args.huber else None, torque_model=gravity)  # fmt: skip
+                                   loss=aj.Huber() if args.huber else None, torque_model=gravity,
+                                   dipole_field=field, orbit=None if field is None else orbit)  # fmt: skip
         else:
             model = aj.PrincipalModel(ratios_guess=args.guess)
         fit = aj.fit(history, model)
@@ -268,11 +347,13 @@ def main(argv=None):
         f"{args.data}: {len(t)} samples over {t[-1] - t[0]:g} s{' with attitudes' if q is not None else ''}"
     )
     if gravity is not None:
-        period = float(gravity.orbit.period)
-        print(f"  gravity gradient on a circular orbit of radius {radius:g} m (period {period:.1f} s)")
+        print(f"  gravity gradient on {described}")
+    if field is not None:
+        name = "IGRF-14 at degree 13" if args.field == "igrf" else "the centred dipole"
+        print(f"  a residual dipole in {name}, t = 0 at {args.epoch}")
     print(report(fit), flush=True)  # the answer first: the figures compile their own programs
     figure = args.plot or args.data.with_name(args.data.stem + "_fit.png")
-    plot(t, omega, fit, figure, h, tau, q, gravity)
+    plot(t, omega, fit, figure, h, tau, q, gravity, dipole)
     print(f"figure: {figure}")
     if fit.tensor is not None:
         axes_figure = figure.with_name(figure.stem + "_axes.png")

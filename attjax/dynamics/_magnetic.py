@@ -78,6 +78,11 @@ class MagneticDipole(AbstractTorque):
             check_finite("MagneticDipole.moment", values[0])
         batch_shape_of(self)
 
+    def body_field(self, t, q):
+        """The field ``B_body`` ``(..., 3)``, T, in body components at the times ``t`` ``(...)``
+        and unit attitudes ``q`` ``(..., 4)``."""
+        return jnp.stack(_body_field(self.field, self.orbit, t, components(q)), -1)
+
     def rows(self, inertia):
         return _MagneticDipoleRows(self)
 

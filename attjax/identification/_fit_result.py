@@ -53,6 +53,9 @@ class InertiaFit:
         disturbance_torque, disturbance_torque_errors: ``(..., 3)``, N m, body frame (at the
             unit-trace tensor's scale unless ``scale_observable``), with ``disturbance=True``.
         gyro_scale_factors, gyro_scale_factor_errors: ``(..., 3)``, with ``scale_factors=True``.
+        residual_dipole, residual_dipole_errors: ``(..., 3)``, A m^2, body frame (per unit
+            trace of the tensor, A m^2 per kg m^2, unless ``scale_observable``), with a
+            ``dipole_field``.
         outliers: ``(..., n_t)``, with Huber's loss: the samples whose residual (on any axis)
             exceeds 4.5 standard deviations of the noise.
 
@@ -97,6 +100,8 @@ class InertiaFit:
     gyro_scale_factors: FitVectors | None = None
     gyro_scale_factor_errors: FitVectors | None = None
     recovered: PerFit | None = None
+    residual_dipole: FitVectors | None = None
+    residual_dipole_errors: FitVectors | None = None
 
     @property
     def ratio_errors(self):

@@ -408,6 +408,13 @@ def tensor_arguments(history, model, pad_bodies=True):
             "the torque_model needs the attitude: give the History's q (star-tracker quaternions), whose "
             "local fits start the fit and whose first sample starts its attitude"
         )
+    dipole = model.residual_dipole
+    if dipole is not None and q is None:
+        raise ValueError(
+            "fitting a residual dipole needs the attitude: its torque m x B_body turns with the body, "
+            "and from rates alone the field's direction in the body is unknown. Give the History's q "
+            "(star-tracker quaternions)"
+        )
     single, n_bodies = history.single, history.n_bodies
     omega, q = (x[None] if single and x is not None else x for x in (omega, q))
     rotor, torque = history.rotor_momentum, history.torque
@@ -436,6 +443,7 @@ def tensor_arguments(history, model, pad_bodies=True):
         q_obs=q,
         sigma_attitude=sigma_attitude,
         torque_model=torque_model,
+        dipole=dipole,
     )
     return kwargs, n_bodies
 

@@ -6,6 +6,8 @@ import dataclasses
 import numpy as np
 
 from ..base._checks import check_finite
+from ..base._pytree import batch_shape_of
+from ..dynamics._magnetic import MagneticDipole
 from ..dynamics._torques import as_torque
 from ..solvers._integrate import positive_int
 
@@ -100,14 +102,28 @@ class TensorModel:
             ``GravityGradient(CircularOrbit(...))`` on the history's absolute times (needs
             attitudes). Gravity gradient scales with the tensor, so by itself it leaves the
             scale unobservable.
+        dipole_field: estimate a residual magnetic dipole ``m`` fixed in the body too, with the
+            torque ``m x B_body`` in this field model (``IGRF``, ``DipoleField``, or a
+            ``field(t, r)`` of your own) along ``orbit``, on the history's times in seconds
+            from the field's epoch (needs attitudes: the torque turns with them). The torque
+            is linear in ``m`` as Euler's equations are in the tensor, so without a wheel or a
+            known torque only ``m / tr(J)`` is seen: the fit reports the dipole at the
+            unit-trace tensor's scale, A m^2 per kg m^2 (``scale_observable`` False).
+        orbit: the orbit along which ``dipole_field`` is sampled (its ``position(t)``).
 
     Raises:
-        ValueError: for a loss that is not ``None`` or ``Huber``, or a torque model with a batch
-            of its own (one model serves all bodies of a fit).
+        ValueError: for a loss that is not ``None`` or ``Huber``, or a torque model or an orbit
+            with a batch of its own (one model serves all bodies of a fit).
+        TypeError: for a ``dipole_field`` that is not a field model, or one without ``orbit``
+            (or an ``orbit`` without a ``dipole_field``).
 
     >>> import attjax as aj
     >>> aj.TensorModel(disturbance=True, loss=aj.Huber()).loss.threshold
     1.345
+    >>> orbit = aj.KeplerOrbit(6.9e6, 0.001, 1.7, 0.3, 0.2, 0.0)
+    >>> model = aj.TensorModel(dipole_field=aj.DipoleField("2025-01-01"), orbit=orbit)
+    >>> type(model.residual_dipole).__name__
+    'MagneticDipole'
     """
 
     gyro_bias: bool | None = None
@@ -115,6 +131,8 @@ class TensorModel:
     disturbance: bool = False
     loss: Huber | None = None
     torque_model: object = None
+    dipole_field: object = None
+    orbit: object = None
 
     def __post_init__(self):
         if self.loss is not None and not isinstance(self.loss, Huber):
@@ -127,6 +145,29 @@ class TensorModel:
                     f"{total.batch_shape}: fit bodies on different orbits in separate calls"
                 )
             object.__setattr__(self, "torque_model", total)
+        if (self.dipole_field is None) != (self.orbit is None):
+            given, missing = (
+                ("orbit", "dipole_field") if self.dipole_field is None else ("dipole_field", "orbit")
+            )
+            raise TypeError(
+                f"TensorModel's {given} needs its {missing}: a residual dipole is fitted with "
+                "TensorModel(dipole_field=field, orbit=orbit)"
+            )
+        if self.dipole_field is not None:
+            batch = batch_shape_of(self.residual_dipole)
+            if batch != ():
+                raise ValueError(
+                    f"TensorModel's orbit must be one orbit for all bodies of the fit, got batch shape "
+                    f"{batch}: fit bodies on different orbits in separate calls"
+                )
+
+    @property
+    def residual_dipole(self):
+        """The fitted dipole's torque, a ``MagneticDipole`` in ``dipole_field`` along ``orbit`` at
+        the fit's start (a zero moment), or ``None`` when no dipole is fitted."""
+        if self.dipole_field is None:
+            return None
+        return MagneticDipole(self.dipole_field, self.orbit, np.zeros(3))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,8 @@ from ._least_squares import jacobian, model_step, residuals
 from ._models import PrincipalModel, TensorModel
 from ._telemetry import first_noise, model_and_data, tensor_start
 
-_VECTOR_FIELDS = {"bias": "gyro_bias", "scale": "gyro_scale_factors", "torque": "disturbance_torque"}
+_VECTOR_FIELDS = {"bias": "gyro_bias", "scale": "gyro_scale_factors", "torque": "disturbance_torque",
+                  "dipole": "residual_dipole"}  # fmt: skip
 
 
 @jit(static_argnames=("model",))
@@ -84,7 +85,8 @@ class LeastSquaresProblem:
             ``(B, 4)`` (the reference attitude rotated by the fitted ``delta``, or the
             identity). For a tensor model: ``tensor`` ``(B, 3, 3)`` (at unit trace unless its
             scale is fitted), ``omega0``, and whichever of ``gyro_bias``,
-            ``gyro_scale_factors``, ``disturbance_torque`` and ``q0`` the model fits.
+            ``gyro_scale_factors``, ``disturbance_torque``, ``residual_dipole`` and ``q0`` the
+            model fits.
         """
         theta = jnp.asarray(theta)
         if self.model.principal:

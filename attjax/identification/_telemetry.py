@@ -41,6 +41,7 @@ from ..base._compile import bucket, jit
 from ..base._pytree import unchecked
 from ..base._spline import CubicSpline, spline_second_derivatives
 from ..dynamics._inertia import Inertia
+from ..dynamics._magnetic import MagneticDipole
 from ..dynamics._quaternion import QuaternionState
 from ..dynamics._rotations import attitude_error, quaternion_multiply, small_rotation
 from ..dynamics._state import from_rows
@@ -184,20 +185,23 @@ def _cross_matrix(v):
 
 
 def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, disturbance=False,
-                           tau_matrix=None):  # fmt: skip
-    """``(j, d)``: Euler's equations ``J w' + w x (J w + h) + h' = tau + T j + d`` solved by
-    least squares for ``j = (xx, yy, zz, xy, xz, yz)`` (and, with ``disturbance``, a constant
-    torque ``d``, else ``None``) from samples ``(n, 3)`` of the rates and their derivative, the
-    rotor momentum and its derivative and the known torque, and ``tau_matrix`` ``T`` ``(n, 3,
-    6)``, a torque model's part that is linear in the tensor (gravity gradient's). With neither
-    rotor nor torque the equations are homogeneous: ``(j, d)`` is their least singular vector,
-    at unit trace."""
+                           tau_matrix=None, field=None):  # fmt: skip
+    """``(j, d, m)``: Euler's equations ``J w' + w x (J w + h) + h' = tau + T j + d + m x B``
+    solved by least squares for ``j = (xx, yy, zz, xy, xz, yz)`` (with ``disturbance``, a
+    constant torque ``d``, else ``None``; with the body field ``B`` ``field`` ``(n, 3)``, a
+    residual dipole ``m``, else ``None``) from samples ``(n, 3)`` of the rates and their
+    derivative, the rotor momentum and its derivative and the known torque, and
+    ``tau_matrix`` ``T`` ``(n, 3, 6)``, a torque model's part that is linear in the tensor
+    (gravity gradient's). With neither rotor nor torque the equations are homogeneous:
+    ``(j, d, m)`` is their least singular vector, at unit trace."""
     omega, omega_dot = np.asarray(omega), np.asarray(omega_dot)
     A = _times_components(omega_dot) + _cross_matrix(omega) @ _times_components(omega)
     if tau_matrix is not None:
         A = A - tau_matrix
     if disturbance:
         A = np.concatenate([A, np.broadcast_to(-np.eye(3), (len(A), 3, 3))], -1)
+    if field is not None:  # - m x B = B x m
+        A = np.concatenate([A, _cross_matrix(np.asarray(field))], -1)
     A = A.reshape(-1, A.shape[-1])
     if h is None and tau is None:
         x = np.linalg.svd(A, full_matrices=False)[2][-1]
@@ -207,7 +211,8 @@ def linear_tensor_estimate(omega, omega_dot, h=None, h_dot=None, tau=None, distu
         if h is not None:
             b -= np.cross(omega, h) + (0 if h_dot is None else h_dot)
         x = np.linalg.lstsq(A, b.reshape(-1), rcond=None)[0]
-    return x[:6], x[6:] if disturbance else None
+    d = x[6:9] if disturbance else None
+    return x[:6], d, x[-3:] if field is not None else None
 
 
 def nearest_physical(j, floor=0.02):
@@ -334,7 +339,8 @@ class TensorData(typing.NamedTuple):
     momentum and the known torque, or ``None``; with attitudes, ``q_ref`` ``(B, 4)`` (the first
     measured one, which ``delta`` turns into ``q0``), ``q_obs`` ``(B, n_t, 4)`` and
     ``q_weights`` ``(B, n_t, 3)``; ``torque_model`` a ``TorqueSum`` shared by all bodies (gravity
-    gradient on its orbit), or ``None``; ``components`` a boolean array ``()``: the parameters'
+    gradient on its orbit), or ``None``; ``dipole`` the fitted residual dipole's ``MagneticDipole``
+    (its field and orbit, shared), or ``None``; ``components`` a boolean array ``()``: the parameters'
     tensor is in ``components_to_tensor``'s coordinates (the uncertainty's), not the fit's: as
     data, not a static flag, so that the uncertainty's information runs the fit's compiled
     programs; ``index`` ``(n_t,)`` the block after which each sample falls (``time_blocks``).
@@ -356,6 +362,7 @@ class TensorData(typing.NamedTuple):
     components: object = np.array(False)
     index: object = None
     times: object = None
+    dipole: object = None
 
     def take(self, rows):
         """The data of the bodies ``rows`` (an index array): the fields per body sliced, the
@@ -377,7 +384,7 @@ class TensorData(typing.NamedTuple):
 # Marquardt-scaled damping of 1e-3 (the default) holds their weak directions back for several
 # iterations (6.3 instead of 9.9 per body, measured on 100 tumbling bodies)
 TENSOR_DAMPING = 1e-6
-VECTORS = ("delta", "bias", "scale", "torque")  # the tensor fit's optional 3-vectors
+VECTORS = ("delta", "bias", "scale", "torque", "dipole")  # the tensor fit's optional 3-vectors
 
 
 @dataclasses.dataclass(frozen=True)
@@ -389,8 +396,8 @@ class TensorProblem:
     ``theta`` ``(B, P)``: the tensor's ``n_tensor`` parameters, ``omega0``, then the 3-vectors
     of ``extras``: with attitudes ``delta`` (``q0 = small_rotation(delta) * q_ref``), with
     ``bias`` the gyro bias, with ``scale_factors`` the gyro's (the measured rates are ``(1 +
-    scale) omega(t) + bias``) and with ``disturbance`` a constant body torque; ``data`` a
-    ``TensorData``.
+    scale) omega(t) + bias``), with ``disturbance`` a constant body torque and with ``dipole`` a
+    residual magnetic dipole in ``data.dipole``'s field; ``data`` a ``TensorData``.
 
     With ``principal``, the same forward model is the principal fit's, constrained to a body
     whose gyro frame is principal: ``theta`` is ``principal_layout``'s (``u``, ``omega0``, with
@@ -408,12 +415,13 @@ class TensorProblem:
     principal: bool = False
     propagator: str = "rk4"
     sample_blocks: tuple | None = None  # a principal model's data.index, static: gathers compile to slices
+    dipole: bool = False
 
     @property
     def extras(self):
         """The fitted 3-vectors after ``omega0``, in ``theta``'s order."""
         fitted = (("delta", self.attitude), ("bias", self.bias), ("scale", self.scale_factors),
-                  ("torque", self.disturbance))  # fmt: skip
+                  ("torque", self.disturbance), ("dipole", self.dipole))  # fmt: skip
         return tuple(name for name, on in fitted if on)
 
     @property
@@ -428,7 +436,8 @@ class TensorProblem:
         """``(dynamics, vectors)`` of the shared parameters of ``theta`` in ``layout`` (the
         model's, or its segments'): the bodies' ``Dynamics`` (a principal model's moments ``(1,
         Iy/Ix, Iz/Ix)`` with no inputs, else the tensor of ``theta_to_tensor`` with ``data``'s
-        inputs) and ``fitted_vectors``' of the blocks ``bias``, ``scale`` and ``torque``."""
+        inputs) and ``fitted_vectors``' of the blocks ``bias``, ``scale``, ``torque`` and
+        ``dipole``."""
         parts = layout.split(theta)
         vectors = fitted_vectors({name: parts[name] for name in VECTORS[1:] if name in parts}, theta)
         if self.principal:
@@ -436,8 +445,8 @@ class TensorProblem:
         return self.dynamics(theta_to_tensor(theta[:, tensor_columns(layout)]), vectors, data), vectors
 
     def parts(self, theta, components):
-        """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale`` and
-        ``torque`` to ``(B, 3)``, zero when not fitted; ``components``: the tensor's parameters
+        """``(J, omega0, vectors)``: ``vectors`` maps ``delta``, ``bias``, ``scale``, ``torque``
+        and ``dipole`` to ``(B, 3)``, zero when not fitted; ``components``: the tensor's parameters
         are in ``components_to_tensor``'s coordinates (a bool, or a boolean array: both are
         evaluated and one is selected)."""
         layout = self.layout
@@ -502,7 +511,8 @@ class TensorProblem:
 
     def dynamics(self, J, vectors, data):
         """The bodies' ``Dynamics``: the tensors ``J`` ``(B, 3, 3)``, the rotor and torque
-        histories of ``data``, its torque model and the fitted disturbance ``vectors["torque"]``."""
+        histories of ``data``, its torque model, the fitted disturbance ``vectors["torque"]`` and
+        residual dipole ``vectors["dipole"]``."""
         rotor = None if data.rotor is None else CubicSpline(*data.rotor)
         terms = []
         if data.torque is not None:
@@ -511,6 +521,9 @@ class TensorProblem:
             [unchecked(ConstantTorque, body=vectors["torque"], inertial=None)] if self.disturbance else []
         )
         terms += [] if data.torque_model is None else list(data.torque_model.terms)
+        if self.dipole:
+            field, orbit = data.dipole.field, data.dipole.orbit
+            terms.append(unchecked(MagneticDipole, field=field, orbit=orbit, moment=vectors["dipole"]))
         torque = sum_of(terms) if terms else None
         return unchecked_dynamics(unchecked(InertiaTensor, matrix=J), torque, rotor)
 
@@ -541,8 +554,7 @@ def principal_dynamics(ratios):
 
 
 def fitted_vectors(parts, theta):
-    """``delta``, ``bias``, ``scale`` and ``torque`` ``(B, 3)`` of the named ``parts`` of ``theta``,
-    zero where not fitted."""
+    """``VECTORS`` ``(B, 3)`` of the named ``parts`` of ``theta``, zero where not fitted."""
     zero = jnp.zeros((len(theta), 3), theta.dtype)
     return {name: parts.get(name, zero) for name in VECTORS}
 
@@ -722,6 +734,11 @@ def _at_samples(spline, t, shape):
 
 
 @jit
+def _body_field(dipole, t, q):
+    return dipole.body_field(t, q)
+
+
+@jit
 def torque_model_terms(torque, t, omega, q):
     """``(a, T)``: a torque model at the samples ``t`` ``(n,)`` of the rates ``omega`` and unit
     attitudes ``q`` written ``tau(J) = a + T j`` (``(n, 3)`` and ``(n, 3, 6)``, ``j = (xx, yy,
@@ -793,10 +810,10 @@ def linear_start(layout, t, omega, known, robust=False):
     """One body's start ``(theta, noise, far, period)`` from its rates ``omega`` ``(n_t, 3)``
     (measured, or of the attitudes) with no guess: local cubic fits over a fraction of the
     fastest ``period``, the linear least squares of Euler's equations on them (with the
-    ``known`` rotor momentum ``h``, ``h_dot``, torque ``tau`` and torque model's ``tau_matrix``
-    at the samples, see ``linear_tensor_estimate``), the nearest
+    ``known`` rotor momentum ``h``, ``h_dot``, torque ``tau``, torque model's ``tau_matrix``
+    and body ``field`` at the samples, see ``linear_tensor_estimate``), the nearest
     physical tensor, ``omega0`` the first smoothed rate and zero for the other 3-vectors but
-    the disturbance's linear estimate; ``noise`` the local fits' (``far``: their outliers).
+    the disturbance's and the dipole's linear estimates; ``noise`` the local fits' (``far``: their outliers).
 
     >>> import jax.numpy as jnp, numpy as np, attjax as aj
     >>> t = np.arange(400.0)
@@ -810,13 +827,15 @@ def linear_start(layout, t, omega, known, robust=False):
     """
     period = fastest_period(t, omega)
     smooth, slope, noise, far = _local_fit(t, omega, smoothing_window(t, period), robust)
-    j, d = linear_tensor_estimate(smooth, slope, **known, disturbance=layout.disturbance)
+    j, d, m = linear_tensor_estimate(smooth, slope, **known, disturbance=layout.disturbance)
     J0 = nearest_physical(j)
-    d = np.zeros(3) if d is None else d * np.trace(J0) / np.sum(j[:3])  # at J0's scale
+    d, m = (np.zeros(3) if x is None else x * np.trace(J0) / np.sum(j[:3]) for x in (d, m))  # at J0's scale
     tensor = tensor_to_theta(J0, layout.n_tensor == 6)
     names = layout.layout
     parts = names.split(np.concatenate([tensor, np.zeros(names.size - len(tensor))]))  # the tensor's blocks
-    parts |= dict(omega0=smooth[0], delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d)
+    parts |= dict(
+        omega0=smooth[0], delta=np.zeros(3), bias=np.zeros(3), scale=np.zeros(3), torque=d, dipole=m
+    )
     return names.join(parts), noise, far, period
 
 
@@ -826,7 +845,8 @@ class TensorStart(typing.NamedTuple):
     the local fits saw: the rates ``seen`` ``(B, n_t, 3)`` (measured, or of the attitudes), the
     groups' noise ``(G, B)``, the rates' noise and fastest period ``(B,)``, Huber's weights
     ``robust`` ``(G, B, n_t, 3)``, the attitudes with continuous signs, the rotor's and the
-    torque's splines, whether the scale is observable, and the rates' rms ``(B,)``."""
+    torque's splines, whether the scale is observable, the rates' rms ``(B,)`` and the fitted
+    dipole's ``MagneticDipole`` (or ``None``)."""
 
     layout: object
     theta: object
@@ -841,10 +861,11 @@ class TensorStart(typing.NamedTuple):
     torque_spline: object
     scale_observable: bool
     data_rms: object
+    dipole: object = None
 
 
 def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbance=False, huber=None,
-                 scale_factors=False, q_obs=None, torque_model=None):  # fmt: skip
+                 scale_factors=False, q_obs=None, torque_model=None, dipole=None):  # fmt: skip
     """The start of a tensor fit with no guess (``linear_start`` per body), on ``fit_tensor``'s
     arguments: a ``TensorStart``."""
     rates, attitude = omega is not None, q_obs is not None
@@ -871,9 +892,14 @@ def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbanc
             noise[-1, b] = ATTITUDE_NOISE * q_noise
             robust[-1, b][far.any(-1)] = 0.0
         seen[b] = omega[b] if rates else rates_of_attitudes(q_smooth[b], q_dot)
-    model_tau = model_slope = None
+    model_tau = model_slope = field = None
+    q_unit = None if q_smooth is None else q_smooth / np.linalg.norm(q_smooth, axis=-1, keepdims=True)
+    if dipole is not None:  # the body field at the attitudes' local fits
+        field = np.asarray(
+            _body_field(dipole, jnp.asarray(np.tile(t, B)), jnp.asarray(q_unit.reshape(-1, 4)))
+        )
+        field = field.reshape(B, n_t, 3)
     if torque_model is not None:  # the torque at the attitudes' local fits, in the tensor
-        q_unit = q_smooth / np.linalg.norm(q_smooth, axis=-1, keepdims=True)
         flat = (
             jnp.asarray(np.tile(t, B)),
             jnp.asarray(seen.reshape(-1, 3)),
@@ -885,7 +911,8 @@ def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbanc
     scaled_torque = model_tau is not None and bool(np.any(model_tau != 0))
     scale_observable = rotor_momentum is not None or torque is not None or scaled_torque
     n_tensor = 6 if scale_observable else 5
-    layout = TensorProblem(n_t, n_tensor, bool(gyro_bias), 1, disturbance, scale_factors, rates, attitude)
+    layout = TensorProblem(n_t, n_tensor, bool(gyro_bias), 1, disturbance, scale_factors, rates, attitude,
+                           dipole=dipole is not None)  # fmt: skip
     starts = []
     for b in range(B):
         known = dict(h=h[b], h_dot=h_dot[b]) if rotor_momentum is not None else {}
@@ -894,6 +921,8 @@ def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbanc
             known["tau_matrix"] = model_slope[b]
         if scaled_torque:
             known["tau"] = known.get("tau", 0) + model_tau[b]
+        if field is not None:
+            known["field"] = field[b]
         start, rate_noise[b], far, period[b] = linear_start(layout, t, seen[b], known, huber)
         starts.append(start)
         if rates:
@@ -904,7 +933,8 @@ def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbanc
     rate_scale = np.where(data_rms > 0, data_rms, 1.0)
     # the parameters' scales: 1 for L's log diagonal, L's own size for its other entries, the
     # rates' for omega0 and the bias, 1 for the attitude's rotation and the scale factors, the
-    # gyroscopic torque tr(J) |omega|^2 for the disturbance
+    # gyroscopic torque tr(J) |omega|^2 for the disturbance, and that torque over the field's rms
+    # for the dipole
     names = layout.layout
     logs = np.concatenate([np.zeros((B, 1)), theta[:, names.columns("log_diagonal")]], 1)
     scale = np.ones(theta.shape)
@@ -912,10 +942,12 @@ def tensor_start(t, omega, *, rotor_momentum, gyro_bias, torque=None, disturbanc
     scale[:, names.columns("omega0")] = rate_scale[:, None]
     trace = np.trace(np.asarray(theta_to_tensor(theta[:, tensor_columns(names)])), axis1=1, axis2=2)
     unit = dict(delta=1.0, bias=rate_scale[:, None], scale=1.0, torque=(trace * rate_scale**2)[:, None])
+    if field is not None:
+        unit["dipole"] = unit["torque"] / np.sqrt(np.mean(field**2, axis=(1, 2)))[:, None]
     for name in layout.extras:
         scale[:, names.columns(name)] = unit[name]
     return TensorStart(layout, theta, scale, seen, noise, rate_noise, period, robust, q_obs, spline,
-                       torque_spline, scale_observable, data_rms)  # fmt: skip
+                       torque_spline, scale_observable, data_rms, dipole)  # fmt: skip
 
 
 def rates_equivalent(x, groups, span):
@@ -958,13 +990,13 @@ def model_and_data(start, t, omega, step, weights, torque_model=None, pad=True):
     q_obs = start.q_obs
     data = TensorData(padded_samples(omega, model.n_t), None, grid, start.spline, start.torque_spline,
                       None if q_obs is None else q_obs[:, 0], padded_samples(q_obs, model.n_t),
-                      torque_model=torque_model, index=index)  # fmt: skip
+                      torque_model=torque_model, index=index, dipole=start.dipole)  # fmt: skip
     return model, with_weights(model, data, weights)
 
 
 def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, max_relative_error,
                torque=None, disturbance=False, huber=None, scale_factors=False, q_obs=None,
-               sigma_attitude=None, torque_model=None):  # fmt: skip
+               sigma_attitude=None, torque_model=None, dipole=None):  # fmt: skip
     """The tensor fit of ``fit(history, TensorModel(...))``: a dict of ``InertiaFit``'s fields,
     on validated ``t`` ``(n_t,)``, rates ``(B, n_t, 3)`` and/or attitudes ``q_obs`` ``(B, n_t,
     4)`` (one may be ``None``), and rotor and torque samples ``(t_k, y_k)`` or ``None``;
@@ -972,7 +1004,8 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     ``huber`` (``None`` or Huber's threshold) uses Huber's loss (iteratively reweighted),
     reporting the outliers;
     ``torque_model`` (a ``TorqueSum`` shared by the bodies, with attitudes) is a torque of the
-    attitude (gravity gradient on its orbit): the start evaluates it on the attitudes' local fits.
+    attitude (gravity gradient on its orbit): the start evaluates it on the attitudes' local fits;
+    ``dipole`` (a ``MagneticDipole``, with attitudes) fits a residual dipole in its field.
 
     Each group of measurements (rates, attitudes) is weighted by its noise: the given one, or
     first the local fits' and then the residuals' own. Attitudes alone give the rates of the
@@ -982,7 +1015,7 @@ def fit_tensor(t, omega, *, sigma, rotor_momentum, gyro_bias, max_iterations, ma
     B, n_t = (omega if rates else q_obs).shape[:2]
     start = tensor_start(t, omega, rotor_momentum=rotor_momentum, gyro_bias=gyro_bias, torque=torque,
                          disturbance=disturbance, huber=huber, scale_factors=scale_factors, q_obs=q_obs,
-                         torque_model=torque_model)  # fmt: skip
+                         torque_model=torque_model, dipole=dipole)  # fmt: skip
     layout, theta, scale, seen, noise, rate_noise, period, robust, q_obs, spline, torque_spline = start[:11]
     scale_observable, data_rms = start.scale_observable, start.data_rms
 
@@ -1231,6 +1264,8 @@ def _uncertainty(model, theta, scale, data, converged, *, seen, rate_noise, unex
         gyro_scale_factor_errors=standard_errors.get("scale"),
         disturbance_torque=estimates.get("torque"),
         disturbance_torque_errors=standard_errors.get("torque"),
+        residual_dipole=estimates.get("dipole"),
+        residual_dipole_errors=standard_errors.get("dipole"),
         delta=estimates.get("delta"),
     )
 
