@@ -45,7 +45,7 @@ def percent(x):
 def headline(bench):
     """The README's table: each headline case, attjax's figure and its ratios to the peers."""
     c = bench["cases"]
-    b1, b4, b5, b5b, b6 = (c[k] for k in ("B1", "B4", "B5", "B5b", "B6"))
+    b1, b4, b5, b5b, b6, b13 = (c[k] for k in ("B1", "B4", "B5", "B5b", "B6", "B13"))
     exact, rk4 = b4["attjax exact"], b4["attjax RK4 (dt = 1 s)"]
     fit, fit_t = (next(v for k, v in case.items() if k.startswith("attjax")) for case in (b5, b5b))
 
@@ -76,10 +76,24 @@ def headline(bench):
          f"diffrax {times(b6['diffrax']['attjax_speedup'])}, astrojax {times(peer(b6, 'astrojax'))}, "
          f"Basilisk {times(peer(b6, 'basilisk'))}; "
          f"at {percent(b6['attjax']['fraction_of_native_c'])} of a SIMD C kernel"),
+        ("B13: 10,000 CubeSats, J2 orbit, gravity gradient and a dipole in IGRF, 6,000 steps",
+         f"{rate(b13['attjax']['rate'])} body-steps/s",
+         f"diffrax {times(b13['diffrax']['attjax_speedup'])}, Basilisk {times(peer(b13, 'basilisk'))}; "
+         f"at {percent(b13['attjax']['fraction_of_b6'])} of B6's rate"),
     ]  # fmt: skip
     lines = ["| benchmark (float64) | attjax | attjax against its peers: times faster |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     return "\n".join(lines)
+
+
+def b13_costs(row):
+    """B13's split of attjax's step, in words: what the field and IGRF cost, and the compile."""
+    return (
+        f"attjax runs at {percent(row['fraction_of_b6'])} of B6's rate in the same run. The residual dipole "
+        f"in IGRF takes {percent(row['field_fraction_of_step'])} of its step, and IGRF itself, beyond a "
+        f"centred dipole, {100 * row['igrf_fraction_of_step']:.1f}%: every body shares the orbit, so the "
+        f"field is evaluated once per stage for all of them. It compiles in {row['compile_seconds']:.1f} s"
+    )
 
 
 def machine(bench):

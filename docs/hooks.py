@@ -107,6 +107,11 @@ def benchmark_markdown(markdown, bench):
             f" a `jvp` {b4['jvp_cost_vs_forward']:.2g}."
         ),
         "b6_fraction_of_b1": benchmark_tables.percent(b6["attjax"]["fraction_of_b1"]),
+        "b13_costs": benchmark_tables.b13_costs(cases["B13"]["attjax"]),
+        "b6_basilisk": benchmark_tables.times(
+            cases["B13"]["attjax"]["b6_rate"]
+            / next(v for k, v in cases["B13"].items() if k.startswith("basilisk"))["rate"]
+        ),
         "astrojax_wrong": f"{astrojax['torque_diff_as_documented']:.2g}",
         "astrojax_right": f"{astrojax['torque_diff_conjugate']:.1e}",
         "b9_table": "\n".join(

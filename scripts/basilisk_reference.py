@@ -58,11 +58,56 @@ def orbit_state(radius, inclination, raan, arg_lat0, mu=EARTH_MU):
     return radius * r_hat, radius * n * np.cross(h_hat, r_hat)
 
 
+def centred_dipole(coefficients):
+    """Basilisk's ``magneticFieldCenteredDipole`` of IGRF's first degree (``(g10, g11, h11)``,
+    nT), with the planet-fixed frame the inertial one (``J20002Pfix = I``: no SPICE kernels
+    here), and the message that holds it: ``(field, planet_msg)``."""
+    from Basilisk.architecture import messaging
+    from Basilisk.simulation import magneticFieldCenteredDipole
+
+    field = magneticFieldCenteredDipole.MagneticFieldCenteredDipole()
+    field.g10, field.g11, field.h11 = (1e-9 * c for c in coefficients)  # nT -> T: its unit
+    field.planetRadius = 6371.2e3
+    planet = messaging.SpicePlanetStateMsgPayload()
+    planet.J20002Pfix = np.eye(3).tolist()
+    planet_msg = messaging.SpicePlanetStateMsg().write(planet)
+    field.planetPosInMsg.subscribeTo(planet_msg)
+    return field, planet_msg
+
+
+def add_constant_dipole(sim, sc, moment, coefficients):
+    """A dipole fixed in the body of ``sc``: three rods of an ``MtbEffector`` along the body
+    axes, commanded to ``moment`` (A m^2, no saturation), in ``centred_dipole``'s field. Returns
+    ``(mtb, field, messages)``; keep the messages alive as long as the simulation."""
+    from Basilisk.architecture import messaging
+    from Basilisk.simulation import MtbEffector
+
+    field, planet_msg = centred_dipole(coefficients)
+    field.addSpacecraftToModel(sc.scStateOutMsg)
+    sim.AddModelToTask("task", field)
+    params = messaging.MTBArrayConfigMsgPayload()
+    params.numMTB = 3
+    params.GtMatrix_B = list(np.eye(3).ravel()) + [0.0] * (108 - 9)  # row-major, padded
+    params.maxMtbDipoles = [1e3] * 3 + [0.0] * 33
+    params_msg = messaging.MTBArrayConfigMsg().write(params)
+    command = messaging.MTBCmdMsgPayload()
+    command.mtbDipoleCmds = list(map(float, moment)) + [0.0] * 33
+    command_msg = messaging.MTBCmdMsg().write(command)
+    mtb = MtbEffector.MtbEffector()
+    mtb.mtbCmdInMsg.subscribeTo(command_msg)
+    mtb.mtbParamsInMsg.subscribeTo(params_msg)
+    mtb.magInMsg.subscribeTo(field.envOutMsgs[0])
+    sc.addDynamicEffector(mtb)
+    sim.AddModelToTask("task", mtb)
+    return mtb, field, (planet_msg, params_msg, command_msg)
+
+
 def simulate(J, omega0, A0, *, radius, inclination=0.0, raan=0.0, arg_lat0=0.0, dt, n_steps,
-             save_every=None, integrator="rk4", mu=EARTH_MU, gravity_gradient=True):  # fmt: skip
+             save_every=None, integrator="rk4", mu=EARTH_MU, gravity_gradient=True, dipole=None):  # fmt: skip
     """Run Basilisk; returns ``(t, omega (n, 3), A (n, 3, 3), seconds)``, sampled every
     ``save_every`` steps (the final state only by default), ``seconds`` the wall time of
-    ``ExecuteSimulation``."""
+    ``ExecuteSimulation``. ``dipole``: ``(moment, coefficients)``, a constant dipole in the
+    centred dipole field (``add_constant_dipole``)."""
     from Basilisk.simulation import GravityGradientEffector, spacecraft, svIntegrators
     from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
 
@@ -94,6 +139,8 @@ def simulate(J, omega0, A0, *, radius, inclination=0.0, raan=0.0, arg_lat0=0.0, 
         gg.addPlanetName(earth.planetName)
         sc.addDynamicEffector(gg)
         sim.AddModelToTask("task", gg)
+    if dipole is not None:
+        kept = add_constant_dipole(sim, sc, *dipole)  # noqa: F841 (its messages must outlive the run)
     recorder = sc.scStateOutMsg.recorder(macros.sec2nano(save_every * dt))
     sim.AddModelToTask("task", recorder)
     sim.InitializeSimulation()

@@ -26,6 +26,7 @@ from benchmarks import (
     b10_crossover,
     b11_long_horizons,
     b12_first_call,
+    b13_magnetic,
 )
 from benchmarks.common import DT, comma_list, machine
 
@@ -43,6 +44,7 @@ CASES = {
     "B10": b10_crossover.report,
     "B11": b11_long_horizons.report,
     "B12": b12_first_call.report,
+    "B13": b13_magnetic.report,
 }
 
 

@@ -68,15 +68,8 @@ def basilisk_dipole_field(coefficients, positions):
     """Basilisk's ``magneticFieldCenteredDipole`` (IGRF's first degree, in tesla) at inertial
     positions, with the planet-fixed frame set to the inertial one (``J20002Pfix = I``)."""
     from Basilisk.architecture import messaging
-    from Basilisk.simulation import magneticFieldCenteredDipole
 
-    field = magneticFieldCenteredDipole.MagneticFieldCenteredDipole()
-    field.g10, field.g11, field.h11 = (1e-9 * c for c in coefficients)  # nT -> T: its unit
-    field.planetRadius = 6371.2e3
-    planet = messaging.SpicePlanetStateMsgPayload()
-    planet.J20002Pfix = np.eye(3).tolist()
-    planet_msg = messaging.SpicePlanetStateMsg().write(planet)
-    field.planetPosInMsg.subscribeTo(planet_msg)
+    field, planet_msg = basilisk_reference.centred_dipole(coefficients)
     state = messaging.SCStatesMsgPayload()
     state_msg = messaging.SCStatesMsg()
     field.addSpacecraftToModel(state_msg)
@@ -106,8 +99,7 @@ def basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients, dt=0.1):
     """Basilisk's ``MtbEffector`` torque (three rods along the body axes, commanded to
     ``moment``) in its ``magneticFieldCenteredDipole`` after one task step from the state given,
     with the state and the field it used: ``(tau, sigma_BN, r_BN_N, B_N)``."""
-    from Basilisk.architecture import messaging
-    from Basilisk.simulation import MtbEffector, magneticFieldCenteredDipole, spacecraft
+    from Basilisk.simulation import spacecraft
     from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
 
     sim = SimulationBaseClass.SimBaseClass()
@@ -126,29 +118,7 @@ def basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients, dt=0.1):
     earth = gravity.createEarth()
     earth.isCentralBody, earth.mu = True, basilisk_reference.EARTH_MU
     gravity.addBodiesTo(sc)
-    field = magneticFieldCenteredDipole.MagneticFieldCenteredDipole()
-    field.g10, field.g11, field.h11 = (1e-9 * c for c in coefficients)
-    field.planetRadius = 6371.2e3
-    planet = messaging.SpicePlanetStateMsgPayload()
-    planet.J20002Pfix = np.eye(3).tolist()
-    planet_msg = messaging.SpicePlanetStateMsg().write(planet)
-    field.planetPosInMsg.subscribeTo(planet_msg)
-    field.addSpacecraftToModel(sc.scStateOutMsg)
-    sim.AddModelToTask("task", field)
-    params = messaging.MTBArrayConfigMsgPayload()
-    params.numMTB = 3
-    params.GtMatrix_B = list(np.eye(3).ravel()) + [0.0] * (108 - 9)  # row-major, padded
-    params.maxMtbDipoles = [1e3] * 3 + [0.0] * 33  # no saturation
-    params_msg = messaging.MTBArrayConfigMsg().write(params)
-    command = messaging.MTBCmdMsgPayload()
-    command.mtbDipoleCmds = list(map(float, moment)) + [0.0] * 33
-    command_msg = messaging.MTBCmdMsg().write(command)
-    mtb = MtbEffector.MtbEffector()
-    mtb.mtbCmdInMsg.subscribeTo(command_msg)
-    mtb.mtbParamsInMsg.subscribeTo(params_msg)
-    mtb.magInMsg.subscribeTo(field.envOutMsgs[0])
-    sc.addDynamicEffector(mtb)
-    sim.AddModelToTask("task", mtb)
+    mtb, field, messages = basilisk_reference.add_constant_dipole(sim, sc, moment, coefficients)
     sim.InitializeSimulation()
     sim.ConfigureStopTime(macros.sec2nano(dt))
     sim.ExecuteSimulation()

@@ -50,7 +50,7 @@ def test_the_readme_benchmark_table_is_the_one_drawn_from_bench_json(docs_module
         "README's benchmark table differs from docs/bench.json: python docs/benchmark_tables.py --readme"
     )
     table = README.split(tables.START)[1].split(tables.END)[0]
-    assert table.count("\n| B") == 5 and "nan" not in table
+    assert table.count("\n| B") == 6 and "nan" not in table
 
 
 def test_the_benchmark_page_fills_every_placeholder_from_bench_json(docs_module):
