@@ -73,4 +73,5 @@ nav:
       - Torques: notebooks/05_torques.ipynb
       - Long horizons: notebooks/06_long_horizons.ipynb
       - Telemetry: notebooks/07_telemetry.ipynb
+      - The geomagnetic field: notebooks/08_magnetic.ipynb
   - API reference: api.md
