@@ -233,3 +233,59 @@ def test_bad_ephemerides_and_tles_are_refused_naming_the_value():
     decayed = r"SGP4 fails at t = 30000000000.0 s \(error code 1"  # a millennium on
     with pytest.raises(ValueError, match=decayed):
         aj.EphemerisOrbit.from_tle(*ISS, np.array([0.0, 3e10]), "2019-12-09")
+
+
+def oem_text(t, r, v, time_system="UTC", frame="EME2000", centre="EARTH", offset=0.0):
+    """A CCSDS OEM (KVN) of states ``r``, ``v`` (m, m/s) at ``t`` s after 2025-01-01T00:00:00 UTC,
+    its time tags written ``offset`` s later (the time system's lead on UTC)."""
+    import datetime
+
+    origin = datetime.datetime(2025, 1, 1)
+
+    def stamp(s):
+        return (origin + datetime.timedelta(seconds=float(s) + offset)).strftime("%Y-%m-%dT%H:%M:%S.%f")
+
+    lines = ["CCSDS_OEM_VERS = 2.0", "CREATION_DATE = 2025-01-01T00:00:00", "ORIGINATOR = attjax tests", "",
+             "META_START", "OBJECT_NAME = CUBESAT", "OBJECT_ID = 2025-001A", f"CENTER_NAME = {centre}",
+             f"REF_FRAME = {frame}", f"TIME_SYSTEM = {time_system}", f"START_TIME = {stamp(t[0])}",
+             f"STOP_TIME = {stamp(t[-1])}", "META_STOP", ""]  # fmt: skip
+    for s, x, y in zip(t, r / 1e3, v / 1e3, strict=True):
+        lines.append(stamp(s) + " " + " ".join(f"{c:.9f}" for c in (*x, *y)))
+    return "\n".join(lines) + "\n"
+
+
+def test_a_ccsds_oem_is_read_in_its_time_system_and_frame(tmp_path):
+    """An OEM of a J2 Kepler orbit every 60 s: read back at its own states to the text's
+    precision (1e-6 m and m/s), in UTC and in TAI (tags 37 s ahead: the same times), and in TEME
+    (rotated by teme_to_inertial)."""
+    kepler = aj.KeplerOrbit(6.878e6, 0.001, 1.7, 0.3, 0.2, 0.1, j2=J2)
+    t = np.arange(0.0, 3601.0, 60.0)
+    r, v = np.asarray(kepler.position(t)), np.asarray(kepler.velocity(t))
+    for name, kwargs in (("utc", {}), ("tai", dict(time_system="TAI", offset=37.0))):
+        path = tmp_path / f"{name}.oem"
+        path.write_text(oem_text(t, r, v, **kwargs))
+        orbit = aj.EphemerisOrbit.from_oem(path, "2025-01-01")
+        np.testing.assert_allclose(np.asarray(orbit.t), t, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(orbit.r), r, rtol=0, atol=2e-6)
+        np.testing.assert_allclose(np.asarray(orbit.v), v, rtol=0, atol=1e-6)
+    path = tmp_path / "teme.oem"
+    path.write_text(oem_text(t, r, v, frame="TEME"))
+    teme = aj.EphemerisOrbit.from_oem(path, "2025-01-01")
+    np.testing.assert_allclose(
+        np.asarray(teme.r), np.asarray(aj.teme_to_inertial("2025-01-01", t, r)), atol=2e-6
+    )
+    assert np.abs(np.asarray(teme.r) - r).max() > 1e3  # 25 years of precession: kilometres
+
+
+@pytest.mark.bad_input
+def test_an_oem_of_another_centre_or_frame_is_refused_naming_it(tmp_path):
+    t = np.arange(0.0, 601.0, 60.0)
+    r, v = np.tile([7e6, 0.0, 0.0], (len(t), 1)), np.tile([0.0, 7.5e3, 0.0], (len(t), 1))
+    path = tmp_path / "other.oem"
+    for kwargs, message in (
+        (dict(centre="MOON"), "centred on 'MOON'"),
+        (dict(frame="ITRF"), "REF_FRAME is 'ITRF'"),
+    ):
+        path.write_text(oem_text(t, r, v, **kwargs))
+        with pytest.raises(ValueError, match=message):
+            aj.EphemerisOrbit.from_oem(path, "2025-01-01")

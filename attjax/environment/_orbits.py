@@ -17,7 +17,7 @@ from ..base._checks import check_finite, check_increasing, concrete, first_bad, 
 from ..base._pytree import batch_shape_of, pytree_dataclass
 from ..base._spline import hermite
 from ._frames import teme_to_inertial
-from ._time import Epoch
+from ._time import SECONDS_PER_DAY, Epoch
 
 EARTH_MU = 3.986004418e14
 """The Earth's gravitational parameter, m^3/s^2 (EGM 96; the orbits' default)."""
@@ -444,6 +444,66 @@ class EphemerisOrbit:
         r = np.asarray(teme_to_inertial(epoch, t, 1e3 * r))  # km -> m
         v = np.asarray(teme_to_inertial(epoch, t, 1e3 * v))
         return cls(t, r, v)
+
+    @classmethod
+    def from_oem(cls, path, epoch):
+        """The orbit of a CCSDS Orbit Ephemeris Message (KVN or XML), read by the ``oem`` package,
+        its states interpolated by cubic Hermite segments (``EphemerisOrbit``).
+
+        Times: the message's own time system (``UTC``, ``TAI``, ``TT``, ``GPS``, ...), converted
+        by astropy into SI seconds after ``epoch``, as a run's ``t``. Frames: ``EME2000`` is
+        attjax's inertial frame (the mean equator and equinox of J2000); ``GCRF`` and ``ICRF``
+        differ from it by the frame bias, 0.02 arcseconds, which is neglected; ``TEME`` is
+        rotated by ``teme_to_inertial``. Every segment must be centred on the Earth; their states
+        are joined in time order (a state repeated at a segment boundary is kept once).
+
+        Arguments:
+            path: the message's file.
+            epoch: the run's epoch (anything ``Epoch.of`` reads).
+
+        Returns:
+            An ``EphemerisOrbit``.
+
+        Raises:
+            ImportError: without the ``oem`` package (``pip install 'attjax[environment]'``).
+            ValueError: for a segment of another centre or frame, or times that do not
+                increase.
+        """
+        try:
+            from astropy.time import Time
+            from oem import OrbitEphemerisMessage
+        except ImportError:
+            raise ImportError(
+                "EphemerisOrbit.from_oem reads the message through the oem package: "
+                "pip install 'attjax[environment]'"
+            ) from None
+        epoch = Epoch.of(epoch)
+        message = OrbitEphemerisMessage.open(path)
+        origin = Time(float(epoch.day), float(epoch.seconds) / SECONDS_PER_DAY, format="jd", scale="utc")
+        times, r, v = [], [], []
+        for segment in message.segments:
+            centre, frame = segment.metadata["CENTER_NAME"], segment.metadata["REF_FRAME"]
+            if centre.upper() != "EARTH":
+                raise ValueError(
+                    f"{path}: a segment is centred on {centre!r}; attjax's orbits are the Earth's"
+                )
+            if frame.upper() not in ("EME2000", "GCRF", "ICRF", "TEME"):
+                raise ValueError(
+                    f"{path}: a segment's REF_FRAME is {frame!r}; attjax reads EME2000, GCRF, ICRF and TEME"
+                )
+            states = list(segment.states)
+            t = np.array([(state.epoch - origin).sec for state in states])
+            position = 1e3 * np.array([state.position for state in states])  # km -> m
+            velocity = 1e3 * np.array([state.velocity for state in states])
+            if frame.upper() == "TEME":
+                position, velocity = (np.asarray(teme_to_inertial(epoch, t, x)) for x in (position, velocity))
+            keep = np.ones(len(t), bool) if not times else t > times[-1][-1]
+            times.append(t[keep])
+            r.append(position[keep])
+            v.append(velocity[keep])
+        t = np.concatenate(times)
+        check_increasing("the message's times", "t", t)
+        return cls(t, np.concatenate(r), np.concatenate(v))
 
     def _segment(self, t):
         t = jnp.asarray(t)
