@@ -190,9 +190,9 @@ def test_eddy_currents_only_remove_kinetic_energy_in_a_uniform_field(rng):
 def test_a_conducting_sphere_spins_down_with_its_time_constant():
     """An aluminium sphere (R = 0.5 m) spinning across a uniform 30 uT field: |omega| decays as
     exp(-t / T) with T = I / (M B^2), M = (2 pi / 15) sigma R^5 (here T = 3.4e5 s). Over 1e5 s
-    at 1 s, RK4's quaternion leaves the unit sphere by 5.1e-6 (0.1 rad a step); the field in
-    the body is divided by |q|^2, so the rates follow the closed form to 5e-7 (measured 4.5e-8;
-    3.8e-6 before that division), and the time constant fitted to them to 2e-6 (1.5e-7)."""
+    at 1 s, RK4's quaternion leaves the unit sphere by 5.1e-6 (0.1 rad a step), which the field
+    in the body feels: the rates follow the closed form to 1e-5 (measured 3.8e-6; 1.2e-7 at
+    0.5 s), and the time constant fitted to them to 1e-4."""
     radius, sigma, density = 0.5, 3.5e7, 2700.0
     mass = density * 4 / 3 * np.pi * radius**3
     moment_of_inertia = 0.4 * mass * radius**2
@@ -205,9 +205,9 @@ def test_a_conducting_sphere_spins_down_with_its_time_constant():
     every = aj.SaveAt(every=20_000)
     sol = aj.propagate(state0, body, dt=1.0, n_steps=100_000, saveat=every, torque=damping)
     rate = np.linalg.norm(np.asarray(sol.ys.omega), axis=-1)
-    np.testing.assert_allclose(rate, 0.1 * np.exp(-np.asarray(sol.ts) / T), rtol=5e-7)
+    np.testing.assert_allclose(rate, 0.1 * np.exp(-np.asarray(sol.ts) / T), rtol=1e-5)
     fitted = -1 / np.polyfit(np.asarray(sol.ts), np.log(rate), 1)[0]
-    assert fitted == pytest.approx(T, rel=2e-6)
+    assert fitted == pytest.approx(T, rel=1e-4)
     assert 3.3e5 < T < 3.5e5
 
 
