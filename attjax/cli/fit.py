@@ -96,31 +96,19 @@ def tensor_report(fit):
             f"  principal axis {k + 1} (body frame) = {np.array2string(axes[k], precision=6)} "
             f"+- {fit.principal_axis_errors[k]:.2g} rad"
         )
-    if fit.gyro_bias is not None:
-        for k, name in enumerate("pqr"):
-            lines.append(
-                f"  gyro bias {name} = {fit.gyro_bias[k]:.4g} +- {fit.gyro_bias_errors[k]:.2g} rad/s"
-            )
-    if fit.gyro_scale_factors is not None:
-        for k, name in enumerate("pqr"):
-            lines.append(
-                f"  gyro scale factor {name} = {fit.gyro_scale_factors[k]:.4g} "
-                f"+- {fit.gyro_scale_factor_errors[k]:.2g}"
-            )
-    if fit.disturbance_torque is not None:
-        unit = "N m" if fit.scale_observable else "per unit trace of the tensor"
-        for k, name in enumerate("xyz"):
-            lines.append(
-                f"  disturbance torque {name} = {fit.disturbance_torque[k]:.4g} "
-                f"+- {fit.disturbance_torque_errors[k]:.2g} {unit}"
-            )
-    if fit.residual_dipole is not None:
-        unit = "A m^2" if fit.scale_observable else "A m^2 per kg m^2 of the tensor's trace"
-        for k, name in enumerate("xyz"):
-            lines.append(
-                f"  residual dipole {name} = {fit.residual_dipole[k]:.4g} "
-                f"+- {fit.residual_dipole_errors[k]:.2g} {unit}"
-            )
+    per_trace = not fit.scale_observable
+    vectors = (
+        ("gyro bias", "pqr", fit.gyro_bias, fit.gyro_bias_errors, "rad/s"),
+        ("gyro scale factor", "pqr", fit.gyro_scale_factors, fit.gyro_scale_factor_errors, ""),
+        ("disturbance torque", "xyz", fit.disturbance_torque, fit.disturbance_torque_errors,
+         "per unit trace of the tensor" if per_trace else "N m"),
+        ("residual dipole", "xyz", fit.residual_dipole, fit.residual_dipole_errors,
+         "A m^2 per kg m^2 of the tensor's trace" if per_trace else "A m^2"),
+    )  # fmt: skip
+    for label, axes, values, errors, unit in vectors:
+        if values is not None:
+            lines += [f"  {label} {name} = {v:.4g} +- {e:.2g}" + (f" {unit}" if unit else "")
+                      for name, v, e in zip(axes, values, errors, strict=True)]  # fmt: skip
     if fit.q0 is not None:
         at = fit.parameters.index("delta_x")
         errors = np.array2string(fit.standard_errors[at : at + 3], precision=3)

@@ -40,19 +40,26 @@ B6_ORBIT = dict(radius=7.0e6, inclination=0.9, raan=0.4, arg_lat0=0.2)
 B6_ROTOR = np.array([0.0, 0.0, 0.002])  # kg m^2 rad/s, about a tenth of J omega
 
 
+def turned(moments, rng, max_angle):
+    """Tensors ``R^T diag(moments) R`` ``(n, 3, 3)``, each ``R`` a rotation of up to ``max_angle``
+    rad about a random axis (drawn from ``rng``: the axes, then the angles)."""
+    n = len(moments)
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    angle = rng.uniform(0.0, max_angle, (n, 1, 1))
+    K = np.zeros((n, 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K -= np.swapaxes(K, 1, 2)
+    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+    return np.einsum("nji,nj,njk->nik", R, moments, R)
+
+
 def b6_problem(n, seed=6):
     """``n`` bodies: principal moments near (0.9, 1.0, 0.5) (kg m^2) turned by random rotations
     of up to ~0.4 rad (products of inertia), tumbling at ~0.02 rad/s, random attitudes."""
     rng = np.random.default_rng(seed)
     moments = np.stack([rng.uniform(0.8, 0.95, n), np.ones(n), rng.uniform(0.4, 0.6, n)], -1)
-    axis = rng.normal(size=(n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    angle = rng.uniform(0.0, 0.4, (n, 1, 1))
-    K = np.zeros((n, 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    K -= np.swapaxes(K, 1, 2)
-    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
-    J = np.einsum("nji,nj,njk->nik", R, moments, R)
+    J = turned(moments, rng, 0.4)
     omega = rng.normal(scale=0.012, size=(n, 3))
     q = rng.normal(size=(n, 4))
     return J, omega, q / np.linalg.norm(q, axis=1, keepdims=True)

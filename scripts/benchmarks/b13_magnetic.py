@@ -26,7 +26,7 @@ import numpy as np
 import attjax as aj
 
 from .b01_propagation import diffrax_rk4
-from .b06_torqued import B6_ORBIT, B6_ROTOR, b6_problem
+from .b06_torqued import B6_ORBIT, B6_ROTOR, b6_problem, turned
 from .common import best_time, print_rate_table
 
 EPOCH = "2025-01-01"
@@ -41,14 +41,7 @@ def b13_problem(n, seed=13):
     moments = np.stack(
         [rng.uniform(0.033, 0.037, n), rng.uniform(0.034, 0.038, n), rng.uniform(0.007, 0.009, n)], -1
     )
-    axis = rng.normal(size=(n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    angle = rng.uniform(0.0, 0.3, (n, 1, 1))
-    K = np.zeros((n, 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    K -= np.swapaxes(K, 1, 2)
-    R = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
-    J = np.einsum("nji,nj,njk->nik", R, moments, R)
+    J = turned(moments, rng, 0.3)
     omega = rng.normal(scale=0.02, size=(n, 3))
     q = rng.normal(size=(n, 4))
     direction = rng.normal(size=(n, 3))
