@@ -39,6 +39,8 @@ from .dynamics._euler_angles import SINGULAR_AMPLIFICATION as SINGULAR_AMPLIFICA
 from .dynamics._euler_angles import EulerSingularityWarning as EulerSingularityWarning
 from .dynamics._euler_angles import EulerState as EulerState
 from .dynamics._euler_angles import euler_rhs as euler_rhs
+from .dynamics._facets import AerodynamicTorque as AerodynamicTorque
+from .dynamics._facets import Facets as Facets
 from .dynamics._inertia import Inertia as Inertia
 from .dynamics._inertia import euler_equations as euler_equations
 from .dynamics._invariants import angular_momentum_body as angular_momentum_body
@@ -74,6 +76,9 @@ from .dynamics._torques import TorqueHistory as TorqueHistory
 from .dynamics._torques import TorqueSum as TorqueSum
 from .dynamics._torques import jacobi_integral as jacobi_integral
 from .dynamics._vector_field import Dynamics as Dynamics
+from .environment._atmosphere import ExponentialAtmosphere as ExponentialAtmosphere
+from .environment._atmosphere import SampledAtmosphere as SampledAtmosphere
+from .environment._frames import EARTH_ROTATION_RATE as EARTH_ROTATION_RATE
 from .environment._frames import EarthRotation as EarthRotation
 from .environment._frames import gmst as gmst
 from .environment._frames import teme_to_inertial as teme_to_inertial
@@ -128,6 +133,11 @@ from .sweeps._sweep import rate_ratio_grid as rate_ratio_grid
 from .sweeps._sweep import sweep as sweep
 
 __all__ = [
+    "AerodynamicTorque",
+    "Facets",
+    "ExponentialAtmosphere",
+    "SampledAtmosphere",
+    "EARTH_ROTATION_RATE",
     "conducting_sphere",
     "EddyCurrentDamping",
     "MagneticDipole",
