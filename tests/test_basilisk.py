@@ -155,3 +155,84 @@ def test_the_magnetic_dipole_torque_is_basilisks_mtb_effector(rng):
         tau = np.asarray(torque(0.1, state, aj.Dynamics(aj.InertiaTensor(J))))
         worst = max(worst, np.linalg.norm(tau - tau_b) / np.linalg.norm(tau_b))
     assert worst < 1e-12, worst  # measured: 8.5e-16
+
+
+def basilisk_drag_torque(J, omega0, A0, r0, v0, facets, density, scale_height, dt=0.1):
+    """Basilisk's ``facetDragDynamicEffector`` torque in its ``exponentialAtmosphere`` (one band:
+    ``density`` at the surface and ``scale_height``, m) after one task step from the state given,
+    with the state it used: ``(tau, sigma_BN, r_BN_N, v_BN_N)``. No wind message: Basilisk's
+    flow is the hub's inertial velocity."""
+    from Basilisk.simulation import exponentialAtmosphere, facetDragDynamicEffector, spacecraft
+    from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
+
+    sim = SimulationBaseClass.SimBaseClass()
+    sim.CreateNewProcess("dynamics").addTask(sim.CreateNewTask("task", macros.sec2nano(dt)))
+    sc = spacecraft.Spacecraft()
+    sc.ModelTag = "body"
+    sc.hub.mHub = 4.0
+    sc.hub.r_BcB_B = [[0.0], [0.0], [0.0]]
+    sc.hub.IHubPntBc_B = np.asarray(J, float).tolist()
+    sc.hub.r_CN_NInit = np.asarray(r0, float).reshape(3, 1).tolist()
+    sc.hub.v_CN_NInit = np.asarray(v0, float).reshape(3, 1).tolist()
+    sc.hub.sigma_BNInit = basilisk_reference.matrix_to_mrp(A0).reshape(3, 1).tolist()
+    sc.hub.omega_BN_BInit = np.asarray(omega0, float).reshape(3, 1).tolist()
+    sim.AddModelToTask("task", sc)
+    gravity = simIncludeGravBody.gravBodyFactory()
+    earth = gravity.createEarth()
+    earth.isCentralBody, earth.mu = True, basilisk_reference.EARTH_MU
+    gravity.addBodiesTo(sc)
+    atmosphere = exponentialAtmosphere.ExponentialAtmosphere()
+    atmosphere.ModelTag = "atmosphere"
+    atmosphere.planetRadius = aj.EARTH_RADIUS
+    atmosphere.baseDensity = density
+    atmosphere.scaleHeight = scale_height
+    atmosphere.addSpacecraftToModel(sc.scStateOutMsg)
+    sim.AddModelToTask("task", atmosphere)
+    drag = facetDragDynamicEffector.FacetDragDynamicEffector()
+    drag.ModelTag = "drag"
+    for n, area, c in zip(np.asarray(facets.normals), np.asarray(facets.areas), np.asarray(facets.centroids),
+                          strict=True):  # fmt: skip
+        drag.addFacet(float(area), 2.2, n.tolist(), c.tolist())
+    drag.atmoDensInMsg.subscribeTo(atmosphere.envOutMsgs[0])
+    sc.addDynamicEffector(drag)
+    sim.AddModelToTask("task", drag)
+    sim.InitializeSimulation()
+    sim.ConfigureStopTime(macros.sec2nano(dt))
+    sim.ExecuteSimulation()
+    state = sc.scStateOutMsg.read()
+    drag.computeForceTorque(0.0, 0.0)
+    tau = np.array(drag.torqueExternalPntB_B).ravel()
+    return tau, np.array(state.sigma_BN), np.array(state.r_BN_N), np.array(state.v_BN_N)
+
+
+def test_the_drag_torque_is_basilisks_facet_drag_effector(rng):
+    """At 10 random attitudes and rates on a 400 km orbit, a 3U CubeSat's six faces with its
+    centre of mass 2 cm off, in Basilisk's one-band exponential atmosphere: attjax's
+    AerodynamicTorque with the air at rest (``air_rate=0``, Basilisk's flow without a wind
+    message), at Basilisk's own state, gives its torque to 1e-12 relative."""
+    import types
+
+    half = np.array([0.05, 0.05, 0.17])
+    normals = np.concatenate([np.eye(3), -np.eye(3)])
+    facets = aj.Facets(normals, np.array([0.034, 0.034, 0.01] * 2), normals * half - [0.01, -0.02, 0.02])
+    density, scale_height = 1.217, 8500.0  # Basilisk's own defaults
+    atmosphere = aj.ExponentialAtmosphere(table=((0.0, density, scale_height / 1e3),))
+    J = np.diag([0.035, 0.036, 0.008])
+    worst = 0.0
+    for _ in range(10):
+        q0 = rng.normal(size=4)
+        A0 = np.asarray(aj.quaternion_to_matrix(q0 / np.linalg.norm(q0)))
+        direction = rng.normal(size=3)
+        r0 = (aj.EARTH_RADIUS + 4e5) * direction / np.linalg.norm(direction)
+        v0 = np.cross(r0, rng.normal(size=3))
+        v0 = 7670.0 * v0 / np.linalg.norm(v0)
+        tau_b, sigma, r, v = basilisk_drag_torque(J, rng.normal(size=3) * 0.02, A0, r0, v0, facets, density,
+                                                  scale_height)  # fmt: skip
+        q = np.asarray(aj.matrix_to_quaternion(basilisk_reference.mrp_to_matrix(sigma)))
+        orbit = types.SimpleNamespace(
+            position=lambda t, r=r: np.asarray(r), velocity=lambda t, v=v: np.asarray(v)
+        )
+        drag = aj.AerodynamicTorque(facets, orbit, atmosphere, air_rate=0.0)
+        tau = np.asarray(drag(0.1, aj.QuaternionState(np.zeros(3), q), aj.Dynamics(aj.InertiaTensor(J))))
+        worst = max(worst, np.linalg.norm(tau - tau_b) / np.linalg.norm(tau_b))
+    assert worst < 1e-12, worst  # measured: 1.1e-15

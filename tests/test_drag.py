@@ -1,5 +1,6 @@
 """Aerodynamic drag on flat facets: the atmosphere, the facets' checks, the torque against its
-formula, symmetry, the co-rotating air and the smooth variant."""
+formula and Basilisk's (in test_basilisk), symmetry, the co-rotating air, the smooth variant and
+the weathercock's frequency."""
 
 import jax
 import jax.numpy as jnp
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 import attjax as aj
+from attjax.base._pytree import pytree_dataclass
 from conftest import attitude_matrix_np, random_unit_quaternions
 
 ORBIT = aj.KeplerOrbit(aj.EARTH_RADIUS + 4.0e5, 0.002, np.radians(51.6), 0.3, 0.2, 0.1, j2=aj.EARTH_J2)
@@ -211,3 +213,55 @@ def test_the_three_representations_and_the_splitting_take_the_drag_torque():
     split = aj.propagate(start, body, solver=aj.Splitting(), **kw).ys
     for other in (euler, andoyer, split):
         np.testing.assert_allclose(np.asarray(aj.attitude_matrix(other)), A, rtol=0, atol=1e-8)
+
+
+@pytree_dataclass
+class UniformFlow:
+    """A spacecraft held at ``r`` moving at ``v`` (an orbit's ``position`` and ``velocity``): a
+    uniform flow of constant density."""
+
+    r: object
+    v: object
+
+    def position(self, t):
+        return jnp.broadcast_to(self.r, (*jnp.shape(t), 3))
+
+    def velocity(self, t):
+        return jnp.broadcast_to(self.v, (*jnp.shape(t), 3))
+
+
+def test_a_weathercock_oscillates_at_the_linear_theorys_frequency():
+    """A 3U CubeSat flying nose first in a uniform flow (400 km's density at 7.67 km/s, the air
+    at rest), its centre of mass ``d`` = 5 cm towards the nose, turned by ``phi`` about x. The
+    nose face (area ``A_f``, ``h - d`` ahead of the centre of mass) and the side face that turns
+    into the flow (``A_s``, at ``w`` to the side) give, to first order in ``phi``,
+    ``tau_x = -q (A_s w - A_f (h - d)) phi``, ``q = 1/2 rho v^2 C_D``: a restoring torque, and
+    small oscillations at ``omega^2 = q (A_s w - A_f (h - d)) / I_x``. The side faces' kink
+    adds a ``phi |phi|`` term, so the amplitude is 1e-6 rad; RK4 at 10 s (0.02 rad of phase a
+    step) over five periods: the period from the zero crossings matches to 1e-4 (measured
+    1.4e-6)."""
+    velocity = np.array([0.0, 0.0, 7670.0])  # inertial, along z: the body's nose is +z
+    position = np.array([aj.EARTH_RADIUS + 4e5, 0.0, 0.0])
+    uniform = UniformFlow(jnp.asarray(position), jnp.asarray(velocity))
+    nose = 0.05
+    drag = aj.AerodynamicTorque(
+        cubesat(offset=(0.0, 0.0, nose)), uniform, aj.ExponentialAtmosphere(), air_rate=0.0
+    )
+    rho = float(aj.ExponentialAtmosphere()(0.0, jnp.asarray(position)))
+    q_dyn = 0.5 * rho * 7670.0**2 * 2.2
+    side, front, width, length = 0.034, 0.01, 0.05, 0.17
+    inertia = aj.Inertia(0.035, 0.036, 0.008)
+    omega = np.sqrt(q_dyn * (side * width - front * (length - nose)) / 0.035)
+    period = 2 * np.pi / omega
+    phi0 = 1e-6
+    q0 = jnp.array([np.sin(phi0 / 2), 0.0, 0.0, np.cos(phi0 / 2)])
+    steps = int(5 * period / 10.0)
+    state0 = aj.QuaternionState(jnp.zeros(3), q0)
+    sol = aj.propagate(state0, inertia, dt=10.0, n_steps=steps, saveat=aj.SaveAt(every=1), torque=drag)
+    phi = 2 * np.arctan2(np.asarray(sol.ys.q)[:, 0], np.asarray(sol.ys.q)[:, 3])
+    t = np.asarray(sol.ts)
+    up = np.flatnonzero((phi[:-1] < 0) & (phi[1:] >= 0))  # upward zero crossings, interpolated
+    crossings = t[up] - phi[up] * (t[up + 1] - t[up]) / (phi[up + 1] - phi[up])
+    measured = np.mean(np.diff(crossings))
+    assert len(crossings) >= 4 and np.abs(phi).max() < 1.01 * phi0
+    assert abs(measured / period - 1) < 1e-4, measured / period - 1
