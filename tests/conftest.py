@@ -134,3 +134,17 @@ def docs_module():
         return module
 
     return load
+
+
+def representations_disagree(start, body, torque, dt, n_steps):
+    """The largest differences in ``A`` from the quaternion run of ZXZ angles, Andoyer variables
+    (through the momentum) and the splitting, each propagated from ``start`` under ``torque``
+    for ``n_steps`` of ``dt``, sampled halfway and at the end."""
+    kw = dict(dt=dt, n_steps=n_steps, saveat=aj.SaveAt(every=n_steps // 2), torque=torque)
+    A = np.asarray(aj.attitude_matrix(aj.propagate(start, body, **kw).ys))
+    euler = aj.propagate(aj.to_euler(start), body, **kw).ys
+    andoyer = aj.to_quaternion(aj.propagate(aj.to_andoyer(start, body), body, **kw).ys, body)
+    split = aj.propagate(start, body, solver=aj.Splitting(), **kw).ys
+    return [
+        float(np.abs(np.asarray(aj.attitude_matrix(other)) - A).max()) for other in (euler, andoyer, split)
+    ]

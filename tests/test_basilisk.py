@@ -95,10 +95,10 @@ def test_the_dipole_field_is_basilisks_centred_dipole(rng):
     assert np.max(np.linalg.norm(got - want, axis=1) / np.linalg.norm(want, axis=1)) < 1e-12
 
 
-def basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients, dt=0.1):
-    """Basilisk's ``MtbEffector`` torque (three rods along the body axes, commanded to
-    ``moment``) in its ``magneticFieldCenteredDipole`` after one task step from the state given,
-    with the state and the field it used: ``(tau, sigma_BN, r_BN_N, B_N)``."""
+def one_step_spacecraft(J, omega0, A0, r0, v0, dt):
+    """A Basilisk simulation of one rigid hub (4 kg, tensor ``J``) about a point-mass Earth,
+    starting from the state given, on a task of step ``dt``: ``(sim, sc, kept)``, ``kept``
+    what must outlive the run."""
     from Basilisk.simulation import spacecraft
     from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
 
@@ -118,6 +118,16 @@ def basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients, dt=0.1):
     earth = gravity.createEarth()
     earth.isCentralBody, earth.mu = True, basilisk_reference.EARTH_MU
     gravity.addBodiesTo(sc)
+    return sim, sc, gravity
+
+
+def basilisk_mtb_torque(J, omega0, A0, r0, v0, moment, coefficients, dt=0.1):
+    """Basilisk's ``MtbEffector`` torque (three rods along the body axes, commanded to
+    ``moment``) in its ``magneticFieldCenteredDipole`` after one task step from the state given,
+    with the state and the field it used: ``(tau, sigma_BN, r_BN_N, B_N)``."""
+    from Basilisk.utilities import macros
+
+    sim, sc, kept = one_step_spacecraft(J, omega0, A0, r0, v0, dt)
     mtb, field, messages = basilisk_reference.add_constant_dipole(sim, sc, moment, coefficients)
     sim.InitializeSimulation()
     sim.ConfigureStopTime(macros.sec2nano(dt))
@@ -162,25 +172,10 @@ def basilisk_drag_torque(J, omega0, A0, r0, v0, facets, density, scale_height, d
     ``density`` at the surface and ``scale_height``, m) after one task step from the state given,
     with the state it used: ``(tau, sigma_BN, r_BN_N, v_BN_N)``. No wind message: Basilisk's
     flow is the hub's inertial velocity."""
-    from Basilisk.simulation import exponentialAtmosphere, facetDragDynamicEffector, spacecraft
-    from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
+    from Basilisk.simulation import exponentialAtmosphere, facetDragDynamicEffector
+    from Basilisk.utilities import macros
 
-    sim = SimulationBaseClass.SimBaseClass()
-    sim.CreateNewProcess("dynamics").addTask(sim.CreateNewTask("task", macros.sec2nano(dt)))
-    sc = spacecraft.Spacecraft()
-    sc.ModelTag = "body"
-    sc.hub.mHub = 4.0
-    sc.hub.r_BcB_B = [[0.0], [0.0], [0.0]]
-    sc.hub.IHubPntBc_B = np.asarray(J, float).tolist()
-    sc.hub.r_CN_NInit = np.asarray(r0, float).reshape(3, 1).tolist()
-    sc.hub.v_CN_NInit = np.asarray(v0, float).reshape(3, 1).tolist()
-    sc.hub.sigma_BNInit = basilisk_reference.matrix_to_mrp(A0).reshape(3, 1).tolist()
-    sc.hub.omega_BN_BInit = np.asarray(omega0, float).reshape(3, 1).tolist()
-    sim.AddModelToTask("task", sc)
-    gravity = simIncludeGravBody.gravBodyFactory()
-    earth = gravity.createEarth()
-    earth.isCentralBody, earth.mu = True, basilisk_reference.EARTH_MU
-    gravity.addBodiesTo(sc)
+    sim, sc, kept = one_step_spacecraft(J, omega0, A0, r0, v0, dt)
     atmosphere = exponentialAtmosphere.ExponentialAtmosphere()
     atmosphere.ModelTag = "atmosphere"
     atmosphere.planetRadius = aj.EARTH_RADIUS

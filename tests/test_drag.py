@@ -9,7 +9,7 @@ import pytest
 
 import attjax as aj
 from attjax.base._pytree import pytree_dataclass
-from conftest import attitude_matrix_np, random_unit_quaternions
+from conftest import attitude_matrix_np, random_unit_quaternions, representations_disagree
 
 ORBIT = aj.KeplerOrbit(aj.EARTH_RADIUS + 4.0e5, 0.002, np.radians(51.6), 0.3, 0.2, 0.1, j2=aj.EARTH_J2)
 
@@ -206,13 +206,7 @@ def test_the_three_representations_and_the_splitting_take_the_drag_torque():
     s = np.sin(np.pi / 4)
     q0 = np.asarray(aj.matrix_to_quaternion(np.array([[0, s, s], [1, 0, 0], [0, s, -s]])))
     start = aj.QuaternionState(jnp.array([0.02, 0.001, -0.0015]), jnp.asarray(q0))
-    kw = dict(dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=1000), torque=drag)
-    A = np.asarray(aj.attitude_matrix(aj.propagate(start, body, **kw).ys))
-    euler = aj.propagate(aj.to_euler(start), body, **kw).ys
-    andoyer = aj.to_quaternion(aj.propagate(aj.to_andoyer(start, body), body, **kw).ys, body)
-    split = aj.propagate(start, body, solver=aj.Splitting(), **kw).ys
-    for other in (euler, andoyer, split):
-        np.testing.assert_allclose(np.asarray(aj.attitude_matrix(other)), A, rtol=0, atol=1e-8)
+    assert max(representations_disagree(start, body, drag, 0.5, 2000)) < 1e-8
 
 
 @pytree_dataclass

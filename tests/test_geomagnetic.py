@@ -10,7 +10,7 @@ import ppigrf
 import pytest
 
 import attjax as aj
-from conftest import as_state, dop853_reference, random_unit_quaternions
+from conftest import as_state, dop853_reference, random_unit_quaternions, representations_disagree
 
 YEAR = 365.25 * 86400.0
 
@@ -241,13 +241,7 @@ def test_the_three_representations_and_the_splitting_take_magnetic_torques():
     s = np.sin(np.pi / 4)
     q0 = np.asarray(aj.matrix_to_quaternion(np.array([[0, s, s], [1, 0, 0], [0, s, -s]])))
     start = as_state(np.array([0.02, 0.001, -0.0015]), q0)
-    kw = dict(dt=0.5, n_steps=2000, saveat=aj.SaveAt(every=1000), torque=torque)
-    A = np.asarray(aj.attitude_matrix(aj.propagate(start, body, **kw).ys))
-    euler = aj.propagate(aj.to_euler(start), body, **kw).ys
-    andoyer = aj.to_quaternion(aj.propagate(aj.to_andoyer(start, body), body, **kw).ys, body)
-    split = aj.propagate(start, body, solver=aj.Splitting(), **kw).ys
-    for other in (euler, andoyer, split):
-        np.testing.assert_allclose(np.asarray(aj.attitude_matrix(other)), A, rtol=0, atol=1e-8)
+    assert max(representations_disagree(start, body, torque, 0.5, 2000)) < 1e-8
 
 
 def test_a_sweep_takes_a_residual_dipole_per_body():
