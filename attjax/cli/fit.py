@@ -27,6 +27,7 @@ scaling the inertia changes nothing observable.
 """
 
 import argparse
+import dataclasses
 import pathlib
 import sys
 
@@ -138,7 +139,7 @@ def model_measurements(t, fit, h, tau=None, torque_model=None, dipole=None):
     torque += [] if fit.disturbance_torque is None else [aj.ConstantTorque(body=fit.disturbance_torque)]
     torque += [] if torque_model is None else [torque_model]
     if fit.residual_dipole is not None:
-        torque.append(aj.MagneticDipole(dipole.field, dipole.orbit, fit.residual_dipole))
+        torque.append(dataclasses.replace(dipole, moment=fit.residual_dipole))
     step = np.diff(t).min() / 4
     traj = aj.propagate(state0, aj.InertiaTensor(fit.tensor), dt=step, saveat=aj.SaveAt(times=t),
                         rotor_momentum=rotor, torque=torque or None).ys  # fmt: skip
@@ -251,7 +252,7 @@ def orbit_of(args, t):
     return None, None
 
 
-def dipole_field(args, orbit):
+def dipole_field(args):
     """The field of ``--fit-dipole`` (``None`` without it)."""
     if not args.fit_dipole:
         return None
@@ -313,8 +314,7 @@ def main(argv=None):
         history = aj.read_history(args.data, sigma=args.sigma, sigma_attitude=args.sigma_attitude)
         orbit, described = orbit_of(args, history.t)
         gravity = None if orbit is None else aj.GravityGradient(orbit)
-        field = dipole_field(args, orbit)
-        dipole = None if field is None else aj.TensorModel(dipole_field=field, orbit=orbit).residual_dipole
+        field = dipole_field(args)
         tensor_options = args.tensor or args.disturbance or args.huber or args.scale_factors or gravity
         model = aj.default_model(history)
         if tensor_options or isinstance(model, aj.TensorModel):
@@ -327,6 +327,7 @@ def main(argv=None):
         else:
             model = aj.PrincipalModel(ratios_guess=args.guess)
         fit = aj.fit(history, model)
+        dipole = getattr(model, "residual_dipole", None)  # the fitted dipole's field and orbit
     except ValueError as error:
         parser.exit(2, f"{parser.prog}: error: {error}\n")
     t, omega, q = history.t, history.omega, history.q
